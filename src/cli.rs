@@ -1,0 +1,455 @@
+//! The headless command line: `driveway surface ...` and friends.
+
+use crate::error::{InputError, Result};
+use crate::pipeline::{ClassRequest, Planned, ms, plan};
+use crate::rects::FramedRects;
+use crate::scene::Scene;
+use crate::surface::{DrivingSurface, levels};
+use crate::vehicle::{Preset, Up, VehicleClass, VehicleOverrides};
+use crate::voxel::{Resolution, VoxelParams, Voxels};
+use clap::{Args, Parser, Subcommand};
+use glam::{DVec3, Vec3};
+use serde::Serialize;
+use std::ffi::OsString;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "driveway",
+    version,
+    about = "Driving surfaces, framed rectangles and vehicle routes from a factory's 3D geometry",
+    long_about = "Driveway works out where forklifts, AGVs, workers, packets and ceiling cranes \
+                  can move in a factory layout, from the layout's own triangles.\n\
+                  Without a subcommand it runs the built-in demo hall and prints a summary."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Grow one or more vehicle classes' driving surfaces from a seed and cut them into
+    /// framed rectangles.
+    #[command(allow_negative_numbers = true)]
+    Surface(SurfaceArgs),
+    /// Summarise the built-in demo hall (what runs with no arguments).
+    Demo,
+}
+
+/// Vehicle choice and overrides, shared by every planning command.
+#[derive(Args, Debug, Clone, Default)]
+pub struct VehicleArgs {
+    /// Vehicle preset (forklift, agv, worker, packet, crane) or a vehicle name from the
+    /// layout; comma-separated for several, `all` for every vehicle of the layout.
+    #[arg(long, value_delimiter = ',')]
+    pub vehicle: Vec<String>,
+    /// Free height needed above the floor (m).
+    #[arg(long)]
+    pub height: Option<f32>,
+    /// Footprint width (m); the clearance radius is half of it.
+    #[arg(long)]
+    pub width: Option<f32>,
+    /// Footprint length (m).
+    #[arg(long)]
+    pub length: Option<f32>,
+    /// Steepest drivable slope (degrees, 0-90).
+    #[arg(long = "max-slope", value_name = "DEG")]
+    pub max_slope: Option<f32>,
+    /// Highest step (m).
+    #[arg(long = "max-step", value_name = "M")]
+    pub max_step: Option<f32>,
+    /// Travel speed (m/s).
+    #[arg(long, value_name = "M/S")]
+    pub speed: Option<f32>,
+    /// Up vector: +y (floors) or -y (undersides: ceiling cranes, hanging conveyors).
+    #[arg(long, value_parser = parse_up)]
+    pub up: Option<Up>,
+}
+
+/// Grid resolution, shared by every planning command.
+#[derive(Args, Debug, Clone, Default)]
+pub struct GridArgs {
+    /// Horizontal cell size (m) [default: 0.1].
+    #[arg(long, conflicts_with = "depth")]
+    pub cell: Option<f32>,
+    /// Octree depth as in the paper: 2^D cells across the largest extent.
+    #[arg(long)]
+    pub depth: Option<u32>,
+    /// Vertical resolution (m) [default: half the cell].
+    #[arg(long = "cell-height")]
+    pub cell_height: Option<f32>,
+}
+
+#[derive(Args, Debug)]
+struct SurfaceArgs {
+    /// Scene: a Wavefront .obj mesh or a .toml layout.
+    scene: PathBuf,
+    /// Seed point X,Y,Z (world metres) on the floor to grow from [default: the vehicle's home].
+    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    seed: Option<DVec3>,
+    #[command(flatten)]
+    vehicle: VehicleArgs,
+    #[command(flatten)]
+    grid: GridArgs,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    json: bool,
+    /// Write the framed rectangles as OBJ line loops to this file.
+    #[arg(long, value_name = "FILE.obj")]
+    export: Option<PathBuf>,
+}
+
+fn parse_up(s: &str) -> std::result::Result<Up, String> {
+    match s.to_ascii_lowercase().as_str() {
+        "+y" | "y" | "posy" | "up" => Ok(Up::PosY),
+        "-y" | "negy" | "down" => Ok(Up::NegY),
+        _ => Err(format!("expected +y or -y, got '{s}'")),
+    }
+}
+
+/// Parses `X,Y,Z` into a finite point.
+pub fn parse_point(s: &str) -> std::result::Result<DVec3, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!(
+            "expected three comma-separated numbers X,Y,Z, got '{s}'"
+        ));
+    }
+    let mut v = [0.0f64; 3];
+    for (i, p) in parts.iter().enumerate() {
+        v[i] = p
+            .parse::<f64>()
+            .map_err(|_| format!("'{p}' in '{s}' is not a number"))?;
+        if !v[i].is_finite() {
+            return Err(format!("'{p}' in '{s}' is not a finite number"));
+        }
+    }
+    Ok(DVec3::from(v))
+}
+
+impl GridArgs {
+    pub fn resolution(&self) -> Resolution {
+        match (self.cell, self.depth) {
+            (_, Some(d)) => Resolution::Depth(d),
+            (Some(c), None) => Resolution::Cell(c),
+            (None, None) => Resolution::default(),
+        }
+    }
+
+    pub fn params(&self, scene: &Scene) -> Result<VoxelParams> {
+        let (_, hi) = scene.local_bounds();
+        VoxelParams::resolve(self.resolution(), self.cell_height, hi.max(Vec3::ZERO))
+    }
+}
+
+impl VehicleArgs {
+    fn overrides(&self) -> VehicleOverrides {
+        VehicleOverrides {
+            height: self.height,
+            width: self.width,
+            length: self.length,
+            max_slope_deg: self.max_slope,
+            max_step: self.max_step,
+            speed: self.speed,
+            up: self.up,
+        }
+    }
+
+    /// The requested classes with their seeds: `--seed`, or each vehicle's home.
+    pub fn requests(&self, scene: &Scene, seed: Option<DVec3>) -> Result<Vec<ClassRequest>> {
+        let mut names = self.vehicle.clone();
+        if names.is_empty() {
+            names.push(
+                scene
+                    .vehicles
+                    .first()
+                    .map(|v| v.name.clone())
+                    .unwrap_or_else(|| "forklift".to_string()),
+            );
+        }
+        if names.len() == 1 && names[0] == "all" {
+            if scene.vehicles.is_empty() {
+                return Err(InputError::arg(
+                    "--vehicle",
+                    "'all' needs a layout that defines [[vehicle]] entries",
+                ));
+            }
+            names = scene.vehicles.iter().map(|v| v.name.clone()).collect();
+        }
+        let o = self.overrides();
+        names
+            .iter()
+            .map(|name| {
+                let (class, home) = if let Some(v) = scene.vehicles.iter().find(|v| &v.name == name)
+                {
+                    (v.vehicle_class().apply(&o), v.home.map(DVec3::from))
+                } else if let Some(p) = Preset::parse(name) {
+                    (p.class().apply(&o), None)
+                } else {
+                    let mut known: Vec<String> =
+                        Preset::ALL.iter().map(|p| p.name().to_string()).collect();
+                    known.extend(scene.vehicles.iter().map(|v| v.name.clone()));
+                    return Err(InputError::arg(
+                        "--vehicle",
+                        format!("unknown vehicle '{name}'; known: {}", known.join(", ")),
+                    ));
+                };
+                let class = class.validated_arg()?;
+                let seed = seed.or(home).ok_or_else(|| {
+                    InputError::arg(
+                        "--seed",
+                        format!("required: vehicle '{name}' has no home position in the layout"),
+                    )
+                })?;
+                Ok(ClassRequest { class, seed })
+            })
+            .collect()
+    }
+}
+
+/// Runs the CLI; returns the process exit code (0 answered, 2 bad input).
+pub fn run<I, T>(args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { 2 } else { 0 };
+        }
+    };
+    let result = match cli.command {
+        Some(Command::Surface(a)) => surface_cmd(&a),
+        Some(Command::Demo) | None => crate::demo::print_summary(),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            2
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Bounds {
+    min: [f64; 3],
+    max: [f64; 3],
+}
+
+#[derive(Serialize)]
+struct SurfaceTimings {
+    load: f64,
+    voxelize: f64,
+    surface: f64,
+    rectangles: f64,
+}
+
+#[derive(Serialize)]
+struct VoxelReport {
+    cell: f32,
+    cell_height: f32,
+    columns: [u32; 2],
+    spans: usize,
+    memory_bytes: usize,
+}
+
+#[derive(Serialize)]
+struct SurfaceReport {
+    vehicle: String,
+    class: VehicleClass,
+    seed: [f64; 3],
+    area_m2: f64,
+    cells: usize,
+    rectangles: usize,
+    portals: usize,
+    levels: Vec<f64>,
+    bounds: Bounds,
+    timings_ms: SurfaceTimings,
+    voxels: VoxelReport,
+    triangles: usize,
+    warnings: Vec<String>,
+}
+
+fn round(v: f64, digits: i32) -> f64 {
+    let f = 10f64.powi(digits);
+    (v * f).round() / f
+}
+
+fn surface_bounds(vox: &Voxels, surf: &DrivingSurface) -> Bounds {
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    let half = vox.cell * 0.5;
+    for (s, _) in surf.reached.iter().enumerate().filter(|(_, r)| **r) {
+        let p = vox.span_point(s);
+        for c in [
+            p - Vec3::new(half, 0.0, half),
+            p + Vec3::new(half, 0.0, half),
+        ] {
+            let w = vox.to_world(c);
+            lo = lo.min(w);
+            hi = hi.max(w);
+        }
+    }
+    let r = |v: DVec3| [round(v.x, 3), round(v.y, 3), round(v.z, 3)];
+    Bounds {
+        min: r(lo),
+        max: r(hi),
+    }
+}
+
+fn surface_cmd(a: &SurfaceArgs) -> Result<()> {
+    let t = Instant::now();
+    let scene = Scene::load(&a.scene)?;
+    let load_ms = ms(t);
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let params = a.grid.params(&scene)?;
+    let requests = a.vehicle.requests(&scene, a.seed)?;
+    let planned = plan(&scene, &params, &requests);
+    let mut reports = Vec::new();
+    for res in &planned.classes {
+        let req = &res.request;
+        let p = res.plan.as_ref().map_err(|e| {
+            let s = req.seed;
+            InputError::arg(
+                "--seed",
+                format!(
+                    "{},{},{} is not on a driving surface for '{}': {e}",
+                    s.x, s.y, s.z, req.class.name
+                ),
+            )
+        })?;
+        let vox = planned.voxels_for(&req.class);
+        let seed_w = vox.to_world(vox.span_point(p.surface.seed as usize));
+        reports.push(SurfaceReport {
+            vehicle: req.class.name.clone(),
+            class: req.class.clone(),
+            seed: [round(seed_w.x, 3), round(seed_w.y, 3), round(seed_w.z, 3)],
+            area_m2: round(p.surface.area_m2(vox), 3),
+            cells: p.surface.cells,
+            rectangles: p.rects.rects.len(),
+            portals: p.rects.portals.len(),
+            levels: levels(vox, &p.surface)
+                .into_iter()
+                .map(|l| round(l, 3))
+                .collect(),
+            bounds: surface_bounds(vox, &p.surface),
+            timings_ms: SurfaceTimings {
+                load: round(load_ms, 3),
+                voxelize: round(planned.voxelize_ms, 3),
+                surface: round(p.surface_ms, 3),
+                rectangles: round(p.rects_ms, 3),
+            },
+            voxels: VoxelReport {
+                cell: vox.cell,
+                cell_height: vox.cell_height,
+                columns: [vox.nx, vox.nz],
+                spans: vox.spans.len(),
+                memory_bytes: vox.memory_bytes(),
+            },
+            triangles: scene.triangles.len(),
+            warnings: scene.warnings.clone(),
+        });
+    }
+    if let Some(path) = &a.export {
+        export_rects(path, &planned)?;
+    }
+    if a.json {
+        let text = if reports.len() == 1 {
+            serde_json::to_string_pretty(&reports[0])
+        } else {
+            serde_json::to_string_pretty(&serde_json::json!({ "vehicles": reports }))
+        }
+        .expect("reports serialize");
+        println!("{text}");
+    } else {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "scene {}: {} triangles, {} objects",
+            a.scene.display(),
+            scene.triangles.len(),
+            scene.objects.len()
+        );
+        if let Some(r) = reports.first() {
+            let _ = writeln!(
+                s,
+                "voxels: cell {} m, height {} m, {} x {} columns, {} spans, {:.1} MB",
+                r.voxels.cell,
+                r.voxels.cell_height,
+                r.voxels.columns[0],
+                r.voxels.columns[1],
+                r.voxels.spans,
+                r.voxels.memory_bytes as f64 / 1e6
+            );
+        }
+        for r in &reports {
+            let lv: Vec<String> = r.levels.iter().map(|l| format!("{l:.2}")).collect();
+            let _ = writeln!(
+                s,
+                "{}: {:.1} m² ({} cells), {} rectangles, {} portals, levels [{}] m",
+                r.vehicle,
+                r.area_m2,
+                r.cells,
+                r.rectangles,
+                r.portals,
+                lv.join(", ")
+            );
+            let _ = writeln!(
+                s,
+                "  bounds {:?} .. {:?}; timings: load {:.1} ms, voxelize {:.1} ms, surface {:.1} ms, rectangles {:.1} ms",
+                r.bounds.min,
+                r.bounds.max,
+                r.timings_ms.load,
+                r.timings_ms.voxelize,
+                r.timings_ms.surface,
+                r.timings_ms.rectangles
+            );
+        }
+        if let Some(p) = &a.export {
+            let _ = writeln!(s, "rectangles written to {}", p.display());
+        }
+        print!("{s}");
+    }
+    Ok(())
+}
+
+/// OBJ text with one line loop per framed rectangle, lifted 2 cm above its surface.
+pub fn rects_obj(
+    vox: &Voxels,
+    surf: &DrivingSurface,
+    rects: &FramedRects,
+    out: &mut String,
+    base: &mut usize,
+) {
+    let _ = writeln!(out, "o rects_{}", surf.class.name);
+    for r in &rects.rects {
+        for c in r.outline(vox.cell) {
+            let w = vox.to_world(c + Vec3::Y * 0.02);
+            let _ = writeln!(out, "v {:.4} {:.4} {:.4}", w.x, w.y, w.z);
+        }
+        let b = *base;
+        let _ = writeln!(out, "l {} {} {} {} {}", b, b + 1, b + 2, b + 3, b);
+        *base += 4;
+    }
+}
+
+fn export_rects(path: &Path, planned: &Planned) -> Result<()> {
+    let mut out = String::from("# Driveway framed rectangles: one line loop per rectangle\n");
+    let mut base = 1;
+    for res in &planned.classes {
+        if let Ok(p) = &res.plan {
+            let vox = planned.voxels_for(&res.request.class);
+            rects_obj(vox, &p.surface, &p.rects, &mut out, &mut base);
+        }
+    }
+    crate::io::write_atomic(path, out.as_bytes())
+        .map_err(|e| InputError::arg("--export", format!("cannot write {}: {e}", path.display())))
+}

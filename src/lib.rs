@@ -1,0 +1,18 @@
+//! Driveway: where forklifts, AGVs, workers and packets can move in a factory layout,
+//! computed from the layout's own 3D geometry.
+//!
+//! The planning core is plain Rust over glam types and runs as pure stages:
+//! [`scene`] -> [`voxel`] -> [`surface`] -> [`rects`]. It never imports Bevy.
+
+pub mod cli;
+pub mod demo;
+pub mod error;
+pub mod factory;
+pub mod geom;
+pub mod io;
+pub mod pipeline;
+pub mod rects;
+pub mod scene;
+pub mod surface;
+pub mod vehicle;
+pub mod voxel;

@@ -1,0 +1,3 @@
+fn main() {
+    std::process::exit(driveway::cli::run(std::env::args_os()));
+}

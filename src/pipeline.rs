@@ -1,0 +1,104 @@
+//! The whole planning pipeline for several vehicle classes over one scene, timed per stage.
+
+use crate::rects::{FramedRects, framed_rects};
+use crate::scene::Scene;
+use crate::surface::{DrivingSurface, SeedError, driving_surface};
+use crate::vehicle::{Up, VehicleClass};
+use crate::voxel::{VoxelParams, Voxels, voxelize};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::time::Instant;
+
+#[derive(Debug, Clone)]
+pub struct ClassRequest {
+    pub class: VehicleClass,
+    /// World point the surface is grown from.
+    pub seed: DVec3,
+}
+
+#[derive(Debug, Clone)]
+pub struct ClassPlan {
+    pub surface: DrivingSurface,
+    pub rects: FramedRects,
+    pub surface_ms: f64,
+    pub rects_ms: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct ClassResult {
+    pub request: ClassRequest,
+    pub plan: Result<ClassPlan, SeedError>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Planned {
+    /// Voxels seen with +Y up; `None` when no class needed them.
+    pub up: Option<Voxels>,
+    /// Mirrored voxels for `up = -Y` classes.
+    pub down: Option<Voxels>,
+    pub classes: Vec<ClassResult>,
+    pub voxelize_ms: f64,
+}
+
+impl Planned {
+    pub fn voxels_for(&self, class: &VehicleClass) -> &Voxels {
+        match class.up {
+            Up::PosY => self.up.as_ref(),
+            Up::NegY => self.down.as_ref(),
+        }
+        .expect("voxels exist for every requested orientation")
+    }
+}
+
+pub fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1000.0
+}
+
+/// Voxelizes once per needed orientation, then grows every class's surface and its
+/// rectangles in parallel.
+pub fn plan(scene: &Scene, params: &VoxelParams, requests: &[ClassRequest]) -> Planned {
+    let t = Instant::now();
+    let need_up = requests.iter().any(|r| r.class.up == Up::PosY);
+    let need_down = requests.iter().any(|r| r.class.up == Up::NegY);
+    let (up, down) = rayon::join(
+        || need_up.then(|| voxelize(scene, params, false)),
+        || need_down.then(|| voxelize(scene, params, true)),
+    );
+    let voxelize_ms = ms(t);
+    let classes = requests
+        .par_iter()
+        .map(|req| {
+            let vox = match req.class.up {
+                Up::PosY => up.as_ref(),
+                Up::NegY => down.as_ref(),
+            }
+            .expect("voxelized above");
+            let plan = plan_class(vox, &req.class, req.seed);
+            ClassResult {
+                request: req.clone(),
+                plan,
+            }
+        })
+        .collect();
+    Planned {
+        up,
+        down,
+        classes,
+        voxelize_ms,
+    }
+}
+
+/// Surface + rectangles for one class over existing voxels.
+pub fn plan_class(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Result<ClassPlan, SeedError> {
+    let t = Instant::now();
+    let surface = driving_surface(vox, class, seed)?;
+    let surface_ms = ms(t);
+    let t = Instant::now();
+    let rects = framed_rects(vox, &surface);
+    Ok(ClassPlan {
+        surface,
+        rects,
+        surface_ms,
+        rects_ms: ms(t),
+    })
+}
