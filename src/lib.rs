@@ -10,6 +10,7 @@ pub mod error;
 pub mod factory;
 pub mod geom;
 pub mod io;
+pub mod path;
 pub mod pipeline;
 pub mod rects;
 pub mod scene;

@@ -277,7 +277,6 @@ impl ObjMesh {
             single_index: false,
             ignore_points: true,
             ignore_lines: true,
-            ..Default::default()
         };
         let mut reader = LineCounter {
             inner: std::io::BufReader::new(bytes),

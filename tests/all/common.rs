@@ -2,9 +2,9 @@ use driveway::geom::SceneBuilder;
 use driveway::pipeline::{ClassPlan, plan_class};
 use driveway::scene::Scene;
 use driveway::surface::SeedError;
-use driveway::vehicle::{Preset, VehicleClass};
+use driveway::vehicle::VehicleClass;
 use driveway::voxel::{Resolution, VoxelParams, Voxels, voxelize};
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use std::path::{Path, PathBuf};
 
 pub fn d(x: f64, y: f64, z: f64) -> DVec3 {
@@ -15,10 +15,6 @@ pub fn voxels(scene: &Scene, cell: f32, mirror: bool) -> Voxels {
     let (_, hi) = scene.local_bounds();
     let p = VoxelParams::resolve(Resolution::Cell(cell), None, hi).unwrap();
     voxelize(scene, &p, mirror)
-}
-
-pub fn class(p: Preset) -> VehicleClass {
-    p.class()
 }
 
 /// Surface + rectangles for a class grown from a world seed, at 0.1 m cells.
@@ -99,9 +95,4 @@ pub fn shared_mesh(name: &str) -> Option<PathBuf> {
         eprintln!("skipping: {} not found", p.display());
         None
     }
-}
-
-#[allow(dead_code)]
-pub fn local(vox: &Voxels, w: DVec3) -> Vec3 {
-    vox.to_local(w)
 }

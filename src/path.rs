@@ -1,0 +1,511 @@
+//! Path queries over framed rectangles (paper 4.3): near-Euclidean-shortest 3D polylines.
+//!
+//! The free space for the vehicle's centre is cut into convex pieces: each rectangle's box
+//! of cell centres, and between two neighbouring rectangles the strip joining their border
+//! cell centres along a portal. A straight segment inside one piece stays on the surface.
+//! Like Chen et al.'s framed quadtrees, a wave (A*) runs over the pieces' corner points
+//! with straight-line costs inside each piece; the corridor of pieces it finds is then
+//! straightened exactly by a funnel (string pulling) through the gates between pieces.
+
+use crate::rects::{FramedRect, FramedRects};
+use crate::surface::{DX, DZ, DrivingSurface, NONE, snap_point};
+use crate::voxel::Voxels;
+use glam::{DVec3, Vec2, Vec3};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// A gate: the segment shared by two consecutive pieces, in local metres (x, z).
+#[derive(Debug, Clone, Copy)]
+struct Gate {
+    a: Vec2,
+    b: Vec2,
+    /// Rectangle whose plane gives the gate's heights.
+    rect: u32,
+}
+
+/// The strip between rectangles `a` and `b` across one portal.
+#[derive(Debug, Clone, Copy)]
+struct Strip {
+    a: u32,
+    b: u32,
+    /// Crossing direction from `a` to `b`.
+    dir: Vec2,
+    gate_a: Gate,
+    gate_b: Gate,
+}
+
+/// The search graph of one driving surface: gate end points joined inside each piece.
+#[derive(Debug, Clone)]
+pub struct NavGraph {
+    cell: f32,
+    rects: Vec<FramedRect>,
+    strips: Vec<Strip>,
+    /// Node positions (local metres, y on the surface).
+    nodes: Vec<Vec3>,
+    /// The two pieces each node lies on (a rectangle and a strip).
+    node_pieces: Vec<[u32; 2]>,
+    /// Nodes of each piece (rectangles first, then strips).
+    piece_nodes: Vec<Vec<u32>>,
+    span_rect: Vec<u32>,
+}
+
+/// Outcome of a path query.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathResult {
+    pub found: bool,
+    /// World points from the snapped start to the snapped goal.
+    pub points: Vec<DVec3>,
+    pub length_m: f64,
+    pub reason: Option<String>,
+}
+
+impl PathResult {
+    fn not_found(reason: String) -> PathResult {
+        PathResult {
+            found: false,
+            points: Vec::new(),
+            length_m: 0.0,
+            reason: Some(reason),
+        }
+    }
+}
+
+fn cross(a: Vec2, b: Vec2) -> f32 {
+    a.x * b.y - a.y * b.x
+}
+
+/// Local (x, z) of a cell-centre coordinate pair in cell units.
+fn at(cell: f32, cx: f32, cz: f32) -> Vec2 {
+    Vec2::new(cx * cell, cz * cell)
+}
+
+impl NavGraph {
+    pub fn build(vox: &Voxels, rects: &FramedRects) -> NavGraph {
+        let cell = vox.cell;
+        let nr = rects.rects.len();
+        let mut strips = Vec::new();
+        for p in &rects.portals {
+            if p.from > p.to {
+                continue;
+            }
+            let ra = &rects.rects[p.from as usize];
+            let s = p.side as usize;
+            let (lo, hi) = (p.lo as f32 + 0.5, p.hi as f32 - 0.5);
+            // Border-cell centre lines on either side of the shared edge.
+            let (ea, eb) = match s {
+                0 => (ra.x0 as f32 + 0.5, ra.x0 as f32 - 0.5),
+                2 => (ra.x1 as f32 - 0.5, ra.x1 as f32 + 0.5),
+                1 => (ra.z1 as f32 - 0.5, ra.z1 as f32 + 0.5),
+                _ => (ra.z0 as f32 + 0.5, ra.z0 as f32 - 0.5),
+            };
+            let gate = |e: f32, rect: u32| {
+                if s == 0 || s == 2 {
+                    Gate {
+                        a: at(cell, e, lo),
+                        b: at(cell, e, hi),
+                        rect,
+                    }
+                } else {
+                    Gate {
+                        a: at(cell, lo, e),
+                        b: at(cell, hi, e),
+                        rect,
+                    }
+                }
+            };
+            strips.push(Strip {
+                a: p.from,
+                b: p.to,
+                dir: Vec2::new(DX[s] as f32, DZ[s] as f32),
+                gate_a: gate(ea, p.from),
+                gate_b: gate(eb, p.to),
+            });
+        }
+        let mut nodes = Vec::new();
+        let mut node_pieces = Vec::new();
+        let mut piece_nodes = vec![Vec::new(); nr + strips.len()];
+        let height = |r: u32, p: Vec2| rects.rects[r as usize].height_at(p.x / cell, p.y / cell);
+        for (i, st) in strips.iter().enumerate() {
+            let sp = (nr + i) as u32;
+            for g in [st.gate_a, st.gate_b] {
+                let ends: &[Vec2] = if g.a == g.b { &[g.a] } else { &[g.a, g.b] };
+                for &e in ends {
+                    let id = nodes.len() as u32;
+                    nodes.push(Vec3::new(e.x, height(g.rect, e), e.y));
+                    node_pieces.push([g.rect, sp]);
+                    piece_nodes[g.rect as usize].push(id);
+                    piece_nodes[sp as usize].push(id);
+                }
+            }
+        }
+        NavGraph {
+            cell,
+            rects: rects.rects.clone(),
+            strips,
+            nodes,
+            node_pieces,
+            piece_nodes,
+            span_rect: rects.span_rect.clone(),
+        }
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Local 3D point of `p` (x, z) on rectangle `r`, clamped into its box of cell centres.
+    fn on_rect(&self, r: u32, p: Vec2) -> Vec3 {
+        let rc = &self.rects[r as usize];
+        let c = self.cell;
+        let x =
+            p.x.clamp((rc.x0 as f32 + 0.5) * c, (rc.x1 as f32 - 0.5) * c);
+        let z =
+            p.y.clamp((rc.z0 as f32 + 0.5) * c, (rc.z1 as f32 - 0.5) * c);
+        Vec3::new(x, rc.height_at(x / c, z / c), z)
+    }
+
+    /// Shortest path between two world points for the surface this graph was built on.
+    pub fn find_path(
+        &self,
+        vox: &Voxels,
+        surf: &DrivingSurface,
+        from: DVec3,
+        to: DVec3,
+    ) -> PathResult {
+        let snap = |w: DVec3, what: &str| -> Result<(u32, Vec3), String> {
+            let l = vox.to_local(w);
+            match snap_point(vox, l, |s| surf.reached[s]) {
+                Ok(s) => {
+                    let r = self.span_rect[s as usize];
+                    Ok((r, self.on_rect(r, Vec2::new(l.x, l.z))))
+                }
+                Err(_) => Err(format!(
+                    "the {what} {:.2},{:.2},{:.2} is not on the '{}' driving surface",
+                    w.x, w.y, w.z, surf.class.name
+                )),
+            }
+        };
+        let (rs, ps) = match snap(from, "start") {
+            Ok(v) => v,
+            Err(e) => return PathResult::not_found(e),
+        };
+        let (rg, pg) = match snap(to, "goal") {
+            Ok(v) => v,
+            Err(e) => return PathResult::not_found(e),
+        };
+        let pieces = match self.corridor(rs, ps, rg, pg) {
+            Some(p) => p,
+            None => {
+                return PathResult::not_found(format!(
+                    "the goal is not reachable from the start for '{}'",
+                    surf.class.name
+                ));
+            }
+        };
+        let local = self.straighten(&pieces, ps, pg);
+        let points: Vec<DVec3> = local.iter().map(|&p| vox.to_world(p)).collect();
+        let length_m = points.windows(2).map(|w| w[0].distance(w[1])).sum();
+        PathResult {
+            found: true,
+            points,
+            length_m,
+            reason: None,
+        }
+    }
+
+    /// A* over gate end points; returns the sequence of pieces the best path runs through.
+    fn corridor(&self, rs: u32, ps: Vec3, rg: u32, pg: Vec3) -> Option<Vec<u32>> {
+        if rs == rg {
+            return Some(vec![rs]);
+        }
+        let n = self.nodes.len();
+        let goal = n as u32;
+        let mut g = vec![f32::INFINITY; n + 1];
+        // Parent node and the piece the edge into this node runs through.
+        let mut parent = vec![(NONE, NONE); n + 1];
+        let mut closed = vec![false; n + 1];
+        let mut heap = BinaryHeap::new();
+        let h = |p: Vec3| p.distance(pg);
+        for &m in &self.piece_nodes[rs as usize] {
+            let c = ps.distance(self.nodes[m as usize]);
+            if c < g[m as usize] {
+                g[m as usize] = c;
+                parent[m as usize] = (NONE, rs);
+                heap.push(Open(c + h(self.nodes[m as usize]), m));
+            }
+        }
+        while let Some(Open(_, u)) = heap.pop() {
+            if u == goal {
+                break;
+            }
+            if closed[u as usize] {
+                continue;
+            }
+            closed[u as usize] = true;
+            let pu = self.nodes[u as usize];
+            let gu = g[u as usize];
+            for piece in self.node_pieces[u as usize] {
+                if piece == parent[u as usize].1 && parent[u as usize].0 != NONE {
+                    // Going on inside the piece we came through is never shorter.
+                    continue;
+                }
+                if piece == rg {
+                    let c = gu + pu.distance(pg);
+                    if c < g[n] {
+                        g[n] = c;
+                        parent[n] = (u, piece);
+                        heap.push(Open(c, goal));
+                    }
+                }
+                for &m in &self.piece_nodes[piece as usize] {
+                    if m == u || closed[m as usize] {
+                        continue;
+                    }
+                    let pm = self.nodes[m as usize];
+                    let c = gu + pu.distance(pm);
+                    if c < g[m as usize] {
+                        g[m as usize] = c;
+                        parent[m as usize] = (u, piece);
+                        heap.push(Open(c + h(pm), m));
+                    }
+                }
+            }
+        }
+        if !g[n].is_finite() {
+            return None;
+        }
+        let mut seq = Vec::new();
+        let mut cur = goal;
+        while cur != NONE {
+            let (p, piece) = parent[cur as usize];
+            seq.push(piece);
+            cur = p;
+        }
+        seq.reverse();
+        seq.dedup();
+        // Drop excursions that come straight back (X, Y, X -> X).
+        let mut out: Vec<u32> = Vec::with_capacity(seq.len());
+        for p in seq {
+            if out.len() >= 2 && out[out.len() - 2] == p {
+                out.pop();
+            } else if out.last() != Some(&p) {
+                out.push(p);
+            }
+        }
+        Some(out)
+    }
+
+    /// Funnel through the gates between consecutive pieces, then lifts the result onto the
+    /// surface with a point at every gate crossing.
+    fn straighten(&self, pieces: &[u32], ps: Vec3, pg: Vec3) -> Vec<Vec3> {
+        let nr = self.rects.len() as u32;
+        // Gates with (left, right) as seen along the direction of travel.
+        let mut gates: Vec<(Vec2, Vec2, Gate)> = Vec::new();
+        for w in pieces.windows(2) {
+            let (from, to) = (w[0], w[1]);
+            let (strip, forward, entering) = if to >= nr {
+                let st = &self.strips[(to - nr) as usize];
+                (st, st.a == from, true)
+            } else {
+                let st = &self.strips[(from - nr) as usize];
+                (st, st.b == to, false)
+            };
+            let gate = match (forward, entering) {
+                (true, true) | (false, false) => strip.gate_a,
+                (true, false) | (false, true) => strip.gate_b,
+            };
+            let dir = if forward { strip.dir } else { -strip.dir };
+            let (l, r) = oriented(&gate, dir);
+            gates.push((l, r, gate));
+        }
+        let s2 = Vec2::new(ps.x, ps.z);
+        let g2 = Vec2::new(pg.x, pg.z);
+        let bends = funnel(s2, g2, &gates);
+        // Heights: every gate crossing, in order, on its rectangle's plane.
+        let mut out = vec![ps];
+        let mut seg = 0usize;
+        for (_, _, gate) in &gates {
+            // Find the crossing of the bend polyline with this gate, moving forward only.
+            while seg + 1 < bends.len() {
+                if let Some(p) = segment_cross(bends[seg], bends[seg + 1], gate.a, gate.b) {
+                    let y =
+                        self.rects[gate.rect as usize].height_at(p.x / self.cell, p.y / self.cell);
+                    out.push(Vec3::new(p.x, y, p.y));
+                    break;
+                }
+                seg += 1;
+            }
+        }
+        out.push(pg);
+        simplify(out)
+    }
+}
+
+/// A gate's (left, right) end points as seen when crossing it along `dir`.
+fn oriented(g: &Gate, dir: Vec2) -> (Vec2, Vec2) {
+    let mid = (g.a + g.b) * 0.5;
+    if cross(dir, g.a - mid) > 0.0 {
+        (g.a, g.b)
+    } else {
+        (g.b, g.a)
+    }
+}
+
+/// Min-heap entry.
+#[derive(PartialEq)]
+struct Open(f32, u32);
+
+impl Eq for Open {}
+
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Open {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other.0.total_cmp(&self.0).then(other.1.cmp(&self.1))
+    }
+}
+
+/// Where segment p-q meets gate a-b (inclusive, with a little slack), if it does.
+fn segment_cross(p: Vec2, q: Vec2, a: Vec2, b: Vec2) -> Option<Vec2> {
+    let eps = 1e-4;
+    let d = q - p;
+    let e = b - a;
+    let den = cross(d, e);
+    if den.abs() < 1e-12 {
+        // Parallel (or a point gate): accept when the gate touches the segment.
+        for c in [a, b] {
+            let t = if d.length_squared() > 0.0 {
+                ((c - p).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            if (p + d * t).distance(c) < eps * 10.0 {
+                return Some(p + d * t);
+            }
+        }
+        return None;
+    }
+    let t = cross(a - p, e) / den;
+    let u = cross(a - p, d) / den;
+    if t >= -eps && t <= 1.0 + eps && u >= -eps && u <= 1.0 + eps {
+        Some(p + d * t.clamp(0.0, 1.0))
+    } else {
+        None
+    }
+}
+
+/// Drops points that lie on the straight 3D line between their neighbours.
+fn simplify(pts: Vec<Vec3>) -> Vec<Vec3> {
+    let mut out: Vec<Vec3> = Vec::with_capacity(pts.len());
+    for p in pts {
+        if let Some(&last) = out.last()
+            && last.distance(p) < 1e-5
+        {
+            continue;
+        }
+        if out.len() >= 2 {
+            let a = out[out.len() - 2];
+            let b = out[out.len() - 1];
+            let ab = b - a;
+            let ap = p - a;
+            if ab.cross(ap).length() <= 1e-5 * ap.length().max(1e-6) && ab.dot(ap) > 0.0 {
+                out.pop();
+            }
+        }
+        out.push(p);
+    }
+    out
+}
+
+/// Simple stupid funnel (Mononen) over gates given as (left, right) points in x, z.
+fn funnel(start: Vec2, goal: Vec2, gates: &[(Vec2, Vec2, Gate)]) -> Vec<Vec2> {
+    let mut portals: Vec<(Vec2, Vec2)> = Vec::with_capacity(gates.len() + 2);
+    portals.push((start, start));
+    portals.extend(gates.iter().map(|g| (g.0, g.1)));
+    portals.push((goal, goal));
+    // Signed area: > 0 when c lies to the right of a->b in this convention.
+    let tri = |a: Vec2, b: Vec2, c: Vec2| {
+        let u = b - a;
+        let v = c - a;
+        v.x * u.y - u.x * v.y
+    };
+    let same = |a: Vec2, b: Vec2| a.distance_squared(b) < 1e-12;
+    let mut path = vec![start];
+    let (mut apex, mut left, mut right) = (start, portals[0].0, portals[0].1);
+    let (mut left_i, mut right_i) = (0usize, 0usize);
+    let mut i = 1;
+    while i < portals.len() {
+        let (l, r) = portals[i];
+        if tri(apex, right, r) <= 0.0 {
+            if same(apex, right) || tri(apex, left, r) > 0.0 {
+                right = r;
+                right_i = i;
+            } else {
+                path.push(left);
+                apex = left;
+                right = apex;
+                right_i = left_i;
+                i = left_i + 1;
+                continue;
+            }
+        }
+        if tri(apex, left, l) >= 0.0 {
+            if same(apex, left) || tri(apex, right, l) < 0.0 {
+                left = l;
+                left_i = i;
+            } else {
+                path.push(right);
+                apex = right;
+                left = apex;
+                left_i = right_i;
+                i = right_i + 1;
+                continue;
+            }
+        }
+        i += 1;
+    }
+    if !same(*path.last().unwrap(), goal) {
+        path.push(goal);
+    }
+    path
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gate(a: Vec2, b: Vec2) -> Gate {
+        Gate { a, b, rect: 0 }
+    }
+
+    #[test]
+    fn funnel_bends_at_the_inner_corner_either_way_round() {
+        // Corridor east along z in 0..1, then north along x in 9..10: an L turning left
+        // or right depending on the sign of z.
+        for sign in [1.0f32, -1.0] {
+            let v = |x: f32, z: f32| Vec2::new(x, z * sign);
+            let g1 = gate(v(9.0, 0.0), v(9.0, 1.0));
+            let g2 = gate(v(9.0, 1.0), v(10.0, 1.0));
+            let mut gates = Vec::new();
+            for (g, dir) in [(g1, Vec2::X), (g2, Vec2::new(0.0, sign))] {
+                let (l, r) = oriented(&g, dir);
+                gates.push((l, r, g));
+            }
+            let path = funnel(v(0.5, 0.5), v(9.5, 9.0), &gates);
+            assert_eq!(path.len(), 3, "{path:?}");
+            assert!(path[1].distance(v(9.0, 1.0)) < 1e-5, "{path:?}");
+        }
+    }
+
+    #[test]
+    fn funnel_goes_straight_when_it_can() {
+        let g = gate(Vec2::new(5.0, -1.0), Vec2::new(5.0, 1.0));
+        let (l, r) = oriented(&g, Vec2::X);
+        let path = funnel(Vec2::ZERO, Vec2::new(10.0, 0.5), &[(l, r, g)]);
+        assert_eq!(path.len(), 2);
+    }
+}
