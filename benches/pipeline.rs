@@ -2,6 +2,8 @@
 //! demo factory at its benchmark size. Run: `cargo bench --bench pipeline`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use driveway::factory::{BENCHMARK_DETAIL, FactoryParams, factory, landmarks};
+use driveway::path::NavGraph;
 use driveway::pipeline::plan_class;
 use driveway::rects::framed_rects;
 use driveway::scene::Scene;
@@ -69,5 +71,57 @@ fn recast_meshes(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, recast_meshes);
+/// The demo factory at the paper's benchmark size (648,140 triangles), forklift class.
+fn factory_benchmark(c: &mut Criterion) {
+    let params = FactoryParams {
+        detail: BENCHMARK_DETAIL,
+        truck_docked: true,
+    };
+    let scene = factory(&params).build();
+    let lm = landmarks(&params);
+    let forklift = Preset::Forklift.class();
+    bench_scene(
+        c,
+        "factory_648k",
+        &scene,
+        &forklift,
+        lm.floor3_forklift_start,
+    );
+    // Path queries between random pairs of surface cells (across floors).
+    let (_, hi) = scene.local_bounds();
+    let grid = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+    let vox = voxelize(&scene, &grid, false);
+    let plan = plan_class(&vox, &forklift, lm.floor3_forklift_start).unwrap();
+    let graph = NavGraph::build(&vox, &plan.rects);
+    let cells: Vec<usize> = (0..vox.spans.len())
+        .filter(|&s| plan.surface.reached[s])
+        .collect();
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        cells[(seed % cells.len() as u64) as usize]
+    };
+    let pairs: Vec<(DVec3, DVec3)> = (0..256)
+        .map(|_| {
+            let a = vox.to_world(vox.span_point(next()));
+            let b = vox.to_world(vox.span_point(next()));
+            (a, b)
+        })
+        .collect();
+    let mut g = c.benchmark_group("factory_648k_paths");
+    g.sample_size(50);
+    let mut i = 0;
+    g.bench_function("random_pair_query", |b| {
+        b.iter(|| {
+            let (a, z) = pairs[i % pairs.len()];
+            i += 1;
+            black_box(graph.find_path(&vox, &plan.surface, a, z))
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, recast_meshes, factory_benchmark);
 criterion_main!(benches);

@@ -14,6 +14,9 @@ use glam::{DVec3, Vec2, Vec3};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
+/// Longest stretch of a gate without a search node (m).
+const GATE_SPACING: f32 = 0.3;
+
 /// A gate: the segment shared by two consecutive pieces, in local metres (x, z).
 #[derive(Debug, Clone, Copy)]
 struct Gate {
@@ -128,8 +131,18 @@ impl NavGraph {
         for (i, st) in strips.iter().enumerate() {
             let sp = (nr + i) as u32;
             for g in [st.gate_a, st.gate_b] {
-                let ends: &[Vec2] = if g.a == g.b { &[g.a] } else { &[g.a, g.b] };
-                for &e in ends {
+                // End points, plus points along long gates so the wave's straight-line
+                // costs stay close to the true ones and it picks the right corridor.
+                let len = g.a.distance(g.b);
+                let parts = (len / GATE_SPACING).ceil().max(1.0) as usize;
+                let ends: Vec<Vec2> = if len < 1e-6 {
+                    vec![g.a]
+                } else {
+                    (0..=parts)
+                        .map(|k| g.a.lerp(g.b, k as f32 / parts as f32))
+                        .collect()
+                };
+                for e in ends {
                     let id = nodes.len() as u32;
                     nodes.push(Vec3::new(e.x, height(g.rect, e), e.y));
                     node_pieces.push([g.rect, sp]);
@@ -202,7 +215,8 @@ impl NavGraph {
                 ));
             }
         };
-        let local = self.straighten(&pieces, ps, pg);
+        let funnelled = self.straighten(&pieces, ps, pg);
+        let local = self.pull_string(vox, surf, &funnelled).unwrap_or(funnelled);
         let points: Vec<DVec3> = local.iter().map(|&p| vox.to_world(p)).collect();
         let length_m = points.windows(2).map(|w| w[0].distance(w[1])).sum();
         PathResult {
@@ -348,6 +362,180 @@ fn oriented(g: &Gate, dir: Vec2) -> (Vec2, Vec2) {
         (g.a, g.b)
     } else {
         (g.b, g.a)
+    }
+}
+
+/// Cell-centre grid coordinates of a local point: centres sit on integers.
+fn centre_coords(cell: f32, p: Vec2) -> Vec2 {
+    p / cell - Vec2::splat(0.5)
+}
+
+impl NavGraph {
+    /// Span of the surface at the cell containing local `p` on the layer closest to `y`.
+    fn span_at(&self, vox: &Voxels, surf: &DrivingSurface, p: Vec3) -> Option<u32> {
+        let (x, z) = vox.cell_of(p.x, p.z)?;
+        vox.column_spans(vox.column_index(x, z))
+            .filter(|&s| surf.reached[s])
+            .min_by(|&a, &b| {
+                (vox.spans[a].height - p.y)
+                    .abs()
+                    .total_cmp(&(vox.spans[b].height - p.y).abs())
+            })
+            .map(|s| s as u32)
+    }
+
+    /// Walks the straight segment a-b over the unit squares between surface cell centres;
+    /// every square it touches must have its four corners on the surface and linked, so the
+    /// segment keeps the clearance everywhere. Returns the segment lifted onto the surface
+    /// (a point wherever the height profile may bend) without `a`, or `None` when blocked.
+    fn line_of_sight(
+        &self,
+        vox: &Voxels,
+        surf: &DrivingSurface,
+        a: Vec3,
+        b: Vec3,
+    ) -> Option<Vec<Vec3>> {
+        let links = &surf.links;
+        let ua = centre_coords(self.cell, Vec2::new(a.x, a.z));
+        let ub = centre_coords(self.cell, Vec2::new(b.x, b.z));
+        let d = ub - ua;
+        let len = d.length();
+        if len < 1e-6 {
+            return Some(vec![b]);
+        }
+        let start = self.span_at(vox, surf, a)?;
+        let (sx, sz) = vox.span_cell(start as usize);
+        let eps = 1e-3;
+        let a1 = ua + d / len * eps;
+        let (mut i, mut j) = (a1.x.floor() as i64, a1.y.floor() as i64);
+        // Span at corner (i, j) of the first square, from the start cell.
+        let mut s00 = start;
+        if (sx as i64) > i {
+            s00 = links[s00 as usize][0];
+        }
+        if s00 != NONE && (sz as i64) > j {
+            s00 = links[s00 as usize][3];
+        }
+        if s00 == NONE || (sx as i64 - i).abs() > 1 || (sz as i64 - j).abs() > 1 {
+            return None;
+        }
+        let corners = |s00: u32| -> Option<[u32; 4]> {
+            let s10 = links[s00 as usize][2];
+            let s01 = links[s00 as usize][1];
+            if s10 == NONE || s01 == NONE {
+                return None;
+            }
+            let s11 = links[s10 as usize][1];
+            if s11 == NONE || links[s01 as usize][2] != s11 {
+                return None;
+            }
+            Some([s00, s10, s01, s11])
+        };
+        let height = |c: [u32; 4], u: Vec2, i: i64, j: i64| {
+            let fx = (u.x - i as f32).clamp(0.0, 1.0);
+            let fz = (u.y - j as f32).clamp(0.0, 1.0);
+            let h = |s: u32| vox.spans[s as usize].height;
+            let lo = h(c[0]) + (h(c[1]) - h(c[0])) * fx;
+            let hi = h(c[2]) + (h(c[3]) - h(c[2])) * fx;
+            lo + (hi - lo) * fz
+        };
+        let to_local =
+            |u: Vec2, y: f32| Vec3::new((u.x + 0.5) * self.cell, y, (u.y + 0.5) * self.cell);
+        let rect_of = |c: [u32; 4]| c.map(|s| self.span_rect[s as usize]);
+        let step_x: i64 = if d.x > 0.0 { 1 } else { -1 };
+        let step_z: i64 = if d.y > 0.0 { 1 } else { -1 };
+        // Parameter (0..1) of the next crossing of a vertical / horizontal grid line.
+        let next_t = |from: f32, dir: f32, cell: i64, step: i64| -> f32 {
+            if dir.abs() < 1e-9 {
+                f32::INFINITY
+            } else {
+                let bound = if step > 0 { cell + 1 } else { cell } as f32;
+                (bound - from) / dir
+            }
+        };
+        let mut t_x = next_t(ua.x, d.x, i, step_x);
+        let mut t_z = next_t(ua.y, d.y, j, step_z);
+        let dt_x = if d.x.abs() < 1e-9 {
+            f32::INFINITY
+        } else {
+            1.0 / d.x.abs()
+        };
+        let dt_z = if d.y.abs() < 1e-9 {
+            f32::INFINITY
+        } else {
+            1.0 / d.y.abs()
+        };
+        let mut c = corners(s00)?;
+        let mut sig = rect_of(c);
+        let mut out = Vec::new();
+        loop {
+            let t = t_x.min(t_z);
+            if t >= 1.0 - eps / len {
+                break;
+            }
+            let along_x = t_x <= t_z;
+            // Leaving a square exactly along a grid line needs the squares on both sides
+            // only when the segment is not running along that line.
+            if along_x {
+                i += step_x;
+                t_x += dt_x;
+                s00 = links[c[0] as usize][if step_x > 0 { 2 } else { 0 }];
+            } else {
+                j += step_z;
+                t_z += dt_z;
+                s00 = links[c[0] as usize][if step_z > 0 { 1 } else { 3 }];
+            }
+            if s00 == NONE {
+                return None;
+            }
+            c = corners(s00)?;
+            let new_sig = rect_of(c);
+            let mixed = new_sig.iter().any(|&r| r != new_sig[0]);
+            if new_sig != sig || mixed {
+                let u = ua + d * t;
+                out.push(to_local(u, height(c, u, i, j)));
+                sig = new_sig;
+            }
+        }
+        // The walk must end on b's own layer, not on a floor above or below it.
+        if (height(c, ub, i, j) - b.y).abs() > 0.05 {
+            return None;
+        }
+        out.push(b);
+        Some(out)
+    }
+
+    /// Greedy string pulling by line of sight over the funnel's bends: removes the detours
+    /// a corridor through many small rectangles (terrain, clutter) can leave.
+    fn pull_string(&self, vox: &Voxels, surf: &DrivingSurface, path: &[Vec3]) -> Option<Vec<Vec3>> {
+        if path.len() <= 2 {
+            return None;
+        }
+        let mut out = vec![path[0]];
+        let mut i = 0;
+        while i + 1 < path.len() {
+            let mut next = None;
+            for j in (i + 1..path.len()).rev() {
+                if j == i + 1 {
+                    break;
+                }
+                if let Some(pts) = self.line_of_sight(vox, surf, path[i], path[j]) {
+                    next = Some((j, pts));
+                    break;
+                }
+            }
+            match next {
+                Some((j, pts)) => {
+                    out.extend(pts);
+                    i = j;
+                }
+                None => {
+                    out.push(path[i + 1]);
+                    i += 1;
+                }
+            }
+        }
+        Some(simplify(out))
     }
 }
 

@@ -23,8 +23,17 @@ pub fn surface(
     c: &VehicleClass,
     seed: DVec3,
 ) -> (Voxels, Result<ClassPlan, SeedError>) {
+    surface_at(b, c, seed, 0.1)
+}
+
+pub fn surface_at(
+    b: &SceneBuilder,
+    c: &VehicleClass,
+    seed: DVec3,
+    cell: f32,
+) -> (Voxels, Result<ClassPlan, SeedError>) {
     let scene = b.build();
-    let vox = voxels(&scene, 0.1, c.up == driveway::vehicle::Up::NegY);
+    let vox = voxels(&scene, cell, c.up == driveway::vehicle::Up::NegY);
     let p = plan_class(&vox, c, seed);
     (vox, p)
 }

@@ -113,3 +113,74 @@ fn undulating_five_km_out_keeps_its_precision() {
     }
     assert!(p.surface.area_m2(&vox) > 5000.0);
 }
+
+/// Detour's paths for the same points and settings (../shared/peers): ours is never more
+/// than 1% longer (in x, z; Detour's points float 0.1 m above the floor), and where Detour
+/// finds none, neither do we.
+#[test]
+fn paths_are_no_longer_than_detours() {
+    let peers = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/peers/recast_detour_queries.json");
+    let Ok(text) = std::fs::read_to_string(&peers) else {
+        eprintln!("skipping: {} not found", peers.display());
+        return;
+    };
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for mesh in ["nav_test", "dungeon"] {
+        let Some(path) = shared_mesh(&format!("{mesh}.obj")) else {
+            return;
+        };
+        let fine = &v["meshes"][mesh]["fine"];
+        let scene = Scene::load(&path).unwrap();
+        let (_, hi) = scene.local_bounds();
+        let params = driveway::voxel::VoxelParams::resolve(
+            driveway::voxel::Resolution::Cell(0.1),
+            Some(0.1),
+            hi,
+        )
+        .unwrap();
+        let vox = driveway::voxel::voxelize(&scene, &params, false);
+        let c = recast_agent();
+        for q in fine["queries"].as_array().unwrap() {
+            let p3 = |a: &serde_json::Value| {
+                let a = a.as_array().unwrap();
+                d(
+                    a[0].as_f64().unwrap(),
+                    a[1].as_f64().unwrap(),
+                    a[2].as_f64().unwrap(),
+                )
+            };
+            // The points as Detour snapped them (its path ends, 0.1 m above the floor); a
+            // query Detour could not complete keeps its requested goal.
+            let pts = q["points"].as_array().unwrap();
+            let down = d(0.0, -0.1, 0.0);
+            let from = p3(&pts[0]) + down;
+            let to = if q["found"].as_bool().unwrap() {
+                p3(pts.last().unwrap()) + down
+            } else {
+                p3(&q["end"])
+            };
+            let plan = plan_class(&vox, &c, from).unwrap();
+            let r = crate::paths::query(&vox, &plan, from, to);
+            let detour = q["length_xz"].as_f64().unwrap();
+            if q["found"].as_bool().unwrap() {
+                assert!(r.found, "{mesh} {from} -> {to}: {:?}", r.reason);
+                let ours: f64 = r
+                    .points
+                    .windows(2)
+                    .map(|w| glam::DVec2::new(w[1].x - w[0].x, w[1].z - w[0].z).length())
+                    .sum();
+                eprintln!("{mesh}: ours {ours:.3} m, Detour {detour:.3} m");
+                assert!(
+                    ours <= detour * 1.01,
+                    "{mesh} {from} -> {to}: {ours:.3} vs Detour {detour:.3}"
+                );
+            } else {
+                assert!(
+                    !r.found,
+                    "{mesh} {from} -> {to}: Detour finds no path, we do"
+                );
+            }
+        }
+    }
+}
