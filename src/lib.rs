@@ -6,6 +6,7 @@
 
 pub mod cli;
 pub mod demo;
+pub mod ecs;
 pub mod error;
 pub mod factory;
 pub mod geom;

@@ -11,8 +11,12 @@ use std::collections::HashMap;
 use std::io::{BufRead, Read};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 pub type Triangle = [Vec3; 3];
+
+/// Meshes loaded once per file, shared between replans.
+pub type MeshCache = HashMap<PathBuf, Arc<ObjMesh>>;
 
 /// What an object is in the factory; everything but `Static` may be moved by the planner.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -505,18 +509,39 @@ impl Layout {
             .unwrap_or_else(|| PathBuf::from("."))
     }
 
-    /// Loads every referenced mesh once and places its objects.
-    pub fn to_scene(&self) -> Result<Scene> {
+    /// Loads every referenced mesh not yet in `cache`.
+    pub fn load_meshes(&self, cache: &mut MeshCache) -> Result<()> {
         let dir = self.base_dir();
-        let mut meshes: HashMap<PathBuf, ObjMesh> = HashMap::new();
-        let mut objects = Vec::new();
         for o in &self.objects {
             let mesh_path = dir.join(&o.mesh);
-            if !meshes.contains_key(&mesh_path) {
-                let m = ObjMesh::load(&mesh_path)?;
-                meshes.insert(mesh_path.clone(), m);
+            if let std::collections::hash_map::Entry::Vacant(slot) = cache.entry(mesh_path) {
+                let m = ObjMesh::load(slot.key())?;
+                slot.insert(Arc::new(m));
             }
-            let mesh = &meshes[&mesh_path];
+        }
+        Ok(())
+    }
+
+    /// Loads every referenced mesh once and places its objects.
+    pub fn to_scene(&self) -> Result<Scene> {
+        let mut cache = MeshCache::new();
+        self.load_meshes(&mut cache)?;
+        self.to_scene_from(&cache)
+    }
+
+    /// Places the objects from already loaded meshes (see [`Layout::load_meshes`]).
+    pub fn to_scene_from(&self, cache: &MeshCache) -> Result<Scene> {
+        let dir = self.base_dir();
+        let mut objects = Vec::with_capacity(self.objects.len());
+        for o in &self.objects {
+            let mesh_path = dir.join(&o.mesh);
+            let mesh = cache.get(&mesh_path).ok_or_else(|| {
+                InputError::file(
+                    &mesh_path,
+                    None,
+                    format!("mesh of '{}' is not loaded", o.name),
+                )
+            })?;
             let (s, c) = o.rotation_y_deg.to_radians().sin_cos();
             let pos = DVec3::from(o.position);
             // Rotation about +Y by the given angle (counter-clockwise seen from above).

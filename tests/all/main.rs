@@ -2,6 +2,7 @@
 
 mod check;
 mod common;
+mod ecs;
 mod factory;
 mod input;
 mod meshes;

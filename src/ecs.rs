@@ -1,0 +1,502 @@
+//! The ECS layer: a thin Bevy plugin holding the layout being edited and the planning core's
+//! latest results. Edits arrive as messages; replanning runs on a snapshot in an
+//! `AsyncComputeTaskPool` task and a result for an outdated snapshot is dropped. Runs under
+//! `MinimalPlugins` (no window, no rendering).
+
+use crate::path::{NavGraph, PathResult};
+use crate::pipeline::{ClassRequest, Planned, ms, plan};
+use crate::scene::{Layout, LayoutObject, MeshCache};
+use crate::vehicle::VehicleClass;
+use crate::voxel::{Resolution, VoxelParams};
+use bevy::prelude::*;
+use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
+use glam::DVec3;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The layout being edited, with its undo history.
+#[derive(Resource, Debug, Clone)]
+pub struct Document {
+    pub layout: Layout,
+    pub meshes: Arc<MeshCache>,
+    pub undo: Vec<Layout>,
+    pub redo: Vec<Layout>,
+    /// Changed since the last save.
+    pub modified: bool,
+}
+
+impl Document {
+    pub fn new(layout: Layout) -> crate::error::Result<Document> {
+        let mut meshes = MeshCache::new();
+        layout.load_meshes(&mut meshes)?;
+        Ok(Document {
+            layout,
+            meshes: Arc::new(meshes),
+            undo: Vec::new(),
+            redo: Vec::new(),
+            modified: false,
+        })
+    }
+
+    pub fn object(&self, name: &str) -> Option<&LayoutObject> {
+        self.layout.objects.iter().find(|o| o.name == name)
+    }
+}
+
+/// Every change a user (or a test) can make; a drag sends `Move` as it goes.
+#[derive(Message, Debug, Clone, PartialEq)]
+pub enum Edit {
+    Move {
+        object: String,
+        position: [f64; 3],
+        rotation_y_deg: f64,
+    },
+    Delete {
+        object: String,
+    },
+    Duplicate {
+        object: String,
+        new_name: String,
+        offset: [f64; 3],
+    },
+    /// Replace one vehicle's definition (parameters, home).
+    SetVehicle(crate::scene::LayoutVehicle),
+    SetResolution(Resolution),
+    Undo,
+    Redo,
+}
+
+/// How replanning runs.
+#[derive(Resource, Debug, Clone)]
+pub struct PlanConfig {
+    pub resolution: Resolution,
+    /// Wait this long after the last edit before replanning (drags send many edits).
+    pub debounce: Duration,
+}
+
+impl Default for PlanConfig {
+    fn default() -> Self {
+        PlanConfig {
+            resolution: Resolution::Cell(0.1),
+            debounce: Duration::from_millis(120),
+        }
+    }
+}
+
+/// Per-stage wall time of one replan (ms).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StageTimings {
+    pub scene: f64,
+    pub voxelize: f64,
+    pub surfaces: f64,
+    pub total: f64,
+}
+
+/// The planning core's answer for one snapshot of the layout.
+#[derive(Debug)]
+pub struct PlanOutput {
+    pub generation: u64,
+    pub planned: Option<Planned>,
+    /// Search graph per class (same order as `planned.classes`), where a surface exists.
+    pub graphs: Vec<Option<NavGraph>>,
+    pub triangles: usize,
+    pub timings: StageTimings,
+    pub error: Option<String>,
+}
+
+impl PlanOutput {
+    /// The class result, voxels and graph of the vehicle called `name`.
+    pub fn vehicle(
+        &self,
+        name: &str,
+    ) -> Option<(
+        &crate::pipeline::ClassPlan,
+        &crate::voxel::Voxels,
+        &NavGraph,
+    )> {
+        let planned = self.planned.as_ref()?;
+        let i = planned
+            .classes
+            .iter()
+            .position(|c| c.request.class.name == name)?;
+        let c = &planned.classes[i];
+        let plan = c.plan.as_ref().ok()?;
+        Some((
+            plan,
+            planned.voxels_for(&c.request.class),
+            self.graphs[i].as_ref()?,
+        ))
+    }
+}
+
+/// What the editor shows: the latest result and the state of the background task.
+#[derive(Resource, Default)]
+pub struct Planning {
+    /// Bumped by every edit.
+    pub generation: u64,
+    pub result: Option<Arc<PlanOutput>>,
+    task: Option<(u64, Instant, Task<PlanOutput>)>,
+    last_edit: Option<Instant>,
+    /// When the oldest edit not yet on screen was made.
+    pending_since: Option<Instant>,
+    /// Edit-to-result time of the last swapped-in result (ms).
+    pub last_latency_ms: Option<f64>,
+    /// Results dropped because a newer edit came in meanwhile.
+    pub stale_dropped: u64,
+}
+
+impl Planning {
+    pub fn busy(&self) -> bool {
+        self.task.is_some()
+            || self
+                .result
+                .as_ref()
+                .is_none_or(|r| r.generation != self.generation)
+    }
+}
+
+/// A route the user asked for: recomputed whenever a new surface arrives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RouteRequest {
+    pub vehicle: String,
+    pub from: DVec3,
+    pub to: DVec3,
+}
+
+#[derive(Resource, Default, Debug)]
+pub struct Routes {
+    pub requests: Vec<RouteRequest>,
+    pub results: Vec<PathResult>,
+    /// Generation and requests the results belong to.
+    pub generation: Option<u64>,
+    computed_for: Vec<RouteRequest>,
+}
+
+/// The vehicles to plan for: every layout vehicle with a home.
+pub fn class_requests(layout: &Layout) -> Vec<ClassRequest> {
+    layout
+        .vehicles
+        .iter()
+        .filter_map(|v| {
+            Some(ClassRequest {
+                class: v.vehicle_class(),
+                seed: DVec3::from(v.home?),
+            })
+        })
+        .collect()
+}
+
+/// The whole replan on a snapshot: scene, voxels, surfaces, rectangles, search graphs.
+pub fn replan(layout: &Layout, meshes: &MeshCache, res: Resolution, generation: u64) -> PlanOutput {
+    let t0 = Instant::now();
+    let fail = |e: String, triangles: usize| PlanOutput {
+        generation,
+        planned: None,
+        graphs: Vec::new(),
+        triangles,
+        timings: StageTimings::default(),
+        error: Some(e),
+    };
+    let scene = match layout.to_scene_from(meshes) {
+        Ok(s) => s,
+        Err(e) => return fail(e.to_string(), 0),
+    };
+    let scene_ms = ms(t0);
+    let (_, hi) = scene.local_bounds();
+    let params = match VoxelParams::resolve(res, None, hi) {
+        Ok(p) => p,
+        Err(e) => return fail(e.to_string(), scene.triangles.len()),
+    };
+    let planned = plan(&scene, &params, &class_requests(layout));
+    let t = Instant::now();
+    let graphs = planned
+        .classes
+        .iter()
+        .map(|c| {
+            c.plan
+                .as_ref()
+                .ok()
+                .map(|p| NavGraph::build(planned.voxels_for(&c.request.class), &p.rects))
+        })
+        .collect();
+    let surfaces = planned
+        .classes
+        .iter()
+        .filter_map(|c| c.plan.as_ref().ok())
+        .map(|p| p.surface_ms + p.rects_ms)
+        .fold(0.0, f64::max)
+        + ms(t);
+    PlanOutput {
+        generation,
+        timings: StageTimings {
+            scene: scene_ms,
+            voxelize: planned.voxelize_ms,
+            surfaces,
+            total: ms(t0),
+        },
+        planned: Some(planned),
+        graphs,
+        triangles: scene.triangles.len(),
+        error: None,
+    }
+}
+
+/// Holds the document and keeps its plan up to date in the background.
+pub struct PlanningPlugin {
+    pub layout: Layout,
+}
+
+impl Plugin for PlanningPlugin {
+    fn build(&self, app: &mut App) {
+        let doc = match Document::new(self.layout.clone()) {
+            Ok(d) => d,
+            Err(e) => {
+                error!("{e}");
+                Document {
+                    layout: self.layout.clone(),
+                    meshes: Arc::new(MeshCache::new()),
+                    undo: Vec::new(),
+                    redo: Vec::new(),
+                    modified: false,
+                }
+            }
+        };
+        app.insert_resource(doc)
+            .init_resource::<PlanConfig>()
+            .insert_resource(Planning {
+                generation: 1,
+                ..Default::default()
+            })
+            .init_resource::<Routes>()
+            .add_message::<Edit>()
+            .add_systems(
+                Update,
+                (apply_edits, start_replan, finish_replan, update_routes).chain(),
+            );
+    }
+}
+
+fn apply_edits(
+    mut edits: MessageReader<Edit>,
+    mut doc: ResMut<Document>,
+    mut planning: ResMut<Planning>,
+    mut config: ResMut<PlanConfig>,
+) {
+    for edit in edits.read() {
+        let before = doc.layout.clone();
+        let changed = match edit {
+            Edit::Undo => match doc.undo.pop() {
+                Some(prev) => {
+                    doc.redo.push(before);
+                    doc.layout = prev;
+                    true
+                }
+                None => false,
+            },
+            Edit::Redo => match doc.redo.pop() {
+                Some(next) => {
+                    doc.undo.push(before);
+                    doc.layout = next;
+                    true
+                }
+                None => false,
+            },
+            Edit::SetResolution(r) => {
+                config.resolution = *r;
+                true
+            }
+            other => {
+                let ok = apply(&mut doc.layout, other);
+                if ok {
+                    // A drag sends many moves of one object: they undo as one step.
+                    let merge = matches!(other, Edit::Move { object, .. }
+                        if doc.undo.last().is_some() && planning.last_edit.is_some_and(|t| t.elapsed() < Duration::from_millis(400))
+                        && last_moved(&doc, object));
+                    if !merge {
+                        doc.undo.push(before);
+                    }
+                    doc.redo.clear();
+                }
+                ok
+            }
+        };
+        if changed {
+            doc.modified = true;
+            planning.generation += 1;
+            let now = Instant::now();
+            planning.last_edit = Some(now);
+            planning.pending_since.get_or_insert(now);
+        }
+    }
+}
+
+/// Whether the previous undo step differs from the current layout only in `object`'s place.
+fn last_moved(doc: &Document, object: &str) -> bool {
+    let Some(prev) = doc.undo.last() else {
+        return false;
+    };
+    prev.objects.len() == doc.layout.objects.len()
+        && prev
+            .objects
+            .iter()
+            .zip(&doc.layout.objects)
+            .all(|(a, b)| a.name == b.name && (a == b || a.name == object))
+        && prev.vehicles == doc.layout.vehicles
+}
+
+/// Applies one layout edit; false when it names nothing that exists.
+pub fn apply(layout: &mut Layout, edit: &Edit) -> bool {
+    match edit {
+        Edit::Move {
+            object,
+            position,
+            rotation_y_deg,
+        } => match layout.objects.iter_mut().find(|o| &o.name == object) {
+            Some(o) if o.role.is_movable() => {
+                o.position = *position;
+                o.rotation_y_deg = rotation_y_deg.rem_euclid(360.0);
+                true
+            }
+            _ => false,
+        },
+        Edit::Delete { object } => {
+            let n = layout.objects.len();
+            layout
+                .objects
+                .retain(|o| &o.name != object || !o.role.is_movable());
+            layout.objects.len() != n
+        }
+        Edit::Duplicate {
+            object,
+            new_name,
+            offset,
+        } => {
+            let Some(o) = layout.objects.iter().find(|o| &o.name == object).cloned() else {
+                return false;
+            };
+            if layout.objects.iter().any(|o| &o.name == new_name) {
+                return false;
+            }
+            let mut copy = o;
+            copy.name = new_name.clone();
+            for (p, d) in copy.position.iter_mut().zip(offset) {
+                *p += d;
+            }
+            layout.objects.push(copy);
+            true
+        }
+        Edit::SetVehicle(v) => match layout.vehicles.iter_mut().find(|x| x.name == v.name) {
+            Some(x) => {
+                *x = v.clone();
+                true
+            }
+            None => false,
+        },
+        Edit::SetResolution(_) | Edit::Undo | Edit::Redo => false,
+    }
+}
+
+fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMut<Planning>) {
+    let up_to_date = planning
+        .result
+        .as_ref()
+        .is_some_and(|r| r.generation == planning.generation);
+    let running_latest = planning
+        .task
+        .as_ref()
+        .is_some_and(|t| t.0 == planning.generation);
+    if up_to_date || running_latest || planning.task.is_some() {
+        // One task at a time; a newer edit starts its own once this one is in.
+        return;
+    }
+    if planning
+        .last_edit
+        .is_some_and(|t| t.elapsed() < config.debounce)
+    {
+        return;
+    }
+    let generation = planning.generation;
+    let layout = doc.layout.clone();
+    let meshes = doc.meshes.clone();
+    let res = config.resolution;
+    let task =
+        AsyncComputeTaskPool::get().spawn(async move { replan(&layout, &meshes, res, generation) });
+    let since = planning.pending_since.unwrap_or_else(Instant::now);
+    planning.task = Some((generation, since, task));
+}
+
+fn finish_replan(mut planning: ResMut<Planning>) {
+    let Some((generation, since, task)) = planning.task.as_mut() else {
+        return;
+    };
+    let Some(out) = check_ready(task) else {
+        return;
+    };
+    let (generation, since) = (*generation, *since);
+    planning.task = None;
+    if generation != planning.generation {
+        // An edit came in while this ran: its layout is outdated.
+        planning.stale_dropped += 1;
+        return;
+    }
+    let latency = ms(since);
+    if let Some(e) = &out.error {
+        warn!("replanning failed: {e}");
+    } else {
+        info!(
+            "replanned generation {generation} in {:.0} ms ({:.0} ms after the edit)",
+            out.timings.total, latency
+        );
+    }
+    planning.last_latency_ms = Some(latency);
+    planning.pending_since = None;
+    planning.result = Some(Arc::new(out));
+}
+
+fn update_routes(planning: Res<Planning>, mut routes: ResMut<Routes>) {
+    let Some(result) = planning.result.as_ref() else {
+        return;
+    };
+    if routes.generation == Some(result.generation) && routes.computed_for == routes.requests {
+        return;
+    }
+    let results = routes
+        .requests
+        .iter()
+        .map(|r| match result.vehicle(&r.vehicle) {
+            Some((plan, vox, graph)) => graph.find_path(vox, &plan.surface, r.from, r.to),
+            None => PathResult {
+                found: false,
+                points: Vec::new(),
+                length_m: 0.0,
+                reason: Some(format!("no driving surface for '{}'", r.vehicle)),
+            },
+        })
+        .collect();
+    routes.results = results;
+    routes.generation = Some(result.generation);
+    routes.computed_for = routes.requests.clone();
+}
+
+/// Runs `app.update()` until the plan matches the latest edit (tests, screenshots).
+pub fn update_until_planned(app: &mut App, timeout: Duration) -> bool {
+    let t = Instant::now();
+    while t.elapsed() < timeout {
+        app.update();
+        let p = app.world().resource::<Planning>();
+        if !p.busy() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    false
+}
+
+/// The class of a layout vehicle by name.
+pub fn vehicle_class(doc: &Document, name: &str) -> Option<VehicleClass> {
+    doc.layout
+        .vehicles
+        .iter()
+        .find(|v| v.name == name)
+        .map(|v| v.vehicle_class())
+}
