@@ -22,7 +22,7 @@ use std::time::Instant;
     about = "Driving surfaces, framed rectangles and vehicle routes from a factory's 3D geometry",
     long_about = "Driveway works out where forklifts, AGVs, workers, packets and ceiling cranes \
                   can move in a factory layout, from the layout's own triangles.\n\
-                  Without a subcommand it plans the built-in demo factory and prints a summary."
+                  Without a subcommand it opens the layout editor on the built-in demo factory."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -38,10 +38,95 @@ enum Command {
     /// Shortest paths for a vehicle class between 3D points.
     #[command(allow_negative_numbers = true)]
     Path(PathArgs),
-    /// Summarise the built-in demo factory (what runs with no arguments).
+    /// Open the layout editor (with no arguments at all: on the demo factory).
+    Edit(EditArgs),
+    /// Plan the built-in demo factory and print a summary.
     Demo,
     /// Write the demo factory (OBJ meshes + factory.toml) to a folder.
     Factory(FactoryArgs),
+}
+
+#[derive(Args, Debug)]
+struct EditArgs {
+    /// Layout to open [default: the built-in demo factory].
+    layout: Option<PathBuf>,
+    /// Render, save a PNG screenshot here once the plan is on screen, and exit.
+    #[arg(long, value_name = "OUT.png")]
+    screenshot: Option<PathBuf>,
+    /// Frames to render after the plan arrives before the screenshot.
+    #[arg(long, default_value_t = 10)]
+    frames: u32,
+    /// Hide everything above this height (m), e.g. to show one floor.
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    cut: Option<f32>,
+    /// Camera eye and target: EX,EY,EZ,TX,TY,TZ (world metres).
+    #[arg(long, value_name = "EYE,TARGET", allow_hyphen_values = true)]
+    camera: Option<String>,
+    /// Routes to show: VEHICLE:X,Y,Z:X,Y,Z (repeatable).
+    #[arg(long, value_name = "VEHICLE:FROM:TO")]
+    route: Vec<String>,
+}
+
+/// The demo factory written to a per-user scratch folder (it is generated, not stored).
+fn demo_layout() -> Result<crate::scene::Layout> {
+    let dir = std::env::temp_dir().join(format!("driveway-demo-{}", std::process::id()));
+    crate::factory::write_assets(&dir, &crate::factory::FactoryParams::default())
+        .map_err(|e| InputError::arg("demo", format!("cannot write {}: {e}", dir.display())))?;
+    crate::scene::Layout::load(&dir.join("factory.toml"))
+}
+
+fn edit_cmd(a: &EditArgs) -> Result<()> {
+    let layout = match &a.layout {
+        Some(p) => crate::scene::Layout::load(p)?,
+        None => demo_layout()?,
+    };
+    // Check the meshes now so a bad file is an error message, not an empty window.
+    crate::ecs::Document::new(layout.clone())?;
+    let camera = match &a.camera {
+        None => None,
+        Some(s) => {
+            let v: Vec<f32> = s
+                .split(',')
+                .map(|x| x.trim().parse::<f32>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| InputError::arg("--camera", format!("'{s}' is not six numbers")))?;
+            if v.len() != 6 || !v.iter().all(|x| x.is_finite()) {
+                return Err(InputError::arg(
+                    "--camera",
+                    format!("'{s}' is not six numbers"),
+                ));
+            }
+            Some((Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])))
+        }
+    };
+    let mut routes = Vec::new();
+    for r in &a.route {
+        let parts: Vec<&str> = r.split(':').collect();
+        if parts.len() != 3 {
+            return Err(InputError::arg(
+                "--route",
+                format!("'{r}': expected VEHICLE:X,Y,Z:X,Y,Z"),
+            ));
+        }
+        let from = parse_point(parts[1]).map_err(|e| InputError::arg("--route", e))?;
+        let to = parse_point(parts[2]).map_err(|e| InputError::arg("--route", e))?;
+        routes.push(crate::ecs::RouteRequest {
+            vehicle: parts[0].to_string(),
+            from,
+            to,
+        });
+    }
+    crate::editor::run(
+        layout,
+        crate::editor::EditorOptions {
+            screenshot: a.screenshot.clone(),
+            frames: a.frames,
+            cut: a.cut,
+            camera,
+            routes,
+        },
+    );
+    Ok(())
 }
 
 #[derive(Args, Debug)]
@@ -501,7 +586,16 @@ where
         Some(Command::Surface(a)) => surface_cmd(&a),
         Some(Command::Factory(a)) => factory_cmd(&a),
         Some(Command::Path(a)) => path_cmd(&a),
-        Some(Command::Demo) | None => crate::demo::print_summary(),
+        Some(Command::Edit(a)) => edit_cmd(&a),
+        Some(Command::Demo) => crate::demo::print_summary(),
+        None => edit_cmd(&EditArgs {
+            layout: None,
+            screenshot: None,
+            frames: 10,
+            cut: None,
+            camera: None,
+            route: Vec::new(),
+        }),
     };
     match result {
         Ok(()) => 0,

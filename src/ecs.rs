@@ -172,6 +172,15 @@ pub struct Routes {
     computed_for: Vec<RouteRequest>,
 }
 
+impl Routes {
+    pub fn new(requests: Vec<RouteRequest>) -> Routes {
+        Routes {
+            requests,
+            ..Default::default()
+        }
+    }
+}
+
 /// The vehicles to plan for: every layout vehicle with a home.
 pub fn class_requests(layout: &Layout) -> Vec<ClassRequest> {
     layout

@@ -7,6 +7,7 @@
 pub mod cli;
 pub mod demo;
 pub mod ecs;
+pub mod editor;
 pub mod error;
 pub mod factory;
 pub mod geom;

@@ -1,0 +1,1311 @@
+//! The view layer: 3D view, orbit camera, picking and dragging, green rectangle frames and
+//! red paths, egui panels and file dialogs. Everything it changes goes through the
+//! planning plugin's `Edit` messages, so the headless tests exercise the same commands.
+
+use crate::ecs::{Document, Edit, PlanConfig, Planning, PlanningPlugin, RouteRequest, Routes};
+use crate::scene::{Layout, LayoutObject, ObjMesh, Role};
+use crate::voxel::Resolution;
+use bevy::asset::RenderAssetUsages;
+use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
+use bevy::mesh::{Indices, PrimitiveTopology};
+use bevy::picking::pointer::PointerButton;
+use bevy::prelude::*;
+use bevy::render::view::screenshot::{Screenshot, save_to_disk};
+use bevy::tasks::{IoTaskPool, Task, futures::check_ready};
+use bevy::window::{PrimaryWindow, WindowCloseRequested};
+use bevy_egui::input::EguiWantsInput;
+use bevy_egui::{EguiContexts, EguiGlobalSettings, EguiPlugin, EguiPrimaryContextPass, egui};
+use glam::DVec3;
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Options from the command line.
+#[derive(Debug, Clone, Default)]
+pub struct EditorOptions {
+    /// Save a screenshot here once the plan is on screen, then exit.
+    pub screenshot: Option<PathBuf>,
+    /// Frames to wait (after planning) before the screenshot.
+    pub frames: u32,
+    /// Start with the view cut at this height (m).
+    pub cut: Option<f32>,
+    /// Camera (eye, target) to start from instead of framing everything.
+    pub camera: Option<(Vec3, Vec3)>,
+    /// Routes to show from the start.
+    pub routes: Vec<RouteRequest>,
+}
+
+/// Opens the editor window on a layout; returns when the window closes.
+pub fn run(layout: Layout, opts: EditorOptions) {
+    let title = window_title(&layout, false);
+    App::new()
+        .add_plugins(
+            DefaultPlugins
+                .set(WindowPlugin {
+                    primary_window: Some(Window {
+                        title,
+                        resolution: (1600u32, 900u32).into(),
+                        ..default()
+                    }),
+                    close_when_requested: false,
+                    ..default()
+                })
+                .set(bevy::log::LogPlugin {
+                    filter: "wgpu=error,naga=warn,bevy_render=warn,driveway=info".into(),
+                    ..default()
+                }),
+        )
+        .add_plugins((MeshPickingPlugin, EguiPlugin::default()))
+        .add_plugins(PlanningPlugin { layout })
+        .insert_resource(Routes::new(opts.routes.clone()))
+        .add_plugins(EditorPlugin { opts })
+        .run();
+}
+
+fn window_title(layout: &Layout, modified: bool) -> String {
+    let name = layout
+        .path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "demo factory".into());
+    format!("Driveway — {name}{}", if modified { " *" } else { "" })
+}
+
+pub struct EditorPlugin {
+    pub opts: EditorOptions,
+}
+
+impl Plugin for EditorPlugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(View {
+            cut: self.opts.cut,
+            show_rects: HashMap::new(),
+            snap: false,
+            selected: None,
+            route_vehicle: None,
+            route_start: None,
+            help: false,
+            message: None,
+            confirm_quit: false,
+            drawn_generation: None,
+            levels: Vec::new(),
+            cut_chosen: self.opts.cut.is_some(),
+        })
+        .insert_resource(Capture {
+            path: self.opts.screenshot.clone(),
+            frames: self.opts.frames,
+            countdown: None,
+            exit_in: None,
+        })
+        .insert_resource(StartCamera(self.opts.camera))
+        .insert_resource(GlobalAmbientLight {
+            color: Color::WHITE,
+            brightness: 400.0,
+            ..default()
+        })
+        .insert_resource(ClearColor(Color::srgb(0.78, 0.82, 0.86)))
+        .init_resource::<Dialogs>()
+        .add_systems(Startup, (setup, configure_egui))
+        .add_systems(
+            Update,
+            (
+                sync_objects,
+                rebuild_overlays,
+                apply_cut,
+                draw_paths,
+                orbit_camera,
+                keyboard,
+                poll_dialogs,
+                update_title,
+                close_requests,
+                capture,
+            ),
+        )
+        .add_systems(EguiPrimaryContextPass, panels);
+    }
+}
+
+fn configure_egui(mut settings: ResMut<EguiGlobalSettings>) {
+    // Clicks and keys that egui uses never reach the 3D view.
+    settings.enable_absorb_bevy_input_system = true;
+}
+
+#[derive(Resource)]
+struct View {
+    cut: Option<f32>,
+    show_rects: HashMap<String, bool>,
+    snap: bool,
+    selected: Option<String>,
+    route_vehicle: Option<String>,
+    route_start: Option<DVec3>,
+    help: bool,
+    message: Option<String>,
+    confirm_quit: bool,
+    drawn_generation: Option<u64>,
+    levels: Vec<f64>,
+    /// The cut came from the command line: keep it.
+    cut_chosen: bool,
+}
+
+#[derive(Resource)]
+struct Capture {
+    path: Option<PathBuf>,
+    frames: u32,
+    countdown: Option<u32>,
+    exit_in: Option<u32>,
+}
+
+#[derive(Resource)]
+struct StartCamera(Option<(Vec3, Vec3)>);
+
+/// File dialogs run as tasks; the app keeps drawing while they are open.
+#[derive(Resource, Default)]
+struct Dialogs {
+    open: Option<Task<Option<PathBuf>>>,
+    save_as: Option<Task<Option<PathBuf>>>,
+    import: Option<Task<Option<PathBuf>>>,
+}
+
+/// One object of the layout on screen (static geometry is cut into height bands so floors
+/// above the cut can be hidden).
+#[derive(Component)]
+struct ObjectView {
+    name: String,
+    band_min: f32,
+}
+
+#[derive(Component)]
+struct RectOverlay {
+    vehicle: String,
+}
+
+/// Draggable marker of a vehicle's home.
+#[derive(Component)]
+struct HomeMarker {
+    vehicle: String,
+}
+
+#[derive(Component)]
+struct OrbitCamera {
+    focus: Vec3,
+    yaw: f32,
+    pitch: f32,
+    distance: f32,
+}
+
+impl OrbitCamera {
+    fn transform(&self) -> Transform {
+        let dir = Vec3::new(
+            self.yaw.cos() * self.pitch.cos(),
+            self.pitch.sin(),
+            self.yaw.sin() * self.pitch.cos(),
+        );
+        Transform::from_translation(self.focus + dir * self.distance)
+            .looking_at(self.focus, Vec3::Y)
+    }
+
+    fn look(eye: Vec3, target: Vec3) -> OrbitCamera {
+        let d = eye - target;
+        let distance = d.length().max(0.5);
+        OrbitCamera {
+            focus: target,
+            yaw: d.z.atan2(d.x),
+            pitch: (d.y / distance).clamp(-1.0, 1.0).asin(),
+            distance,
+        }
+    }
+}
+
+fn role_color(role: Role) -> Color {
+    match role {
+        Role::Static | Role::Floor => Color::srgb(0.72, 0.72, 0.70),
+        Role::Wall => Color::srgb(0.60, 0.62, 0.66),
+        Role::Machine => Color::srgb(0.20, 0.42, 0.80),
+        Role::Truck => Color::srgb(0.85, 0.55, 0.15),
+        Role::Conveyor => Color::srgb(0.25, 0.25, 0.28),
+        Role::Shelf => Color::srgb(0.85, 0.35, 0.20),
+        Role::Robot => Color::srgb(0.95, 0.75, 0.10),
+        Role::Pallet => Color::srgb(0.65, 0.50, 0.30),
+    }
+}
+
+/// A flat-shaded Bevy mesh from triangles (local coordinates of the OBJ).
+fn bevy_mesh(tris: &[[Vec3; 3]]) -> Mesh {
+    let mut pos = Vec::with_capacity(tris.len() * 3);
+    let mut nrm = Vec::with_capacity(tris.len() * 3);
+    for t in tris {
+        let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero();
+        for p in t {
+            pos.push(p.to_array());
+            nrm.push(n.to_array());
+        }
+    }
+    let idx: Vec<u32> = (0..pos.len() as u32).collect();
+    Mesh::new(
+        PrimitiveTopology::TriangleList,
+        RenderAssetUsages::default(),
+    )
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, pos)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, nrm)
+    .with_inserted_indices(Indices::U32(idx))
+}
+
+fn object_transform(o: &LayoutObject) -> Transform {
+    Transform::from_translation(DVec3::from(o.position).as_vec3()).with_rotation(
+        Quat::from_rotation_y((o.rotation_y_deg as f32).to_radians()),
+    )
+}
+
+fn setup(mut commands: Commands, doc: Res<Document>, start: Res<StartCamera>) {
+    commands.spawn((
+        DirectionalLight {
+            illuminance: 9000.0,
+            shadow_maps_enabled: false,
+            ..default()
+        },
+        Transform::from_xyz(-30.0, 60.0, 20.0).looking_at(Vec3::ZERO, Vec3::Y),
+    ));
+    let (lo, hi) = layout_bounds(&doc);
+    let orbit = match start.0 {
+        Some((eye, target)) => OrbitCamera::look(eye, target),
+        None => frame(lo, hi),
+    };
+    commands.spawn((Camera3d::default(), orbit.transform(), orbit));
+}
+
+/// Camera that shows the box lo..hi from the south-west, above.
+fn frame(lo: Vec3, hi: Vec3) -> OrbitCamera {
+    let c = (lo + hi) * 0.5;
+    let size = (hi - lo).length().max(2.0);
+    OrbitCamera {
+        focus: c,
+        yaw: 1.9,
+        pitch: 0.95,
+        distance: size * 0.85,
+    }
+}
+
+fn layout_bounds(doc: &Document) -> (Vec3, Vec3) {
+    let mut lo = Vec3::splat(f32::INFINITY);
+    let mut hi = Vec3::splat(f32::NEG_INFINITY);
+    let dir = doc.layout.base_dir();
+    for o in &doc.layout.objects {
+        if let Some(m) = doc.meshes.get(&dir.join(&o.mesh)) {
+            let tf = object_transform(o);
+            for (_, tris) in &m.objects {
+                for t in tris {
+                    for p in t {
+                        let w = tf.transform_point(*p);
+                        lo = lo.min(w);
+                        hi = hi.max(w);
+                    }
+                }
+            }
+        }
+    }
+    if !lo.is_finite() {
+        return (Vec3::ZERO, Vec3::ONE);
+    }
+    (lo, hi)
+}
+
+type MeshKey = (PathBuf, i32);
+
+/// Keeps one entity per object (per height band for static geometry) in step with the
+/// document: spawns new ones, moves moved ones, removes deleted ones.
+#[allow(clippy::too_many_arguments)]
+fn sync_objects(
+    mut commands: Commands,
+    doc: Res<Document>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut cache: Local<HashMap<MeshKey, Handle<Mesh>>>,
+    mut materials_by_role: Local<HashMap<Role, Handle<StandardMaterial>>>,
+    mut views: Query<(Entity, &ObjectView, &mut Transform), Without<HomeMarker>>,
+    mut homes: Query<(Entity, &HomeMarker, &mut Transform), Without<ObjectView>>,
+    mut marker_assets: Local<Option<(Handle<Mesh>, Handle<StandardMaterial>)>>,
+) {
+    if !doc.is_changed() {
+        return;
+    }
+    let dir = doc.layout.base_dir();
+    let mut present: HashMap<String, Vec<Entity>> = HashMap::new();
+    for (e, v, _) in &views {
+        present.entry(v.name.clone()).or_default().push(e);
+    }
+    for (name, ents) in &present {
+        if doc.object(name).is_none() {
+            for e in ents {
+                commands.entity(*e).despawn();
+            }
+        }
+    }
+    for (_, v, mut tf) in &mut views {
+        if let Some(o) = doc.object(&v.name) {
+            let t = object_transform(o);
+            if *tf != t {
+                *tf = t;
+            }
+        }
+    }
+    for o in &doc.layout.objects {
+        if present.contains_key(&o.name) {
+            continue;
+        }
+        let Some(mesh) = doc.meshes.get(&dir.join(&o.mesh)).cloned() else {
+            continue;
+        };
+        let material = materials_by_role
+            .entry(o.role)
+            .or_insert_with(|| {
+                materials.add(StandardMaterial {
+                    base_color: role_color(o.role),
+                    perceptual_roughness: 0.8,
+                    ..default()
+                })
+            })
+            .clone();
+        for (band, handle) in bands(&mesh, o, &dir, &mut cache, &mut meshes) {
+            let mut entity = commands.spawn((
+                Mesh3d(handle),
+                MeshMaterial3d(material.clone()),
+                object_transform(o),
+                ObjectView {
+                    name: o.name.clone(),
+                    band_min: band,
+                },
+            ));
+            if o.role.is_movable() {
+                entity
+                    .observe(start_drag)
+                    .observe(drag_object)
+                    .observe(end_drag);
+            }
+            entity.observe(click_object);
+        }
+    }
+    // Vehicle home markers.
+    let (marker_mesh, marker_mat) = marker_assets
+        .get_or_insert_with(|| {
+            (
+                meshes.add(Cylinder::new(0.35, 0.1)),
+                materials.add(StandardMaterial {
+                    base_color: Color::srgb(0.1, 0.8, 0.3),
+                    unlit: true,
+                    ..default()
+                }),
+            )
+        })
+        .clone();
+    let mut have: HashMap<String, Entity> = HashMap::new();
+    for (e, h, mut tf) in &mut homes {
+        match doc
+            .layout
+            .vehicles
+            .iter()
+            .find(|v| v.name == h.vehicle)
+            .and_then(|v| v.home)
+        {
+            Some(home) => {
+                tf.translation = DVec3::from(home).as_vec3() + Vec3::Y * 0.05;
+                have.insert(h.vehicle.clone(), e);
+            }
+            None => commands.entity(e).despawn(),
+        }
+    }
+    for v in &doc.layout.vehicles {
+        if let (Some(home), false) = (v.home, have.contains_key(&v.name)) {
+            commands
+                .spawn((
+                    Mesh3d(marker_mesh.clone()),
+                    MeshMaterial3d(marker_mat.clone()),
+                    Transform::from_translation(DVec3::from(home).as_vec3() + Vec3::Y * 0.05),
+                    HomeMarker {
+                        vehicle: v.name.clone(),
+                    },
+                ))
+                .observe(drag_home);
+        }
+    }
+}
+
+/// Mesh handles for an object: one for movable objects, one per 0.5 m height band (by
+/// triangle centre, in world height) for static geometry.
+fn bands(
+    mesh: &Arc<ObjMesh>,
+    o: &LayoutObject,
+    dir: &std::path::Path,
+    cache: &mut HashMap<MeshKey, Handle<Mesh>>,
+    meshes: &mut Assets<Mesh>,
+) -> Vec<(f32, Handle<Mesh>)> {
+    let path = dir.join(&o.mesh);
+    let all: Vec<[Vec3; 3]> = mesh
+        .objects
+        .iter()
+        .flat_map(|(_, t)| t.iter().copied())
+        .collect();
+    if o.role.is_movable() {
+        let h = cache
+            .entry((path, i32::MIN))
+            .or_insert_with(|| meshes.add(bevy_mesh(&all)))
+            .clone();
+        return vec![(o.position[1] as f32, h)];
+    }
+    let lift = o.position[1] as f32;
+    let mut by_band: HashMap<i32, Vec<[Vec3; 3]>> = HashMap::new();
+    for t in all {
+        let y = (t[0].y.min(t[1].y).min(t[2].y) + lift + 0.01) / 0.5;
+        by_band.entry(y.floor() as i32).or_default().push(t);
+    }
+    let mut out: Vec<(f32, Handle<Mesh>)> = by_band
+        .into_iter()
+        .map(|(b, tris)| {
+            let h = cache
+                .entry((path.clone(), b))
+                .or_insert_with(|| meshes.add(bevy_mesh(&tris)))
+                .clone();
+            (b as f32 * 0.5, h)
+        })
+        .collect();
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
+}
+
+/// Where a pointer ray meets the horizontal plane at height `y`.
+fn pointer_on_plane(
+    cameras: &Query<(&Camera, &GlobalTransform)>,
+    screen: Vec2,
+    y: f32,
+) -> Option<Vec3> {
+    let (cam, tf) = cameras.iter().next()?;
+    let ray = cam.viewport_to_world(tf, screen).ok()?;
+    let t = ray.intersect_plane(Vec3::new(0.0, y, 0.0), InfinitePlane3d::new(Vec3::Y))?;
+    Some(ray.get_point(t))
+}
+
+/// Offset between the grabbed point and the object's origin while dragging.
+#[derive(Component)]
+struct Grab {
+    offset: Vec3,
+    height: f32,
+}
+
+fn start_drag(
+    ev: On<Pointer<DragStart>>,
+    mut commands: Commands,
+    objects: Query<&ObjectView>,
+    doc: Res<Document>,
+    mut view: ResMut<View>,
+) {
+    if ev.button != PointerButton::Primary {
+        return;
+    }
+    let Ok(v) = objects.get(ev.entity) else {
+        return;
+    };
+    let Some(o) = doc.object(&v.name) else { return };
+    let pos = DVec3::from(o.position).as_vec3();
+    let hit = ev.hit.position.unwrap_or(pos);
+    view.selected = Some(v.name.clone());
+    commands.entity(ev.entity).insert(Grab {
+        offset: pos - Vec3::new(hit.x, pos.y, hit.z),
+        height: pos.y,
+    });
+}
+
+fn drag_object(
+    ev: On<Pointer<Drag>>,
+    objects: Query<(&ObjectView, Option<&Grab>)>,
+    cameras: Query<(&Camera, &GlobalTransform)>,
+    doc: Res<Document>,
+    view: Res<View>,
+    mut edits: MessageWriter<Edit>,
+) {
+    if ev.button != PointerButton::Primary {
+        return;
+    }
+    let Ok((v, Some(grab))) = objects.get(ev.entity) else {
+        return;
+    };
+    let Some(o) = doc.object(&v.name) else { return };
+    let Some(p) = pointer_on_plane(&cameras, ev.pointer_location.position, grab.height) else {
+        return;
+    };
+    let mut target = p + grab.offset;
+    if view.snap {
+        target.x = (target.x * 2.0).round() / 2.0;
+        target.z = (target.z * 2.0).round() / 2.0;
+    }
+    edits.write(Edit::Move {
+        object: v.name.clone(),
+        position: [target.x as f64, o.position[1], target.z as f64],
+        rotation_y_deg: o.rotation_y_deg,
+    });
+}
+
+fn end_drag(ev: On<Pointer<DragEnd>>, mut commands: Commands) {
+    commands.entity(ev.entity).remove::<Grab>();
+}
+
+fn drag_home(
+    ev: On<Pointer<Drag>>,
+    homes: Query<&HomeMarker>,
+    cameras: Query<(&Camera, &GlobalTransform)>,
+    doc: Res<Document>,
+    mut edits: MessageWriter<Edit>,
+) {
+    let Ok(h) = homes.get(ev.entity) else { return };
+    let Some(v) = doc.layout.vehicles.iter().find(|v| v.name == h.vehicle) else {
+        return;
+    };
+    let Some(home) = v.home else { return };
+    let Some(p) = pointer_on_plane(&cameras, ev.pointer_location.position, home[1] as f32) else {
+        return;
+    };
+    let mut v = v.clone();
+    v.home = Some([p.x as f64, home[1], p.z as f64]);
+    edits.write(Edit::SetVehicle(v));
+}
+
+/// Click selects; shift-click sets a route's start, then its goal.
+fn click_object(
+    ev: On<Pointer<Click>>,
+    objects: Query<&ObjectView>,
+    keys: Res<ButtonInput<KeyCode>>,
+    doc: Res<Document>,
+    mut view: ResMut<View>,
+    mut routes: ResMut<Routes>,
+) {
+    if ev.button != PointerButton::Primary {
+        return;
+    }
+    let shift = keys.pressed(KeyCode::ShiftLeft) || keys.pressed(KeyCode::ShiftRight);
+    if shift {
+        let Some(p) = ev.hit.position else { return };
+        let p = p.as_dvec3();
+        let vehicle = view
+            .route_vehicle
+            .clone()
+            .or_else(|| doc.layout.vehicles.first().map(|v| v.name.clone()));
+        let Some(vehicle) = vehicle else { return };
+        match view.route_start.take() {
+            None => view.route_start = Some(p),
+            Some(from) => routes.requests.push(RouteRequest {
+                vehicle,
+                from,
+                to: p,
+            }),
+        }
+        return;
+    }
+    if let Ok(v) = objects.get(ev.entity) {
+        view.selected = Some(v.name.clone());
+    }
+}
+
+/// Rebuilds the retained rectangle frames when a new plan arrives (not every frame).
+fn rebuild_overlays(
+    mut commands: Commands,
+    planning: Res<Planning>,
+    mut view: ResMut<View>,
+    mut gizmos: ResMut<Assets<GizmoAsset>>,
+    old: Query<Entity, With<RectOverlay>>,
+) {
+    let Some(result) = planning.result.as_ref() else {
+        return;
+    };
+    if view.drawn_generation == Some(result.generation) {
+        return;
+    }
+    view.drawn_generation = Some(result.generation);
+    for e in &old {
+        commands.entity(e).despawn();
+    }
+    let Some(planned) = result.planned.as_ref() else {
+        return;
+    };
+    let mut levels = Vec::new();
+    for c in &planned.classes {
+        let Ok(p) = &c.plan else { continue };
+        let vox = planned.voxels_for(&c.request.class);
+        if levels.is_empty() {
+            levels = crate::surface::levels(vox, &p.surface);
+        }
+        let mut asset = GizmoAsset::new();
+        let green = Color::srgb(0.05, 0.85, 0.15);
+        for r in &p.rects.rects {
+            let pts = r
+                .outline(vox.cell)
+                .map(|q| vox.to_world(q + Vec3::Y * 0.03).as_vec3());
+            asset.linestrip([pts[0], pts[1], pts[2], pts[3], pts[0]], green);
+        }
+        let name = c.request.class.name.clone();
+        let first = view.show_rects.is_empty();
+        let shown = *view.show_rects.entry(name.clone()).or_insert(first);
+        commands.spawn((
+            Gizmo {
+                handle: gizmos.add(asset),
+                line_config: GizmoLineConfig {
+                    width: 1.5,
+                    ..default()
+                },
+                ..default()
+            },
+            if shown {
+                Visibility::Visible
+            } else {
+                Visibility::Hidden
+            },
+            RectOverlay { vehicle: name },
+        ));
+    }
+    // First plan: cut the roof away above the highest floor unless the user chose a cut.
+    if view.levels.is_empty()
+        && !view.cut_chosen
+        && let Some(top) = levels.iter().copied().reduce(f64::max)
+    {
+        view.cut = Some(top as f32 + 2.5);
+    }
+    view.levels = levels;
+}
+
+fn apply_cut(
+    view: Res<View>,
+    doc: Res<Document>,
+    mut objects: Query<(&ObjectView, &mut Visibility), Without<RectOverlay>>,
+    mut overlays: Query<(&RectOverlay, &mut Visibility), Without<ObjectView>>,
+) {
+    if !view.is_changed() && !doc.is_changed() {
+        return;
+    }
+    for (o, mut vis) in &mut objects {
+        let show = view.cut.is_none_or(|c| o.band_min < c);
+        vis.set_if_neq(if show {
+            Visibility::Inherited
+        } else {
+            Visibility::Hidden
+        });
+    }
+    for (r, mut vis) in &mut overlays {
+        let show = view.show_rects.get(&r.vehicle).copied().unwrap_or(false);
+        vis.set_if_neq(if show {
+            Visibility::Visible
+        } else {
+            Visibility::Hidden
+        });
+    }
+}
+
+fn draw_paths(routes: Res<Routes>, view: Res<View>, mut gizmos: Gizmos) {
+    let red = Color::srgb(0.95, 0.05, 0.05);
+    for r in routes.results.iter().filter(|r| r.found) {
+        let pts: Vec<Vec3> = r
+            .points
+            .iter()
+            .map(|p| p.as_vec3() + Vec3::Y * 0.12)
+            .collect();
+        gizmos.linestrip(pts.iter().copied(), red);
+        // Doubled just above, so the path reads at a distance.
+        gizmos.linestrip(pts.iter().map(|p| *p + Vec3::Y * 0.04), red);
+    }
+    if let Some(s) = view.route_start {
+        gizmos.sphere(Isometry3d::from_translation(s.as_vec3()), 0.3, red);
+    }
+}
+
+fn orbit_camera(
+    mut cams: Query<(&mut OrbitCamera, &mut Transform)>,
+    buttons: Res<ButtonInput<MouseButton>>,
+    keys: Res<ButtonInput<KeyCode>>,
+    motion: Res<AccumulatedMouseMotion>,
+    scroll: Res<AccumulatedMouseScroll>,
+    egui_input: Res<EguiWantsInput>,
+    time: Res<Time>,
+) {
+    let Ok((mut cam, mut tf)) = cams.single_mut() else {
+        return;
+    };
+    let d = motion.delta;
+    let pointer_free = !egui_input.wants_any_pointer_input();
+    if pointer_free && buttons.pressed(MouseButton::Right) {
+        cam.yaw += d.x * 0.005;
+        cam.pitch = (cam.pitch + d.y * 0.005).clamp(-1.5, 1.5);
+    }
+    if pointer_free && buttons.pressed(MouseButton::Middle) {
+        let right = tf.right().as_vec3();
+        let fwd = Vec3::new(tf.forward().x, 0.0, tf.forward().z).normalize_or_zero();
+        let s = cam.distance * 0.0015;
+        cam.focus += -right * d.x * s + fwd * d.y * s;
+    }
+    if pointer_free && scroll.delta.y != 0.0 {
+        cam.distance = (cam.distance * (1.0 - scroll.delta.y * 0.1)).clamp(1.0, 500.0);
+    }
+    if !egui_input.wants_any_keyboard_input() {
+        let dt = time.delta_secs();
+        let fwd = Vec3::new(tf.forward().x, 0.0, tf.forward().z).normalize_or_zero();
+        let right = tf.right().as_vec3();
+        let speed = cam.distance * 0.8 * dt;
+        let ctrl = keys.pressed(KeyCode::ControlLeft) || keys.pressed(KeyCode::ControlRight);
+        if !ctrl {
+            for (k, v) in [
+                (KeyCode::KeyW, fwd),
+                (KeyCode::KeyS, -fwd),
+                (KeyCode::KeyA, -right),
+                (KeyCode::KeyD, right),
+            ] {
+                if keys.pressed(k) {
+                    cam.focus += v * speed;
+                }
+            }
+        }
+        if keys.pressed(KeyCode::KeyQ) {
+            cam.yaw -= 1.5 * dt;
+        }
+        if keys.pressed(KeyCode::KeyE) {
+            cam.yaw += 1.5 * dt;
+        }
+    }
+    let t = cam.transform();
+    if *tf != t {
+        *tf = t;
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn keyboard(
+    keys: Res<ButtonInput<KeyCode>>,
+    egui_input: Res<EguiWantsInput>,
+    mut view: ResMut<View>,
+    mut doc: ResMut<Document>,
+    mut edits: MessageWriter<Edit>,
+    mut cams: Query<&mut OrbitCamera>,
+    mut dialogs: ResMut<Dialogs>,
+) {
+    if egui_input.wants_any_keyboard_input() {
+        return;
+    }
+    let ctrl = keys.pressed(KeyCode::ControlLeft) || keys.pressed(KeyCode::ControlRight);
+    let shift = keys.pressed(KeyCode::ShiftLeft) || keys.pressed(KeyCode::ShiftRight);
+    if keys.just_pressed(KeyCode::F1) || keys.just_pressed(KeyCode::KeyH) {
+        view.help = !view.help;
+    }
+    if keys.just_pressed(KeyCode::KeyF) {
+        let (lo, hi) = layout_bounds(&doc);
+        if let Ok(mut c) = cams.single_mut() {
+            *c = frame(lo, hi);
+        }
+    }
+    if keys.just_pressed(KeyCode::KeyG)
+        && let Some(o) = view.selected.as_ref().and_then(|s| doc.object(s))
+        && let Ok(mut c) = cams.single_mut()
+    {
+        c.focus = DVec3::from(o.position).as_vec3();
+        c.distance = 15.0;
+    }
+    if ctrl && keys.just_pressed(KeyCode::KeyZ) {
+        edits.write(if shift { Edit::Redo } else { Edit::Undo });
+    }
+    if ctrl && keys.just_pressed(KeyCode::KeyY) {
+        edits.write(Edit::Redo);
+    }
+    if ctrl && keys.just_pressed(KeyCode::KeyS) {
+        save(&mut doc, &mut view, None, &mut dialogs);
+    }
+    if ctrl && keys.just_pressed(KeyCode::KeyO) {
+        dialogs.open = Some(spawn_dialog(false, &["toml"]));
+    }
+    if keys.just_pressed(KeyCode::Escape) {
+        view.route_start = None;
+        view.selected = None;
+    }
+    let Some(sel) = view.selected.clone() else {
+        return;
+    };
+    let Some(o) = doc.object(&sel).cloned() else {
+        return;
+    };
+    if keys.just_pressed(KeyCode::KeyR) {
+        let step = if shift { 15.0 } else { 90.0 };
+        edits.write(Edit::Move {
+            object: sel.clone(),
+            position: o.position,
+            rotation_y_deg: o.rotation_y_deg + step,
+        });
+    }
+    if keys.just_pressed(KeyCode::Delete) || keys.just_pressed(KeyCode::Backspace) {
+        edits.write(Edit::Delete {
+            object: sel.clone(),
+        });
+        view.selected = None;
+    }
+    if ctrl && keys.just_pressed(KeyCode::KeyD) {
+        let mut n = 2;
+        while doc.object(&format!("{sel}_{n}")).is_some() {
+            n += 1;
+        }
+        edits.write(Edit::Duplicate {
+            object: sel.clone(),
+            new_name: format!("{sel}_{n}"),
+            offset: [2.0, 0.0, 2.0],
+        });
+    }
+}
+
+fn spawn_dialog(save: bool, ext: &'static [&'static str]) -> Task<Option<PathBuf>> {
+    IoTaskPool::get().spawn(async move {
+        let d = rfd::AsyncFileDialog::new().add_filter(ext[0], ext);
+        let f = if save {
+            d.save_file().await
+        } else {
+            d.pick_file().await
+        };
+        f.map(|h| h.path().to_path_buf())
+    })
+}
+
+fn save(doc: &mut Document, view: &mut View, to: Option<PathBuf>, dialogs: &mut Dialogs) {
+    let path = to.unwrap_or_else(|| doc.layout.path.clone());
+    if path.as_os_str().is_empty() {
+        dialogs.save_as = Some(spawn_dialog(true, &["toml"]));
+        return;
+    }
+    match save_layout(&doc.layout, &path) {
+        Ok(layout) => {
+            doc.layout.path = layout.path;
+            doc.modified = false;
+            view.message = Some(format!("saved {}", path.display()));
+        }
+        Err(e) => view.message = Some(format!("could not save {}: {e}", path.display())),
+    }
+}
+
+/// Writes the layout (mesh paths made relative to the new file's folder) atomically.
+fn save_layout(layout: &Layout, path: &std::path::Path) -> std::io::Result<Layout> {
+    let mut out = layout.clone();
+    let from = layout.base_dir();
+    let to = path
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default();
+    for o in &mut out.objects {
+        let abs = from.join(&o.mesh);
+        o.mesh = pathdiff(&abs, &to).unwrap_or(abs);
+    }
+    out.save(path)?;
+    out.path = path.to_path_buf();
+    Ok(out)
+}
+
+/// `path` relative to `base` when one is inside the other's folder tree.
+fn pathdiff(path: &std::path::Path, base: &std::path::Path) -> Option<PathBuf> {
+    let p = std::fs::canonicalize(path).ok()?;
+    let b = std::fs::canonicalize(base).ok()?;
+    p.strip_prefix(&b).ok().map(std::path::Path::to_path_buf)
+}
+
+fn poll_dialogs(
+    mut dialogs: ResMut<Dialogs>,
+    mut doc: ResMut<Document>,
+    mut view: ResMut<View>,
+    mut planning: ResMut<Planning>,
+) {
+    if let Some(t) = dialogs.open.as_mut()
+        && let Some(res) = check_ready(t)
+    {
+        dialogs.open = None;
+        if let Some(path) = res {
+            match Layout::load(&path).and_then(Document::new) {
+                Ok(d) => {
+                    *doc = d;
+                    planning.generation += 1;
+                    view.message = Some(format!("opened {}", path.display()));
+                }
+                Err(e) => view.message = Some(format!("could not open: {e}")),
+            }
+        }
+    }
+    if let Some(t) = dialogs.save_as.as_mut()
+        && let Some(res) = check_ready(t)
+    {
+        dialogs.save_as = None;
+        if let Some(path) = res {
+            let mut d = Dialogs::default();
+            save(&mut doc, &mut view, Some(path), &mut d);
+        }
+    }
+    if let Some(t) = dialogs.import.as_mut()
+        && let Some(res) = check_ready(t)
+    {
+        dialogs.import = None;
+        if let Some(path) = res {
+            match ObjMesh::load(&path) {
+                Ok(m) => {
+                    let before = doc.layout.clone();
+                    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+                    let mut name = stem.unwrap_or_else(|| "imported".into());
+                    while doc.object(&name).is_some() {
+                        name.push('_');
+                    }
+                    let mut meshes = (*doc.meshes).clone();
+                    let abs = std::fs::canonicalize(&path).unwrap_or(path.clone());
+                    meshes.insert(abs.clone(), Arc::new(m));
+                    doc.meshes = Arc::new(meshes);
+                    doc.layout.objects.push(LayoutObject {
+                        name: name.clone(),
+                        mesh: abs,
+                        role: Role::Machine,
+                        position: [0.0, 0.0, 0.0],
+                        rotation_y_deg: 0.0,
+                    });
+                    doc.undo.push(before);
+                    doc.modified = true;
+                    planning.generation += 1;
+                    view.selected = Some(name);
+                }
+                Err(e) => view.message = Some(format!("could not import: {e}")),
+            }
+        }
+    }
+}
+
+fn update_title(doc: Res<Document>, mut windows: Query<&mut Window, With<PrimaryWindow>>) {
+    if !doc.is_changed() {
+        return;
+    }
+    if let Ok(mut w) = windows.single_mut() {
+        let t = window_title(&doc.layout, doc.modified);
+        if w.title != t {
+            w.title = t;
+        }
+    }
+}
+
+fn close_requests(
+    mut requests: MessageReader<WindowCloseRequested>,
+    doc: Res<Document>,
+    mut view: ResMut<View>,
+    mut exit: MessageWriter<AppExit>,
+) {
+    for _ in requests.read() {
+        if doc.modified {
+            view.confirm_quit = true;
+        } else {
+            exit.write(AppExit::Success);
+        }
+    }
+}
+
+/// `--screenshot`: once the plan is on screen and N frames have passed, save and exit.
+fn capture(
+    mut commands: Commands,
+    mut cap: ResMut<Capture>,
+    planning: Res<Planning>,
+    view: Res<View>,
+    mut exit: MessageWriter<AppExit>,
+) {
+    let Some(path) = cap.path.clone() else { return };
+    if let Some(n) = cap.exit_in {
+        // The PNG is written a frame or two after the request.
+        if n == 0 {
+            exit.write(AppExit::Success);
+        }
+        cap.exit_in = Some(n.saturating_sub(1));
+        return;
+    }
+    match cap.countdown {
+        None if !planning.busy() && view.drawn_generation.is_some() => {
+            cap.countdown = Some(cap.frames.max(3));
+        }
+        None => {}
+        Some(0) => {
+            info!("saving screenshot to {}", path.display());
+            commands
+                .spawn(Screenshot::primary_window())
+                .observe(save_to_disk(path));
+            cap.exit_in = Some(15);
+        }
+        Some(n) => cap.countdown = Some(n - 1),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn panels(
+    mut contexts: EguiContexts,
+    mut view: ResMut<View>,
+    mut doc: ResMut<Document>,
+    planning: Res<Planning>,
+    config: Res<PlanConfig>,
+    mut routes: ResMut<Routes>,
+    mut edits: MessageWriter<Edit>,
+    mut dialogs: ResMut<Dialogs>,
+    mut exit: MessageWriter<AppExit>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?.clone();
+    let ctx = &ctx;
+    let mut root = egui::Ui::new(
+        ctx.clone(),
+        "viewport".into(),
+        egui::UiBuilder::new()
+            .layer_id(egui::LayerId::background())
+            .max_rect(ctx.viewport_rect()),
+    );
+    egui::Panel::left("driveway").default_size(340.0).show(&mut root, |ui| {
+        ui.heading("Driveway");
+        ui.horizontal(|ui| {
+            if ui.button("Open…").clicked() {
+                dialogs.open = Some(spawn_dialog(false, &["toml"]));
+            }
+            if ui.button("Save").clicked() {
+                save(&mut doc, &mut view, None, &mut dialogs);
+            }
+            if ui.button("Save as…").clicked() {
+                dialogs.save_as = Some(spawn_dialog(true, &["toml"]));
+            }
+            if ui.button("Import OBJ…").clicked() {
+                dialogs.import = Some(spawn_dialog(false, &["obj"]));
+            }
+        });
+        if let Some(m) = &view.message {
+            ui.colored_label(egui::Color32::from_rgb(200, 120, 0), m);
+        }
+        ui.separator();
+        // Planning status.
+        if planning.busy() {
+            ui.horizontal(|ui| {
+                ui.spinner();
+                ui.label("replanning…");
+            });
+        } else {
+            ui.label("plan up to date");
+        }
+        if let Some(r) = &planning.result {
+            let t = &r.timings;
+            ui.label(format!(
+                "{} triangles · scene {:.0} ms · voxels {:.0} ms · surfaces {:.0} ms · total {:.0} ms",
+                r.triangles, t.scene, t.voxelize, t.surfaces, t.total
+            ));
+            if let Some(l) = planning.last_latency_ms {
+                ui.label(format!("last edit on screen after {l:.0} ms"));
+            }
+            if let Some(e) = &r.error {
+                ui.colored_label(egui::Color32::RED, e);
+            }
+        }
+        // Grid.
+        let mut cell = match config.resolution {
+            Resolution::Cell(c) => c,
+            Resolution::Depth(_) => 0.1,
+        };
+        ui.horizontal(|ui| {
+            ui.label("cell size (m)");
+            let resp = ui.add(egui::Slider::new(&mut cell, 0.05..=0.5).step_by(0.01));
+            if resp.drag_stopped() || (resp.changed() && !resp.dragged()) {
+                edits.write(Edit::SetResolution(Resolution::Cell(cell)));
+            }
+        });
+        ui.separator();
+        ui.collapsing("Vehicle classes", |ui| {
+            let stats: HashMap<String, (f64, usize)> = planning
+                .result
+                .as_ref()
+                .and_then(|r| r.planned.as_ref())
+                .map(|p| {
+                    p.classes
+                        .iter()
+                        .filter_map(|c| {
+                            let pl = c.plan.as_ref().ok()?;
+                            let vox = p.voxels_for(&c.request.class);
+                            Some((c.request.class.name.clone(), (pl.surface.area_m2(vox), pl.rects.rects.len())))
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            for v in doc.layout.vehicles.clone() {
+                let c = v.vehicle_class();
+                ui.push_id(&v.name, |ui| {
+                    ui.horizontal(|ui| {
+                        let mut shown = view.show_rects.get(&v.name).copied().unwrap_or(false);
+                        if ui.checkbox(&mut shown, egui::RichText::new(&v.name).strong()).changed() {
+                            view.show_rects.insert(v.name.clone(), shown);
+                        }
+                        ui.label(format!("({})", v.class.name()));
+                        if let Some((a, n)) = stats.get(&v.name) {
+                            ui.label(format!("{a:.0} m², {n} rects"));
+                        }
+                    });
+                    let mut next = v.clone();
+                    let mut changed = false;
+                    let mut field = |ui: &mut egui::Ui, label: &str, val: f32, range: std::ops::RangeInclusive<f32>, slot: &mut Option<f32>| {
+                        let mut x = val;
+                        ui.horizontal(|ui| {
+                            ui.label(label);
+                            let r = ui.add(egui::DragValue::new(&mut x).range(range).speed(0.01));
+                            if r.drag_stopped() || (r.changed() && !r.dragged()) {
+                                *slot = Some(x);
+                                changed = true;
+                            }
+                        });
+                    };
+                    field(ui, "height m", c.height, 0.1..=10.0, &mut next.height);
+                    field(ui, "width m", c.width, 0.1..=10.0, &mut next.width);
+                    field(ui, "length m", c.length, 0.1..=20.0, &mut next.length);
+                    field(ui, "max slope °", c.max_slope_deg, 0.0..=90.0, &mut next.max_slope_deg);
+                    field(ui, "max step m", c.max_step, 0.0..=2.0, &mut next.max_step);
+                    field(ui, "speed m/s", c.speed, 0.05..=20.0, &mut next.speed);
+                    let mut down = c.up == crate::vehicle::Up::NegY;
+                    if ui.checkbox(&mut down, "up = -Y (runs on undersides)").changed() {
+                        next.up = Some(if down { crate::vehicle::Up::NegY } else { crate::vehicle::Up::PosY });
+                        changed = true;
+                    }
+                    if changed {
+                        edits.write(Edit::SetVehicle(next));
+                    }
+                });
+                ui.separator();
+            }
+        });
+        ui.collapsing("View", |ui| {
+            let mut cut_on = view.cut.is_some();
+            let mut cut = view.cut.unwrap_or(12.0);
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut cut_on, "cut above");
+                ui.add(egui::Slider::new(&mut cut, 0.0..=20.0).suffix(" m"));
+            });
+            let levels = view.levels.clone();
+            ui.horizontal_wrapped(|ui| {
+                ui.label("floor:");
+                for l in levels.iter().filter(|l| **l >= -0.01) {
+                    if ui.button(format!("{l:.1}")).clicked() {
+                        cut_on = true;
+                        cut = *l as f32 + 3.0;
+                    }
+                }
+                if ui.button("all").clicked() {
+                    cut_on = false;
+                }
+            });
+            let new = cut_on.then_some(cut);
+            if new != view.cut {
+                view.cut = new;
+            }
+            ui.checkbox(&mut view.snap, "snap drags to 0.5 m");
+        });
+        ui.collapsing("Inspector", |ui| match view.selected.clone().and_then(|s| doc.object(&s).cloned()) {
+            Some(o) => {
+                ui.label(format!("{} ({:?}{})", o.name, o.role, if o.role.is_movable() { "" } else { ", fixed" }));
+                let mut p = o.position;
+                let mut rot = o.rotation_y_deg;
+                let mut changed = false;
+                ui.horizontal(|ui| {
+                    for (i, l) in ["x", "y", "z"].iter().enumerate() {
+                        ui.label(*l);
+                        changed |= ui.add(egui::DragValue::new(&mut p[i]).speed(0.05)).changed();
+                    }
+                });
+                ui.horizontal(|ui| {
+                    ui.label("rotation °");
+                    changed |= ui.add(egui::DragValue::new(&mut rot).speed(1.0)).changed();
+                });
+                if changed && o.role.is_movable() {
+                    edits.write(Edit::Move { object: o.name.clone(), position: p, rotation_y_deg: rot });
+                }
+            }
+            None => {
+                ui.label("click an object to select it");
+            }
+        });
+        ui.collapsing("Routes", |ui| {
+            let names: Vec<String> = doc.layout.vehicles.iter().map(|v| v.name.clone()).collect();
+            let current = view.route_vehicle.clone().or_else(|| names.first().cloned()).unwrap_or_default();
+            egui::ComboBox::from_label("vehicle for new routes")
+                .selected_text(current.clone())
+                .show_ui(ui, |ui| {
+                    for n in &names {
+                        if ui.selectable_label(*n == current, n).clicked() {
+                            view.route_vehicle = Some(n.clone());
+                        }
+                    }
+                });
+            ui.label(if view.route_start.is_some() { "shift-click the goal" } else { "shift-click a start on a floor" });
+            let mut remove = None;
+            for (i, (req, res)) in routes.requests.iter().zip(&routes.results).enumerate() {
+                ui.horizontal(|ui| {
+                    let speed = doc.layout.vehicles.iter().find(|v| v.name == req.vehicle).map(|v| v.vehicle_class().speed).unwrap_or(1.0);
+                    if res.found {
+                        ui.label(format!("{}: {:.1} m, {:.0} s", req.vehicle, res.length_m, res.length_m / speed as f64));
+                    } else {
+                        ui.label(format!("{}: no path", req.vehicle)).on_hover_text(res.reason.clone().unwrap_or_default());
+                    }
+                    if ui.small_button("✕").clicked() {
+                        remove = Some(i);
+                    }
+                });
+            }
+            if let Some(i) = remove {
+                routes.requests.remove(i);
+            }
+        });
+        ui.separator();
+        ui.label("H: help");
+    });
+    if view.help {
+        egui::Window::new("Controls")
+            .collapsible(false)
+            .show(ctx, |ui| {
+                for (k, what) in HELP {
+                    ui.horizontal(|ui| {
+                        ui.label(egui::RichText::new(*k).monospace().strong());
+                        ui.label(*what);
+                    });
+                }
+            });
+    }
+    if view.confirm_quit {
+        egui::Window::new("Unsaved changes")
+            .collapsible(false)
+            .show(ctx, |ui| {
+                ui.label("The layout has unsaved changes.");
+                ui.horizontal(|ui| {
+                    if ui.button("Save and quit").clicked() {
+                        save(&mut doc, &mut view, None, &mut dialogs);
+                        if !doc.modified {
+                            exit.write(AppExit::Success);
+                        }
+                    }
+                    if ui.button("Quit without saving").clicked() {
+                        exit.write(AppExit::Success);
+                    }
+                    if ui.button("Cancel").clicked() {
+                        view.confirm_quit = false;
+                    }
+                });
+            });
+    }
+    Ok(())
+}
+
+/// The controls, shown in the help window and the README.
+pub const HELP: &[(&str, &str)] = &[
+    (
+        "left drag",
+        "move a machine, truck, shelf or conveyor on its floor; drag a green home marker",
+    ),
+    ("click", "select an object"),
+    (
+        "shift+click",
+        "route start, then goal (for the vehicle chosen under Routes)",
+    ),
+    ("right drag", "orbit"),
+    ("middle drag", "pan"),
+    ("wheel", "zoom"),
+    ("W A S D / Q E", "pan / turn the camera"),
+    ("F", "frame all"),
+    ("G", "frame the selection"),
+    ("R / shift+R", "rotate the selection by 90° / 15°"),
+    ("Delete", "delete the selection"),
+    ("ctrl+D", "duplicate the selection"),
+    ("ctrl+Z / ctrl+Y", "undo / redo"),
+    ("ctrl+S / ctrl+O", "save / open"),
+    ("Esc", "clear selection and route start"),
+    ("H or F1", "this help"),
+];
