@@ -125,9 +125,13 @@ impl Plugin for EditorPlugin {
     }
 }
 
-fn configure_egui(mut settings: ResMut<EguiGlobalSettings>) {
+fn configure_egui(mut settings: ResMut<EguiGlobalSettings>, mut gizmos: ResMut<GizmoConfigStore>) {
     // Clicks and keys that egui uses never reach the 3D view.
     settings.enable_absorb_bevy_input_system = true;
+    // Paths show through the floors above them.
+    let (config, _) = gizmos.config_mut::<DefaultGizmoConfigGroup>();
+    config.depth_bias = -1.0;
+    config.line.width = 4.0;
 }
 
 #[derive(Resource)]
