@@ -2,11 +2,13 @@
 //! demo factory at its benchmark size. Run: `cargo bench --bench pipeline`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use driveway::factory::{BENCHMARK_DETAIL, FactoryParams, factory, landmarks};
+use driveway::ecs::replan;
+use driveway::factory::{BENCHMARK_DETAIL, FactoryParams, factory, landmarks, write_assets};
 use driveway::path::NavGraph;
 use driveway::pipeline::plan_class;
 use driveway::rects::framed_rects;
 use driveway::scene::Scene;
+use driveway::scene::{Layout, MeshCache};
 use driveway::surface::driving_surface;
 use driveway::vehicle::{Preset, VehicleClass};
 use driveway::voxel::{Resolution, VoxelParams, voxelize};
@@ -123,5 +125,22 @@ fn factory_benchmark(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, recast_meshes, factory_benchmark);
+/// What the editor runs after an edit: scene from the layout, voxels, the surfaces of all
+/// five vehicles of the demo factory, rectangles and search graphs.
+fn editor_replan(c: &mut Criterion) {
+    let dir = std::env::temp_dir().join(format!("driveway-bench-{}", std::process::id()));
+    write_assets(&dir, &FactoryParams::default()).unwrap();
+    let layout = Layout::load(&dir.join("factory.toml")).unwrap();
+    let mut meshes = MeshCache::new();
+    layout.load_meshes(&mut meshes).unwrap();
+    let mut g = c.benchmark_group("demo_factory_replan");
+    g.sample_size(10).measurement_time(Duration::from_secs(6));
+    g.bench_function("five_vehicles", |b| {
+        b.iter(|| black_box(replan(&layout, &meshes, Resolution::Cell(0.1), 1)))
+    });
+    g.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+criterion_group!(benches, recast_meshes, factory_benchmark, editor_replan);
 criterion_main!(benches);

@@ -15,7 +15,9 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 /// Longest stretch of a gate without a search node (m).
-const GATE_SPACING: f32 = 0.3;
+const GATE_SPACING: f32 = 0.6;
+/// How many bends ahead string pulling tries to see.
+const PULL_AHEAD: usize = 32;
 
 /// A gate: the segment shared by two consecutive pieces, in local metres (x, z).
 #[derive(Debug, Clone, Copy)]
@@ -216,7 +218,14 @@ impl NavGraph {
             }
         };
         let funnelled = self.straighten(&pieces, ps, pg);
-        let local = self.pull_string(vox, surf, &funnelled).unwrap_or(funnelled);
+        let mut local = self.pull_string(vox, surf, &funnelled).unwrap_or(funnelled);
+        // A second pass sees past the first one's new corners.
+        if let Some(again) = self.pull_string(vox, surf, &local) {
+            let len = |p: &[Vec3]| p.windows(2).map(|w| w[0].distance(w[1])).sum::<f32>();
+            if len(&again) < len(&local) - 1e-4 {
+                local = again;
+            }
+        }
         let points: Vec<DVec3> = local.iter().map(|&p| vox.to_world(p)).collect();
         let length_m = points.windows(2).map(|w| w[0].distance(w[1])).sum();
         PathResult {
@@ -234,79 +243,111 @@ impl NavGraph {
         }
         let n = self.nodes.len();
         let goal = n as u32;
-        let mut g = vec![f32::INFINITY; n + 1];
-        // Parent node and the piece the edge into this node runs through.
-        let mut parent = vec![(NONE, NONE); n + 1];
-        let mut closed = vec![false; n + 1];
-        let mut heap = BinaryHeap::new();
-        let h = |p: Vec3| p.distance(pg);
-        for &m in &self.piece_nodes[rs as usize] {
-            let c = ps.distance(self.nodes[m as usize]);
-            if c < g[m as usize] {
-                g[m as usize] = c;
-                parent[m as usize] = (NONE, rs);
-                heap.push(Open(c + h(self.nodes[m as usize]), m));
-            }
-        }
-        while let Some(Open(_, u)) = heap.pop() {
-            if u == goal {
-                break;
-            }
-            if closed[u as usize] {
-                continue;
-            }
-            closed[u as usize] = true;
-            let pu = self.nodes[u as usize];
-            let gu = g[u as usize];
-            for piece in self.node_pieces[u as usize] {
-                if piece == parent[u as usize].1 && parent[u as usize].0 != NONE {
-                    // Going on inside the piece we came through is never shorter.
-                    continue;
-                }
-                if piece == rg {
-                    let c = gu + pu.distance(pg);
-                    if c < g[n] {
-                        g[n] = c;
-                        parent[n] = (u, piece);
-                        heap.push(Open(c, goal));
+        SCRATCH
+            .with(|cell| {
+                let mut sc = cell.borrow_mut();
+                sc.reset(n + 1);
+                let Scratch {
+                    stamp,
+                    now,
+                    g,
+                    parent,
+                    closed,
+                } = &mut *sc;
+                let now = *now;
+                // Lazily reset entries: an entry counts only if stamped in this query.
+                let mut get =
+                    |i: usize, g: &mut [f32], parent: &mut [(u32, u32)], closed: &mut [bool]| {
+                        if stamp[i] != now {
+                            stamp[i] = now;
+                            g[i] = f32::INFINITY;
+                            parent[i] = (NONE, NONE);
+                            closed[i] = false;
+                        }
+                    };
+                let mut heap = BinaryHeap::new();
+                let h = |p: Vec3| p.distance(pg);
+                for &m in &self.piece_nodes[rs as usize] {
+                    let m = m as usize;
+                    get(m, g, parent, closed);
+                    let c = ps.distance(self.nodes[m]);
+                    if c < g[m] {
+                        g[m] = c;
+                        parent[m] = (NONE, rs);
+                        heap.push(Open(c + h(self.nodes[m]), m as u32));
                     }
                 }
-                for &m in &self.piece_nodes[piece as usize] {
-                    if m == u || closed[m as usize] {
+                get(n, g, parent, closed);
+                while let Some(Open(_, u)) = heap.pop() {
+                    if u == goal {
+                        break;
+                    }
+                    let ui = u as usize;
+                    if closed[ui] {
                         continue;
                     }
-                    let pm = self.nodes[m as usize];
-                    let c = gu + pu.distance(pm);
-                    if c < g[m as usize] {
-                        g[m as usize] = c;
-                        parent[m as usize] = (u, piece);
-                        heap.push(Open(c + h(pm), m));
+                    closed[ui] = true;
+                    let pu = self.nodes[ui];
+                    let gu = g[ui];
+                    let (from_node, from_piece) = parent[ui];
+                    for piece in self.node_pieces[ui] {
+                        if piece == from_piece && from_node != NONE {
+                            // Going on inside the piece we came through is never shorter.
+                            continue;
+                        }
+                        if piece == rg {
+                            let c = gu + pu.distance(pg);
+                            if c < g[n] {
+                                g[n] = c;
+                                parent[n] = (u, piece);
+                                heap.push(Open(c, goal));
+                            }
+                        }
+                        for &m in &self.piece_nodes[piece as usize] {
+                            let mi = m as usize;
+                            if m == u {
+                                continue;
+                            }
+                            get(mi, g, parent, closed);
+                            if closed[mi] {
+                                continue;
+                            }
+                            let pm = self.nodes[mi];
+                            let c = gu + pu.distance(pm);
+                            if c < g[mi] {
+                                g[mi] = c;
+                                parent[mi] = (u, piece);
+                                heap.push(Open(c + h(pm), m));
+                            }
+                        }
                     }
                 }
-            }
-        }
-        if !g[n].is_finite() {
-            return None;
-        }
-        let mut seq = Vec::new();
-        let mut cur = goal;
-        while cur != NONE {
-            let (p, piece) = parent[cur as usize];
-            seq.push(piece);
-            cur = p;
-        }
-        seq.reverse();
-        seq.dedup();
-        // Drop excursions that come straight back (X, Y, X -> X).
-        let mut out: Vec<u32> = Vec::with_capacity(seq.len());
-        for p in seq {
-            if out.len() >= 2 && out[out.len() - 2] == p {
-                out.pop();
-            } else if out.last() != Some(&p) {
-                out.push(p);
-            }
-        }
-        Some(out)
+                if !g[n].is_finite() {
+                    return None;
+                }
+                let mut seq = Vec::new();
+                let mut cur = goal;
+                while cur != NONE {
+                    let (p, piece) = parent[cur as usize];
+                    seq.push(piece);
+                    cur = p;
+                }
+                Some(seq)
+            })
+            .map(|mut seq| {
+                seq.reverse();
+                seq.dedup();
+                // Drop excursions that come straight back (X, Y, X -> X).
+                let mut out: Vec<u32> = Vec::with_capacity(seq.len());
+                for p in seq {
+                    if out.len() >= 2 && out[out.len() - 2] == p {
+                        out.pop();
+                    } else if out.last() != Some(&p) {
+                        out.push(p);
+                    }
+                }
+                out
+            })
     }
 
     /// Funnel through the gates between consecutive pieces, then lifts the result onto the
@@ -515,10 +556,8 @@ impl NavGraph {
         let mut i = 0;
         while i + 1 < path.len() {
             let mut next = None;
-            for j in (i + 1..path.len()).rev() {
-                if j == i + 1 {
-                    break;
-                }
+            // Look a few bends ahead only: long sight lines rarely pay for their walk.
+            for j in (i + 2..path.len().min(i + 1 + PULL_AHEAD)).rev() {
                 if let Some(pts) = self.line_of_sight(vox, surf, path[i], path[j]) {
                     next = Some((j, pts));
                     break;
@@ -537,6 +576,36 @@ impl NavGraph {
         }
         Some(simplify(out))
     }
+}
+
+/// Per-thread search state, reused between queries and reset lazily by stamps.
+#[derive(Default)]
+struct Scratch {
+    stamp: Vec<u32>,
+    now: u32,
+    g: Vec<f32>,
+    parent: Vec<(u32, u32)>,
+    closed: Vec<bool>,
+}
+
+impl Scratch {
+    fn reset(&mut self, n: usize) {
+        if self.stamp.len() < n {
+            self.stamp.resize(n, 0);
+            self.g.resize(n, f32::INFINITY);
+            self.parent.resize(n, (NONE, NONE));
+            self.closed.resize(n, false);
+        }
+        self.now = self.now.wrapping_add(1);
+        if self.now == 0 {
+            self.stamp.fill(0);
+            self.now = 1;
+        }
+    }
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 /// Min-heap entry.

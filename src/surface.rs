@@ -163,7 +163,7 @@ fn walkable_links(vox: &Voxels, r: &Rules) -> (Vec<bool>, Vec<[u32; 4]>) {
 
 /// Squared distance (cells²) from each walkable span's centre to the nearest border edge,
 /// by two raster passes of vector propagation over the link graph (8 neighbours).
-fn border_distance(vox: &Voxels, walkable: &[bool], links: &[[u32; 4]], limit2: f32) -> Vec<f32> {
+fn border_distance(vox: &Voxels, walkable: &[bool], links: &[[u32; 4]]) -> Vec<f32> {
     let n = vox.spans.len();
     let mut nearest: Vec<Option<Edge>> = vec![None; n];
     let mut d2 = vec![f32::INFINITY; n];
@@ -217,7 +217,9 @@ fn border_distance(vox: &Voxels, walkable: &[bool], links: &[[u32; 4]], limit2: 
         let j = step(i, b);
         if j != NONE { step(j as usize, a) } else { NONE }
     };
-    for _round in 0..2 {
+    // One forward and one backward raster pass: the nearest border edge reaches every cell
+    // within the clearance radius through its 8 neighbours.
+    {
         for i in 0..n {
             if !walkable[i] || d2[i] == 0.0 {
                 continue;
@@ -235,11 +237,6 @@ fn border_distance(vox: &Voxels, walkable: &[bool], links: &[[u32; 4]], limit2: 
             relax(i, step(i, 1), &mut nearest, &mut d2);
             relax(i, diag(i, 2, 1), &mut nearest, &mut d2);
             relax(i, diag(i, 0, 1), &mut nearest, &mut d2);
-        }
-        // Far from every border nothing changes in a second round; one round suffices when
-        // the radius is small.
-        if limit2 <= 4.0 {
-            break;
         }
     }
     d2
@@ -259,7 +256,7 @@ pub fn usable_spans(vox: &Voxels, class: &VehicleClass) -> Usable {
     let usable = if rules.radius_cells <= 0.0 {
         walkable.clone()
     } else {
-        let d2 = border_distance(vox, &walkable, &links, r2);
+        let d2 = border_distance(vox, &walkable, &links);
         walkable
             .iter()
             .zip(&d2)
