@@ -630,6 +630,13 @@ fn rasterize_tri(
     }
     // A piece thinner than this is only a touching edge of a non-vertical triangle.
     let thin = cs * 1e-4;
+    // Cells wholly inside a large triangle (floors, ramps) skip clipping: their piece is the
+    // cell square on the triangle's plane.
+    let edges = [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])];
+    let edge = |(a, b): (Vec3, Vec3), x: f32, z: f32| (b.x - a.x) * (z - a.z) - (b.z - a.z) * (x - a.x);
+    let winding = edge(edges[0], t[2].x, t[2].z).signum();
+    let inside = |x: f32, z: f32| edges.iter().all(|&e| edge(e, x, z) * winding >= 0.0);
+    let plane_y = |x: f32, z: f32| t[0].y - (n.x * (x - t[0].x) + n.z * (z - t[0].z)) / n.y;
     for z in r0..=r1 {
         let zs = z as f32 * cs;
         let row = poly.slab(2, zs, zs + cs);
@@ -645,6 +652,25 @@ fn rasterize_tri(
         let b = ((rx1 * inv).floor().max(0.0) as u32).min(nx - 1);
         for x in a..=b {
             let xs = x as f32 * cs;
+            if !vertical
+                && inside(xs, zs)
+                && inside(xs + cs, zs)
+                && inside(xs, zs + cs)
+                && inside(xs + cs, zs + cs)
+            {
+                let mut sq = Poly {
+                    n: 4,
+                    v: [Vec3::ZERO; 12],
+                };
+                for (k, (px, pz)) in [(xs, zs), (xs + cs, zs), (xs + cs, zs + cs), (xs, zs + cs)]
+                    .into_iter()
+                    .enumerate()
+                {
+                    sq.v[k] = Vec3::new(px, plane_y(px, pz), pz);
+                }
+                add(band, x, z, &sq);
+                continue;
+            }
             let cell = if a == b {
                 row
             } else {
