@@ -103,67 +103,78 @@ impl Edge {
     }
 }
 
-/// Computes which spans are walkable for a class and links them (before erosion).
-fn walkable_links(vox: &Voxels, r: &Rules) -> (Vec<bool>, Vec<[u32; 4]>) {
-    let walkable: Vec<bool> = vox
-        .spans
+fn walkable_spans(vox: &Voxels, r: &Rules) -> Vec<bool> {
+    vox.spans
         .par_iter()
         .map(|s| s.normal.y >= r.min_normal_y && s.ceiling - s.height >= r.height)
-        .collect();
-    let links: Vec<[u32; 4]> = (0..vox.spans.len())
-        .into_par_iter()
-        .map(|i| {
-            let mut out = [NONE; 4];
-            if !walkable[i] {
-                return out;
-            }
-            let s = &vox.spans[i];
-            let (x, z) = vox.span_cell(i);
-            for d in 0..4 {
-                let nx = x as i32 + DX[d];
-                let nz = z as i32 + DZ[d];
-                if nx < 0 || nz < 0 || nx >= vox.nx as i32 || nz >= vox.nz as i32 {
-                    continue;
-                }
-                let c = vox.column_index(nx as u32, nz as u32);
-                let mut best = NONE;
-                let mut best_dh = f32::INFINITY;
-                for j in vox.column_spans(c) {
-                    if !walkable[j] {
-                        continue;
-                    }
-                    let t = &vox.spans[j];
-                    let dh = (t.height - s.height).abs();
-                    let opening = s.ceiling.min(t.ceiling) - s.height.max(t.height);
-                    if dh <= r.climb && opening >= r.height && dh < best_dh {
-                        best = j as u32;
-                        best_dh = dh;
-                    }
-                }
-                out[d] = best;
-            }
-            out
-        })
-        .collect();
-    // Links must be mutual (A links B iff B links A) for the flood and the rectangles.
-    let links = (0..links.len())
-        .into_par_iter()
-        .map(|i| {
-            let mut l = links[i];
-            for (d, slot) in l.iter_mut().enumerate() {
-                if *slot != NONE && links[*slot as usize][(d + 2) % 4] != i as u32 {
-                    *slot = NONE;
-                }
-            }
-            l
-        })
-        .collect();
-    (walkable, links)
+        .collect()
 }
 
-/// Squared distance (cells²) from each walkable span's centre to the nearest border edge,
-/// by two raster passes of vector propagation over the link graph (8 neighbours).
-fn border_distance(vox: &Voxels, walkable: &[bool], links: &[[u32; 4]]) -> Vec<f32> {
+/// The walkable span next to `i` in direction `d` it can step to, if any: the one with the
+/// smallest height change within the climb limit and enough opening between the two.
+fn raw_link(vox: &Voxels, walkable: &[bool], r: &Rules, i: usize, d: usize) -> u32 {
+    let s = &vox.spans[i];
+    let (x, z) = vox.span_cell(i);
+    let nx = x as i32 + DX[d];
+    let nz = z as i32 + DZ[d];
+    if nx < 0 || nz < 0 || nx >= vox.nx as i32 || nz >= vox.nz as i32 {
+        return NONE;
+    }
+    let c = vox.column_index(nx as u32, nz as u32);
+    let mut best = NONE;
+    let mut best_dh = f32::INFINITY;
+    for j in vox.column_spans(c) {
+        if !walkable[j] {
+            continue;
+        }
+        let t = &vox.spans[j];
+        let dh = (t.height - s.height).abs();
+        let opening = s.ceiling.min(t.ceiling) - s.height.max(t.height);
+        if dh <= r.climb && opening >= r.height && dh < best_dh {
+            best = j as u32;
+            best_dh = dh;
+        }
+    }
+    best
+}
+
+/// The walkable spans connected to `root`, with their links (mutual: A links B iff B links
+/// A), by a flood that computes links only where it goes. Sorted in raster order.
+fn component(
+    vox: &Voxels,
+    walkable: &[bool],
+    r: &Rules,
+    root: u32,
+    seen: &mut [bool],
+    links: &mut [[u32; 4]],
+) -> Vec<u32> {
+    let mut comp = vec![root];
+    seen[root as usize] = true;
+    let mut k = 0;
+    while k < comp.len() {
+        let i = comp[k] as usize;
+        k += 1;
+        for d in 0..4 {
+            let j = raw_link(vox, walkable, r, i, d);
+            if j == NONE || raw_link(vox, walkable, r, j as usize, (d + 2) % 4) != i as u32 {
+                continue;
+            }
+            links[i][d] = j;
+            if !seen[j as usize] {
+                seen[j as usize] = true;
+                comp.push(j);
+            }
+        }
+    }
+    comp.sort_unstable();
+    comp
+}
+
+/// Squared distance (cells²) from each span's centre in `comp` (raster order) to the nearest
+/// border edge, by a forward and a backward raster pass of vector propagation over the link
+/// graph (8 neighbours): the nearest border edge reaches every cell within the clearance
+/// radius. Entries outside `comp` stay infinite.
+fn border_distance(vox: &Voxels, comp: &[u32], links: &[[u32; 4]]) -> Vec<f32> {
     let n = vox.spans.len();
     let mut nearest: Vec<Option<Edge>> = vec![None; n];
     let mut d2 = vec![f32::INFINITY; n];
@@ -171,10 +182,8 @@ fn border_distance(vox: &Voxels, walkable: &[bool], links: &[[u32; 4]]) -> Vec<f
         let (x, z) = vox.span_cell(i);
         (x as f32 + 0.5, z as f32 + 0.5)
     };
-    for i in 0..n {
-        if !walkable[i] {
-            continue;
-        }
+    for &i in comp {
+        let i = i as usize;
         let (px, pz) = pos(i);
         for d in 0..4 {
             if links[i][d] == NONE {
@@ -191,7 +200,6 @@ fn border_distance(vox: &Voxels, walkable: &[bool], links: &[[u32; 4]]) -> Vec<f
             }
         }
     }
-    // Neighbour sets: forward pass looks at -x, -z and the two diagonals behind.
     let step = |i: usize, d: usize| -> u32 { links[i][d] };
     let relax = |i: usize, j: u32, nearest: &mut [Option<Edge>], d2: &mut [f32]| {
         if j == NONE {
@@ -217,57 +225,27 @@ fn border_distance(vox: &Voxels, walkable: &[bool], links: &[[u32; 4]]) -> Vec<f
         let j = step(i, b);
         if j != NONE { step(j as usize, a) } else { NONE }
     };
-    // One forward and one backward raster pass: the nearest border edge reaches every cell
-    // within the clearance radius through its 8 neighbours.
-    {
-        for i in 0..n {
-            if !walkable[i] || d2[i] == 0.0 {
-                continue;
-            }
-            relax(i, step(i, 0), &mut nearest, &mut d2);
-            relax(i, step(i, 3), &mut nearest, &mut d2);
-            relax(i, diag(i, 0, 3), &mut nearest, &mut d2);
-            relax(i, diag(i, 2, 3), &mut nearest, &mut d2);
+    for &i in comp {
+        let i = i as usize;
+        if d2[i] == 0.0 {
+            continue;
         }
-        for i in (0..n).rev() {
-            if !walkable[i] || d2[i] == 0.0 {
-                continue;
-            }
-            relax(i, step(i, 2), &mut nearest, &mut d2);
-            relax(i, step(i, 1), &mut nearest, &mut d2);
-            relax(i, diag(i, 2, 1), &mut nearest, &mut d2);
-            relax(i, diag(i, 0, 1), &mut nearest, &mut d2);
+        relax(i, step(i, 0), &mut nearest, &mut d2);
+        relax(i, step(i, 3), &mut nearest, &mut d2);
+        relax(i, diag(i, 0, 3), &mut nearest, &mut d2);
+        relax(i, diag(i, 2, 3), &mut nearest, &mut d2);
+    }
+    for &i in comp.iter().rev() {
+        let i = i as usize;
+        if d2[i] == 0.0 {
+            continue;
         }
+        relax(i, step(i, 2), &mut nearest, &mut d2);
+        relax(i, step(i, 1), &mut nearest, &mut d2);
+        relax(i, diag(i, 2, 1), &mut nearest, &mut d2);
+        relax(i, diag(i, 0, 1), &mut nearest, &mut d2);
     }
     d2
-}
-
-/// Per span, whether the vehicle's centre fits there (before the flood).
-pub struct Usable {
-    pub usable: Vec<bool>,
-    pub walkable: Vec<bool>,
-    pub links: Vec<[u32; 4]>,
-}
-
-pub fn usable_spans(vox: &Voxels, class: &VehicleClass) -> Usable {
-    let rules = Rules::new(class, vox);
-    let (walkable, links) = walkable_links(vox, &rules);
-    let r2 = rules.radius_cells * rules.radius_cells;
-    let usable = if rules.radius_cells <= 0.0 {
-        walkable.clone()
-    } else {
-        let d2 = border_distance(vox, &walkable, &links);
-        walkable
-            .iter()
-            .zip(&d2)
-            .map(|(&w, &d)| w && d >= r2 * (1.0 - 1e-4))
-            .collect()
-    };
-    Usable {
-        usable,
-        walkable,
-        links,
-    }
 }
 
 /// Finds the span a 3D point (local) stands on: the nearest one whose top is within 0.5 m
@@ -327,29 +305,65 @@ pub fn snap_point(vox: &Voxels, p: Vec3, accept: impl Fn(usize) -> bool) -> Resu
 }
 
 /// The driving surface of `class` grown from the world point `seed`.
+///
+/// Only the walkable region connected to the seed is linked and eroded, so a class confined
+/// to a small part of the scene (a packet on its belts) costs little.
 pub fn driving_surface(
     vox: &Voxels,
     class: &VehicleClass,
     seed: DVec3,
 ) -> Result<DrivingSurface, SeedError> {
-    let u = usable_spans(vox, class);
-    let start = snap_point(vox, vox.to_local(seed), |s| u.usable[s])?;
+    let rules = Rules::new(class, vox);
+    let walkable = walkable_spans(vox, &rules);
+    let local = vox.to_local(seed);
     let n = vox.spans.len();
+    let mut seen = vec![false; n];
+    let mut links = vec![[NONE; 4]; n];
+    let r2 = rules.radius_cells * rules.radius_cells;
+    let mut usable = vec![false; n];
+    let mut start = None;
+    // Grow the region of the nearest walkable span; if the vehicle fits nowhere near the seed
+    // there, try the next region within reach (a floor below a mezzanine edge, say).
+    for _ in 0..4 {
+        let root = match snap_point(vox, local, |s| walkable[s] && !seen[s]) {
+            Ok(r) => r,
+            Err(SeedError::NoFloor) if start.is_none() && seen.iter().any(|&b| b) => {
+                return Err(SeedError::NoFit);
+            }
+            Err(SeedError::NoFit) | Err(SeedError::NoFloor) if seen.iter().any(|&b| b) => break,
+            Err(e) => return Err(e),
+        };
+        let comp = component(vox, &walkable, &rules, root, &mut seen, &mut links);
+        if rules.radius_cells <= 0.0 {
+            for &i in &comp {
+                usable[i as usize] = true;
+            }
+        } else {
+            let d2 = border_distance(vox, &comp, &links);
+            for &i in &comp {
+                usable[i as usize] = d2[i as usize] >= r2 * (1.0 - 1e-4);
+            }
+        }
+        if let Ok(s) = snap_point(vox, local, |s| usable[s]) {
+            start = Some(s);
+            break;
+        }
+    }
+    let start = start.ok_or(SeedError::NoFit)?;
     let mut reached = vec![false; n];
     let mut stack = vec![start];
     reached[start as usize] = true;
     let mut cells = 0usize;
     while let Some(i) = stack.pop() {
         cells += 1;
-        for &j in &u.links[i as usize] {
-            if j != NONE && u.usable[j as usize] && !reached[j as usize] {
+        for &j in &links[i as usize] {
+            if j != NONE && usable[j as usize] && !reached[j as usize] {
                 reached[j as usize] = true;
                 stack.push(j);
             }
         }
     }
-    let links = u
-        .links
+    let links = links
         .into_par_iter()
         .enumerate()
         .map(|(i, l)| {

@@ -633,7 +633,8 @@ fn rasterize_tri(
     // Cells wholly inside a large triangle (floors, ramps) skip clipping: their piece is the
     // cell square on the triangle's plane.
     let edges = [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])];
-    let edge = |(a, b): (Vec3, Vec3), x: f32, z: f32| (b.x - a.x) * (z - a.z) - (b.z - a.z) * (x - a.x);
+    let edge =
+        |(a, b): (Vec3, Vec3), x: f32, z: f32| (b.x - a.x) * (z - a.z) - (b.z - a.z) * (x - a.x);
     let winding = edge(edges[0], t[2].x, t[2].z).signum();
     let inside = |x: f32, z: f32| edges.iter().all(|&e| edge(e, x, z) * winding >= 0.0);
     let plane_y = |x: f32, z: f32| t[0].y - (n.x * (x - t[0].x) + n.z * (z - t[0].z)) / n.y;
