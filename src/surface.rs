@@ -154,12 +154,12 @@ fn component(
     while k < comp.len() {
         let i = comp[k] as usize;
         k += 1;
-        for d in 0..4 {
+        for (d, slot) in links[i].iter_mut().enumerate() {
             let j = raw_link(vox, walkable, r, i, d);
             if j == NONE || raw_link(vox, walkable, r, j as usize, (d + 2) % 4) != i as u32 {
                 continue;
             }
-            links[i][d] = j;
+            *slot = j;
             if !seen[j as usize] {
                 seen[j as usize] = true;
                 comp.push(j);
