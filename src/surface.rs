@@ -138,29 +138,42 @@ fn raw_link(vox: &Voxels, walkable: &[bool], r: &Rules, i: usize, d: usize) -> u
     best
 }
 
-/// The walkable spans connected to `root`, with their links (mutual: A links B iff B links
-/// A), by a flood that computes links only where it goes. Sorted in raster order.
-fn component(
-    vox: &Voxels,
-    walkable: &[bool],
-    r: &Rules,
-    root: u32,
-    seen: &mut [bool],
-    links: &mut [[u32; 4]],
-) -> Vec<u32> {
+/// Links between walkable spans for the whole grid (in parallel), made mutual: A links B
+/// iff B links A, as the flood and the rectangles need.
+fn walkable_links(vox: &Voxels, walkable: &[bool], r: &Rules) -> Vec<[u32; 4]> {
+    let raw: Vec<[u32; 4]> = (0..vox.spans.len())
+        .into_par_iter()
+        .map(|i| {
+            if !walkable[i] {
+                return [NONE; 4];
+            }
+            [0, 1, 2, 3].map(|d| raw_link(vox, walkable, r, i, d))
+        })
+        .collect();
+    (0..raw.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut l = raw[i];
+            for (d, slot) in l.iter_mut().enumerate() {
+                if *slot != NONE && raw[*slot as usize][(d + 2) % 4] != i as u32 {
+                    *slot = NONE;
+                }
+            }
+            l
+        })
+        .collect()
+}
+
+/// The walkable spans linked to `root`, sorted in raster order.
+fn component(root: u32, seen: &mut [bool], links: &[[u32; 4]]) -> Vec<u32> {
     let mut comp = vec![root];
     seen[root as usize] = true;
     let mut k = 0;
     while k < comp.len() {
         let i = comp[k] as usize;
         k += 1;
-        for (d, slot) in links[i].iter_mut().enumerate() {
-            let j = raw_link(vox, walkable, r, i, d);
-            if j == NONE || raw_link(vox, walkable, r, j as usize, (d + 2) % 4) != i as u32 {
-                continue;
-            }
-            *slot = j;
-            if !seen[j as usize] {
+        for &j in &links[i] {
+            if j != NONE && !seen[j as usize] {
                 seen[j as usize] = true;
                 comp.push(j);
             }
@@ -306,8 +319,8 @@ pub fn snap_point(vox: &Voxels, p: Vec3, accept: impl Fn(usize) -> bool) -> Resu
 
 /// The driving surface of `class` grown from the world point `seed`.
 ///
-/// Only the walkable region connected to the seed is linked and eroded, so a class confined
-/// to a small part of the scene (a packet on its belts) costs little.
+/// Only the walkable region connected to the seed is eroded, so a class confined to a small
+/// part of the scene (a packet on its belts) costs little.
 pub fn driving_surface(
     vox: &Voxels,
     class: &VehicleClass,
@@ -318,7 +331,7 @@ pub fn driving_surface(
     let local = vox.to_local(seed);
     let n = vox.spans.len();
     let mut seen = vec![false; n];
-    let mut links = vec![[NONE; 4]; n];
+    let links = walkable_links(vox, &walkable, &rules);
     let r2 = rules.radius_cells * rules.radius_cells;
     let mut usable = vec![false; n];
     let mut start = None;
@@ -333,7 +346,7 @@ pub fn driving_surface(
             Err(SeedError::NoFit) | Err(SeedError::NoFloor) if seen.iter().any(|&b| b) => break,
             Err(e) => return Err(e),
         };
-        let comp = component(vox, &walkable, &rules, root, &mut seen, &mut links);
+        let comp = component(root, &mut seen, &links);
         if rules.radius_cells <= 0.0 {
             for &i in &comp {
                 usable[i as usize] = true;
