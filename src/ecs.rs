@@ -78,7 +78,7 @@ impl Default for PlanConfig {
     fn default() -> Self {
         PlanConfig {
             resolution: Resolution::Cell(0.1),
-            debounce: Duration::from_millis(120),
+            debounce: Duration::from_millis(50),
         }
     }
 }

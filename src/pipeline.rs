@@ -65,19 +65,98 @@ pub fn plan(scene: &Scene, params: &VoxelParams, requests: &[ClassRequest]) -> P
         || need_down.then(|| voxelize(scene, params, true)),
     );
     let voxelize_ms = ms(t);
-    let classes = requests
+    // Classes that see the same surface (same limits) grow it once when their seeds share it.
+    let key = |c: &VehicleClass| {
+        (
+            c.height.to_bits(),
+            c.width.to_bits(),
+            c.max_slope_deg.to_bits(),
+            c.max_step.to_bits(),
+            c.up,
+        )
+    };
+    let firsts: Vec<usize> = (0..requests.len())
+        .filter(|&i| (0..i).all(|j| key(&requests[j].class) != key(&requests[i].class)))
+        .collect();
+    let voxels_of = |c: &VehicleClass| {
+        match c.up {
+            Up::PosY => up.as_ref(),
+            Up::NegY => down.as_ref(),
+        }
+        .expect("voxelized above")
+    };
+    let first_of = |i: usize| {
+        firsts
+            .iter()
+            .copied()
+            .find(|&f| key(&requests[f].class) == key(&requests[i].class))
+            .expect("every class has a first request")
+    };
+    let mut plans: Vec<Option<Result<ClassPlan, SeedError>>> = vec![None; requests.len()];
+    for (i, p) in firsts
         .par_iter()
-        .map(|req| {
-            let vox = match req.class.up {
-                Up::PosY => up.as_ref(),
-                Up::NegY => down.as_ref(),
+        .map(|&i| {
+            (
+                i,
+                plan_class(
+                    voxels_of(&requests[i].class),
+                    &requests[i].class,
+                    requests[i].seed,
+                ),
+            )
+        })
+        .collect::<Vec<_>>()
+    {
+        plans[i] = Some(p);
+    }
+    // The others share their first's surface when their seed is on it, else grow their own.
+    let own: Vec<usize> = (0..requests.len())
+        .filter(|&i| plans[i].is_none())
+        .filter(|&i| {
+            let vox = voxels_of(&requests[i].class);
+            let on_first = plans[first_of(i)]
+                .as_ref()
+                .and_then(|p| p.as_ref().ok())
+                .is_some_and(|p| {
+                    crate::surface::snap_point(vox, vox.to_local(requests[i].seed), |s| {
+                        p.surface.reached[s]
+                    })
+                    .is_ok()
+                });
+            !on_first
+        })
+        .collect();
+    for (i, p) in own
+        .par_iter()
+        .map(|&i| {
+            (
+                i,
+                plan_class(
+                    voxels_of(&requests[i].class),
+                    &requests[i].class,
+                    requests[i].seed,
+                ),
+            )
+        })
+        .collect::<Vec<_>>()
+    {
+        plans[i] = Some(p);
+    }
+    for i in 0..requests.len() {
+        if plans[i].is_none() {
+            let mut p = plans[first_of(i)].clone().expect("first planned");
+            if let Ok(p) = &mut p {
+                p.surface.class = requests[i].class.clone();
             }
-            .expect("voxelized above");
-            let plan = plan_class(vox, &req.class, req.seed);
-            ClassResult {
-                request: req.clone(),
-                plan,
-            }
+            plans[i] = Some(p);
+        }
+    }
+    let classes = requests
+        .iter()
+        .zip(plans)
+        .map(|(req, plan)| ClassResult {
+            request: req.clone(),
+            plan: plan.expect("every request planned"),
         })
         .collect();
     Planned {
