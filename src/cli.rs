@@ -65,6 +65,10 @@ struct EditArgs {
     /// Routes to show: VEHICLE:X,Y,Z:X,Y,Z (repeatable).
     #[arg(long, value_name = "VEHICLE:FROM:TO")]
     route: Vec<String>,
+    /// Once the plan is on screen, move an object (as a drag would): OBJECT:X,Y,Z. The log
+    /// shows how long the replan took to reach the screen.
+    #[arg(long = "move", value_name = "OBJECT:X,Y,Z", allow_hyphen_values = true)]
+    then_move: Option<String>,
 }
 
 /// The demo factory written to a per-user scratch folder (it is generated, not stored).
@@ -116,6 +120,16 @@ fn edit_cmd(a: &EditArgs) -> Result<()> {
             to,
         });
     }
+    let then_move = match &a.then_move {
+        None => None,
+        Some(m) => {
+            let (name, p) = m.split_once(':').ok_or_else(|| {
+                InputError::arg("--move", format!("'{m}': expected OBJECT:X,Y,Z"))
+            })?;
+            let p = parse_point(p).map_err(|e| InputError::arg("--move", e))?;
+            Some((name.to_string(), p.to_array()))
+        }
+    };
     crate::editor::run(
         layout,
         crate::editor::EditorOptions {
@@ -124,6 +138,7 @@ fn edit_cmd(a: &EditArgs) -> Result<()> {
             cut: a.cut,
             camera,
             routes,
+            then_move,
         },
     );
     Ok(())
@@ -595,6 +610,7 @@ where
             cut: None,
             camera: None,
             route: Vec::new(),
+            then_move: None,
         }),
     };
     match result {

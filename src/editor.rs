@@ -33,6 +33,9 @@ pub struct EditorOptions {
     pub camera: Option<(Vec3, Vec3)>,
     /// Routes to show from the start.
     pub routes: Vec<RouteRequest>,
+    /// Once the first plan is on screen, move this object here (as a drag release would);
+    /// the screenshot then waits for the replan.
+    pub then_move: Option<(String, [f64; 3])>,
 }
 
 /// Opens the editor window on a layout; returns when the window closes.
@@ -56,6 +59,12 @@ pub fn run(layout: Layout, opts: EditorOptions) {
                 }),
         )
         .add_plugins((MeshPickingPlugin, EguiPlugin::default()))
+        // Draw on input (and a few times a second), not continuously: the replanning task
+        // gets the cores, and a software renderer does not burn them while nothing moves.
+        .insert_resource(bevy::winit::WinitSettings {
+            focused_mode: bevy::winit::UpdateMode::reactive(std::time::Duration::from_millis(40)),
+            unfocused_mode: bevy::winit::UpdateMode::reactive(std::time::Duration::from_millis(40)),
+        })
         .add_plugins(PlanningPlugin { layout })
         .insert_resource(Routes::new(opts.routes.clone()))
         .add_plugins(EditorPlugin { opts })
@@ -96,6 +105,7 @@ impl Plugin for EditorPlugin {
             frames: self.opts.frames,
             countdown: None,
             exit_in: None,
+            then_move: self.opts.then_move.clone(),
         })
         .insert_resource(StartCamera(self.opts.camera))
         .insert_resource(GlobalAmbientLight {
@@ -157,6 +167,7 @@ struct Capture {
     frames: u32,
     countdown: Option<u32>,
     exit_in: Option<u32>,
+    then_move: Option<(String, [f64; 3])>,
 }
 
 #[derive(Resource)]
@@ -1005,8 +1016,21 @@ fn capture(
     mut cap: ResMut<Capture>,
     planning: Res<Planning>,
     view: Res<View>,
+    doc: Res<Document>,
+    mut edits: MessageWriter<Edit>,
     mut exit: MessageWriter<AppExit>,
 ) {
+    let planned = !planning.busy() && view.drawn_generation == Some(planning.generation);
+    if planned && let Some((object, position)) = cap.then_move.take() {
+        let rotation_y_deg = doc.object(&object).map_or(0.0, |o| o.rotation_y_deg);
+        info!("moving {object} to {position:?}");
+        edits.write(Edit::Move {
+            object,
+            position,
+            rotation_y_deg,
+        });
+        return;
+    }
     let Some(path) = cap.path.clone() else { return };
     if let Some(n) = cap.exit_in {
         // The PNG is written a frame or two after the request.
@@ -1017,7 +1041,7 @@ fn capture(
         return;
     }
     match cap.countdown {
-        None if !planning.busy() && view.drawn_generation.is_some() => {
+        None if planned && cap.then_move.is_none() => {
             cap.countdown = Some(cap.frames.max(3));
         }
         None => {}
