@@ -9,7 +9,9 @@ use driveway::pipeline::plan_class;
 use driveway::rects::framed_rects;
 use driveway::scene::Scene;
 use driveway::scene::{Layout, MeshCache};
+use driveway::sim::{Model, NearestIdle, simulate};
 use driveway::surface::driving_surface;
+use driveway::transport::PathTravel;
 use driveway::vehicle::{Preset, VehicleClass};
 use driveway::voxel::{Resolution, VoxelParams, voxelize};
 use glam::DVec3;
@@ -142,5 +144,42 @@ fn editor_replan(c: &mut Criterion) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-criterion_group!(benches, recast_meshes, factory_benchmark, editor_replan);
+/// Eight simulated hours of the demo factory's material flow on real paths (travel times
+/// cached per point pair after the first run, as in the editor).
+fn demo_simulation(c: &mut Criterion) {
+    let dir = std::env::temp_dir().join(format!("driveway-sim-bench-{}", std::process::id()));
+    write_assets(&dir, &FactoryParams::default()).unwrap();
+    let layout = Layout::load(&dir.join("factory.toml")).unwrap();
+    let (mut travel, vehicles) = PathTravel::new(&layout, Resolution::Cell(0.1)).unwrap();
+    let model = Model::new(
+        layout.stations.clone(),
+        layout.connections.clone(),
+        vehicles,
+    )
+    .unwrap();
+    let mut g = c.benchmark_group("demo_simulation");
+    g.sample_size(20);
+    g.bench_function("eight_hours", |b| {
+        b.iter(|| {
+            black_box(simulate(
+                &model,
+                &mut travel,
+                &mut NearestIdle,
+                8.0 * 3600.0,
+                1,
+                false,
+            ))
+        })
+    });
+    g.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+criterion_group!(
+    benches,
+    recast_meshes,
+    factory_benchmark,
+    editor_replan,
+    demo_simulation
+);
 criterion_main!(benches);

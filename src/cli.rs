@@ -38,12 +38,160 @@ enum Command {
     /// Shortest paths for a vehicle class between 3D points.
     #[command(allow_negative_numbers = true)]
     Path(PathArgs),
+    /// Run the layout's material flow ([[station]], [[connection]], [[vehicle]]) with travel
+    /// times from real paths, and print its statistics.
+    Simulate(SimulateArgs),
     /// Open the layout editor (with no arguments at all: on the demo factory).
     Edit(EditArgs),
     /// Plan the built-in demo factory and print a summary.
     Demo,
     /// Write the demo factory (OBJ meshes + factory.toml) to a folder.
     Factory(FactoryArgs),
+}
+
+#[derive(Args, Debug)]
+struct SimulateArgs {
+    /// Layout (.toml) with stations, connections and vehicles.
+    layout: PathBuf,
+    /// Simulated time to run (seconds).
+    #[arg(long)]
+    until: f64,
+    /// Seed of the random streams (same seed, same layout: same results).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Scheduling policy: nearest (idle vehicle first), earliest (completion), fifo.
+    #[arg(long, default_value = "nearest")]
+    policy: String,
+    /// Horizontal cell size of the driving surfaces (m).
+    #[arg(long, default_value_t = 0.1)]
+    cell: f32,
+    /// Print the statistics as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Write the full event log as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    events: Option<PathBuf>,
+}
+
+fn simulate_cmd(a: &SimulateArgs) -> Result<()> {
+    if !a.until.is_finite() || a.until <= 0.0 || a.until > 1e8 {
+        return Err(InputError::arg(
+            "--until",
+            format!("must be a positive number of seconds, got {}", a.until),
+        ));
+    }
+    let mut policy: Box<dyn crate::sim::Policy> = match a.policy.as_str() {
+        "nearest" => Box::new(crate::sim::NearestIdle),
+        "earliest" => Box::new(crate::sim::EarliestCompletion),
+        "fifo" => Box::new(crate::sim::Fifo),
+        other => {
+            return Err(InputError::arg(
+                "--policy",
+                format!("unknown policy '{other}': nearest, earliest or fifo"),
+            ));
+        }
+    };
+    let layout = crate::scene::Layout::load(&a.layout)?;
+    if layout.stations.is_empty() || layout.connections.is_empty() {
+        return Err(InputError::file(
+            &a.layout,
+            None,
+            "no [[station]] or [[connection]] entries to simulate",
+        ));
+    }
+    let (mut travel, vehicles) =
+        crate::transport::PathTravel::new(&layout, Resolution::Cell(a.cell))?;
+    let model = crate::sim::Model::new(
+        layout.stations.clone(),
+        layout.connections.clone(),
+        vehicles,
+    )
+    .map_err(|e| InputError::file(&a.layout, None, e))?;
+    let t = Instant::now();
+    let report = crate::sim::simulate(
+        &model,
+        &mut travel,
+        policy.as_mut(),
+        a.until,
+        a.seed,
+        a.events.is_some(),
+    );
+    let sim_ms = ms(t);
+    if let Some(path) = &a.events {
+        let mut csv = String::from("time,event,station,vehicle,token\n");
+        for e in &report.log {
+            let _ = writeln!(
+                csv,
+                "{:.3},{},{},{},{}",
+                e.time,
+                e.event,
+                e.station,
+                e.vehicle,
+                e.token.map(|t| t.to_string()).unwrap_or_default()
+            );
+        }
+        crate::io::write_atomic(path, csv.as_bytes()).map_err(|e| {
+            InputError::arg("--events", format!("cannot write {}: {e}", path.display()))
+        })?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("report serializes")
+        );
+        return Ok(());
+    }
+    println!(
+        "{:.0} s simulated in {sim_ms:.0} ms: {} events, {} tokens created, {} delivered, {} in the system, {} failed",
+        report.until_s,
+        report.events,
+        report.tokens_created,
+        report.tokens_delivered,
+        report.tokens_in_system,
+        report.tokens_failed
+    );
+    for v in &report.vehicles {
+        println!(
+            "  {:<12} utilisation {:>5.1}%  loaded {:>7.0} s  empty {:>7.0} s  load/unload {:>6.0} s  idle {:>7.0} s  {} jobs",
+            v.name,
+            v.utilisation * 100.0,
+            v.loaded_s,
+            v.empty_s,
+            v.loading_unloading_s,
+            v.idle_s,
+            v.jobs
+        );
+    }
+    for c in &report.connections {
+        println!(
+            "  {} -> {}: {} jobs ({:.1}/h), transport mean {:.0} s, p95 {:.0} s, waiting {:.0} s{}",
+            c.from,
+            c.to,
+            c.jobs,
+            c.throughput_per_h,
+            c.transport_mean_s,
+            c.transport_p95_s,
+            c.waiting_mean_s,
+            if c.failed > 0 {
+                format!(", {} FAILED", c.failed)
+            } else {
+                String::new()
+            }
+        );
+    }
+    for s in &report.stations {
+        println!(
+            "  station {:<16} queue mean {:.2} max {}  blocked {:.0} s",
+            s.name, s.queue_mean, s.queue_max, s.blocked_s
+        );
+    }
+    for f in &report.failures {
+        println!(
+            "  failed at {:.0} s: {} by {}: {}",
+            f.time, f.connection, f.vehicle, f.reason
+        );
+    }
+    Ok(())
 }
 
 #[derive(Args, Debug)]
@@ -602,6 +750,7 @@ where
         Some(Command::Factory(a)) => factory_cmd(&a),
         Some(Command::Path(a)) => path_cmd(&a),
         Some(Command::Edit(a)) => edit_cmd(&a),
+        Some(Command::Simulate(a)) => simulate_cmd(&a),
         Some(Command::Demo) => crate::demo::print_summary(),
         None => edit_cmd(&EditArgs {
             layout: None,

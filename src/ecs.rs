@@ -137,8 +137,6 @@ pub struct Planning {
     pub result: Option<Arc<PlanOutput>>,
     task: Option<(u64, Instant, Task<PlanOutput>)>,
     last_edit: Option<Instant>,
-    /// When the oldest edit not yet on screen was made.
-    pending_since: Option<Instant>,
     /// Edit-to-result time of the last swapped-in result (ms).
     pub last_latency_ms: Option<f64>,
     /// Results dropped because a newer edit came in meanwhile.
@@ -334,7 +332,6 @@ fn apply_edits(
             planning.generation += 1;
             let now = Instant::now();
             planning.last_edit = Some(now);
-            planning.pending_since.get_or_insert(now);
         }
     }
 }
@@ -430,7 +427,8 @@ fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMu
     let res = config.resolution;
     let task =
         AsyncComputeTaskPool::get().spawn(async move { replan(&layout, &meshes, res, generation) });
-    let since = planning.pending_since.unwrap_or_else(Instant::now);
+    // Measured from the last edit: for a drag, its release.
+    let since = planning.last_edit.unwrap_or_else(Instant::now);
     planning.task = Some((generation, since, task));
 }
 
@@ -458,7 +456,6 @@ fn finish_replan(mut planning: ResMut<Planning>) {
         );
     }
     planning.last_latency_ms = Some(latency);
-    planning.pending_since = None;
     planning.result = Some(Arc::new(out));
 }
 

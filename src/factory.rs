@@ -1331,6 +1331,16 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
         speed: None,
         up: None,
         home: Some(home.to_array()),
+        load_time: Some(match class {
+            Preset::Packet => 0.0,
+            Preset::Worker => 5.0,
+            _ => 15.0,
+        }),
+        unload_time: Some(match class {
+            Preset::Packet => 0.0,
+            Preset::Worker => 5.0,
+            _ => 15.0,
+        }),
     };
     let layout = Layout {
         objects,
@@ -1341,9 +1351,77 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
             vehicle("packet", Preset::Packet, lm.belt_start),
             vehicle("agv_1", Preset::Agv, d(24.0, FLOOR_HEIGHTS[0], 11.0)),
         ],
+        stations: scenario_stations(&lm),
+        connections: scenario_connections(),
         path: PathBuf::new(),
     };
     layout.save(&dir.join("factory.toml"))
+}
+
+/// The paper's material flow: welding robots on floor 3 make work pieces, the belt carries
+/// them through the packaging machine, forklifts take packed goods to the racks on floor 2
+/// and from there down into the truck; a worker fetches rush orders by the stairs.
+fn scenario_stations(lm: &Landmarks) -> Vec<crate::sim::Station> {
+    use crate::sim::{Dist, Station, StationKind};
+    let st = |name: &str, kind, p: DVec3| Station {
+        name: name.into(),
+        kind,
+        position: p.to_array(),
+        interval: None,
+        times: Vec::new(),
+        process: None,
+        capacity: 1,
+        input_buffer: None,
+        output_buffer: None,
+        pickup: None,
+    };
+    let [g, _, f3] = FLOOR_HEIGHTS;
+    vec![
+        Station {
+            interval: Some(Dist::Exponential { mean: 300.0 }),
+            output_buffer: Some(4),
+            ..st("welding_robots", StationKind::Source, lm.belt_start)
+        },
+        Station {
+            process: Some(Dist::Uniform {
+                min: 30.0,
+                max: 50.0,
+            }),
+            // Packets arrive on the belt; forklifts collect on the floor past its end.
+            pickup: Some([42.5, f3, 12.0]),
+            ..st("packaging", StationKind::Machine, lm.belt_end)
+        },
+        Station {
+            process: Some(Dist::Fixed { value: 0.0 }),
+            capacity: 40,
+            ..st("interim_storage", StationKind::Machine, lm.floor2_storage)
+        },
+        st("truck", StationKind::Sink, lm.truck_bed),
+        Station {
+            interval: Some(Dist::Exponential { mean: 1800.0 }),
+            ..st("rush_orders", StationKind::Source, d(6.0, f3, 24.0))
+        },
+        st("rush_desk", StationKind::Sink, d(6.0, g, 10.0)),
+    ]
+}
+
+fn scenario_connections() -> Vec<crate::sim::Connection> {
+    use crate::sim::Connection;
+    let c = |from: &str, to: &str, v: &[&str]| Connection {
+        from: from.into(),
+        to: to.into(),
+        vehicles: v.iter().map(|s| s.to_string()).collect(),
+    };
+    vec![
+        c("welding_robots", "packaging", &["packet"]),
+        c(
+            "packaging",
+            "interim_storage",
+            &["forklift_1", "forklift_2"],
+        ),
+        c("interim_storage", "truck", &["forklift_1", "forklift_2"]),
+        c("rush_orders", "rush_desk", &["worker_1"]),
+    ]
 }
 
 #[cfg(test)]

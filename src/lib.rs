@@ -16,6 +16,8 @@ pub mod path;
 pub mod pipeline;
 pub mod rects;
 pub mod scene;
+pub mod sim;
 pub mod surface;
+pub mod transport;
 pub mod vehicle;
 pub mod voxel;

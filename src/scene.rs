@@ -356,6 +356,12 @@ pub struct Layout {
     pub objects: Vec<LayoutObject>,
     #[serde(default, rename = "vehicle", skip_serializing_if = "Vec::is_empty")]
     pub vehicles: Vec<LayoutVehicle>,
+    /// Material-flow stations (sources, machines, sinks) for `driveway simulate`.
+    #[serde(default, rename = "station", skip_serializing_if = "Vec::is_empty")]
+    pub stations: Vec<crate::sim::Station>,
+    /// Transport connections between stations, served by vehicles.
+    #[serde(default, rename = "connection", skip_serializing_if = "Vec::is_empty")]
+    pub connections: Vec<crate::sim::Connection>,
     /// Where the layout was read from; mesh paths are relative to its folder.
     #[serde(skip)]
     pub path: PathBuf,
@@ -395,6 +401,11 @@ pub struct LayoutVehicle {
     pub up: Option<Up>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub home: Option<[f64; 3]>,
+    /// Seconds to pick up / set down a load (simulation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load_time: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unload_time: Option<f64>,
 }
 
 impl LayoutVehicle {

@@ -10,3 +10,4 @@ mod paths;
 mod properties;
 mod rects;
 mod rules;
+mod sim;
