@@ -61,6 +61,11 @@ pub enum Edit {
     },
     /// Replace one vehicle's definition (parameters, home).
     SetVehicle(crate::scene::LayoutVehicle),
+    /// Move a station (its pick-up point moves with it).
+    MoveStation {
+        station: String,
+        position: [f64; 3],
+    },
     SetResolution(Resolution),
     Undo,
     Redo,
@@ -398,6 +403,20 @@ pub fn apply(layout: &mut Layout, edit: &Edit) -> bool {
             }
             None => false,
         },
+        Edit::MoveStation { station, position } => {
+            match layout.stations.iter_mut().find(|s| &s.name == station) {
+                Some(s) => {
+                    if let Some(p) = &mut s.pickup {
+                        for i in 0..3 {
+                            p[i] += position[i] - s.position[i];
+                        }
+                    }
+                    s.position = *position;
+                    true
+                }
+                None => false,
+            }
+        }
         Edit::SetResolution(_) | Edit::Undo | Edit::Redo => false,
     }
 }

@@ -200,6 +200,12 @@ struct HomeMarker {
     vehicle: String,
 }
 
+/// Draggable marker of a material-flow station.
+#[derive(Component)]
+struct StationMarker {
+    station: String,
+}
+
 #[derive(Component)]
 struct OrbitCamera {
     focus: Vec3,
@@ -328,7 +334,7 @@ type MeshKey = (PathBuf, i32);
 
 /// Keeps one entity per object (per height band for static geometry) in step with the
 /// document: spawns new ones, moves moved ones, removes deleted ones.
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn sync_objects(
     mut commands: Commands,
     doc: Res<Document>,
@@ -336,9 +342,20 @@ fn sync_objects(
     mut materials: ResMut<Assets<StandardMaterial>>,
     mut cache: Local<HashMap<MeshKey, Handle<Mesh>>>,
     mut materials_by_role: Local<HashMap<Role, Handle<StandardMaterial>>>,
-    mut views: Query<(Entity, &ObjectView, &mut Transform), Without<HomeMarker>>,
-    mut homes: Query<(Entity, &HomeMarker, &mut Transform), Without<ObjectView>>,
+    mut views: Query<
+        (Entity, &ObjectView, &mut Transform),
+        (Without<HomeMarker>, Without<StationMarker>),
+    >,
+    mut homes: Query<
+        (Entity, &HomeMarker, &mut Transform),
+        (Without<ObjectView>, Without<StationMarker>),
+    >,
+    mut stations: Query<
+        (Entity, &StationMarker, &mut Transform),
+        (Without<ObjectView>, Without<HomeMarker>),
+    >,
     mut marker_assets: Local<Option<(Handle<Mesh>, Handle<StandardMaterial>)>>,
+    mut station_assets: Local<Option<(Handle<Mesh>, Handle<StandardMaterial>)>>,
 ) {
     if !doc.is_changed() {
         return;
@@ -426,6 +443,43 @@ fn sync_objects(
                 have.insert(h.vehicle.clone(), e);
             }
             None => commands.entity(e).despawn(),
+        }
+    }
+    // Station markers: small boxes at the drop-off points.
+    let (st_mesh, st_mat) = station_assets
+        .get_or_insert_with(|| {
+            (
+                meshes.add(Cuboid::new(0.5, 0.5, 0.5)),
+                materials.add(StandardMaterial {
+                    base_color: Color::srgb(0.6, 0.2, 0.9),
+                    unlit: true,
+                    ..default()
+                }),
+            )
+        })
+        .clone();
+    let mut have_st: HashMap<String, Entity> = HashMap::new();
+    for (e, m, mut tf) in &mut stations {
+        match doc.layout.stations.iter().find(|s| s.name == m.station) {
+            Some(s) => {
+                tf.translation = DVec3::from(s.position).as_vec3() + Vec3::Y * 0.25;
+                have_st.insert(m.station.clone(), e);
+            }
+            None => commands.entity(e).despawn(),
+        }
+    }
+    for s in &doc.layout.stations {
+        if !have_st.contains_key(&s.name) {
+            commands
+                .spawn((
+                    Mesh3d(st_mesh.clone()),
+                    MeshMaterial3d(st_mat.clone()),
+                    Transform::from_translation(DVec3::from(s.position).as_vec3() + Vec3::Y * 0.25),
+                    StationMarker {
+                        station: s.name.clone(),
+                    },
+                ))
+                .observe(drag_station);
         }
     }
     for v in &doc.layout.vehicles {
@@ -580,6 +634,29 @@ fn drag_home(
     let mut v = v.clone();
     v.home = Some([p.x as f64, home[1], p.z as f64]);
     edits.write(Edit::SetVehicle(v));
+}
+
+fn drag_station(
+    ev: On<Pointer<Drag>>,
+    markers: Query<&StationMarker>,
+    cameras: Query<(&Camera, &GlobalTransform)>,
+    doc: Res<Document>,
+    mut edits: MessageWriter<Edit>,
+) {
+    let Ok(m) = markers.get(ev.entity) else {
+        return;
+    };
+    let Some(s) = doc.layout.stations.iter().find(|s| s.name == m.station) else {
+        return;
+    };
+    let y = s.position[1];
+    let Some(p) = pointer_on_plane(&cameras, ev.pointer_location.position, y as f32) else {
+        return;
+    };
+    edits.write(Edit::MoveStation {
+        station: m.station.clone(),
+        position: [p.x as f64, y, p.z as f64],
+    });
 }
 
 /// Click selects; shift-click sets a route's start, then its goal.
