@@ -114,7 +114,10 @@ impl Plugin for EditorPlugin {
             ..default()
         })
         .insert_resource(ClearColor(Color::srgb(0.78, 0.82, 0.86)))
-        .init_resource::<Dialogs>()
+        .insert_resource(Dialogs {
+            sim_hours: 8.0,
+            ..default()
+        })
         .add_systems(Startup, (setup, configure_egui))
         .add_systems(
             Update,
@@ -179,6 +182,78 @@ struct Dialogs {
     open: Option<Task<Option<PathBuf>>>,
     save_as: Option<Task<Option<PathBuf>>>,
     import: Option<Task<Option<PathBuf>>>,
+    /// A simulation of the current layout running in the background, and its last result.
+    simulation: Option<Task<Result<crate::sim::Report, String>>>,
+    report: Option<crate::sim::Report>,
+    sim_hours: f64,
+}
+
+/// Runs the layout's material flow on real paths for `hours` (in a task).
+fn spawn_simulation(layout: Layout, hours: f64) -> Task<Result<crate::sim::Report, String>> {
+    bevy::tasks::AsyncComputeTaskPool::get().spawn(async move {
+        let (mut travel, vehicles) =
+            crate::transport::PathTravel::new(&layout, Resolution::Cell(0.1))
+                .map_err(|e| e.to_string())?;
+        let model = crate::sim::Model::new(
+            layout.stations.clone(),
+            layout.connections.clone(),
+            vehicles,
+        )?;
+        Ok(crate::sim::simulate(
+            &model,
+            &mut travel,
+            &mut crate::sim::NearestIdle,
+            hours * 3600.0,
+            1,
+            true,
+        ))
+    })
+}
+
+/// Each vehicle's activity over the run: busy from assignment to unloading (or failure).
+fn gantt(ui: &mut egui::Ui, report: &crate::sim::Report) {
+    let width = ui.available_width().max(100.0);
+    let row = 14.0;
+    let (rect, _) = ui.allocate_exact_size(
+        egui::vec2(width, row * report.vehicles.len() as f32 + 4.0),
+        egui::Sense::hover(),
+    );
+    let painter = ui.painter_at(rect);
+    let x = |t: f64| rect.left() + 70.0 + (width - 72.0) * (t / report.until_s.max(1.0)) as f32;
+    for (i, v) in report.vehicles.iter().enumerate() {
+        let y0 = rect.top() + i as f32 * row;
+        painter.text(
+            egui::pos2(rect.left(), y0 + row * 0.5),
+            egui::Align2::LEFT_CENTER,
+            &v.name,
+            egui::FontId::proportional(10.0),
+            egui::Color32::LIGHT_GRAY,
+        );
+        let mut start = None;
+        for e in report.log.iter().filter(|e| e.vehicle == v.name) {
+            match e.event.as_str() {
+                "assign" => start = Some(e.time),
+                "unload" | "failed" => {
+                    if let Some(s) = start.take() {
+                        let color = if e.event == "failed" {
+                            egui::Color32::RED
+                        } else {
+                            egui::Color32::from_rgb(60, 170, 90)
+                        };
+                        painter.rect_filled(
+                            egui::Rect::from_min_max(
+                                egui::pos2(x(s), y0 + 2.0),
+                                egui::pos2(x(e.time).max(x(s) + 1.0), y0 + row - 2.0),
+                            ),
+                            0.0,
+                            color,
+                        );
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
 }
 
 /// One object of the layout on screen (static geometry is cut into height bands so floors
@@ -1025,6 +1100,15 @@ fn poll_dialogs(
             save(&mut doc, &mut view, Some(path), &mut d);
         }
     }
+    if let Some(t) = dialogs.simulation.as_mut()
+        && let Some(res) = check_ready(t)
+    {
+        dialogs.simulation = None;
+        match res {
+            Ok(r) => dialogs.report = Some(r),
+            Err(e) => view.message = Some(format!("simulation failed: {e}")),
+        }
+    }
     if let Some(t) = dialogs.import.as_mut()
         && let Some(res) = check_ready(t)
     {
@@ -1317,6 +1401,47 @@ fn panels(
             }
             None => {
                 ui.label("click an object to select it");
+            }
+        });
+        ui.collapsing("Simulation", |ui| {
+            if doc.layout.stations.is_empty() {
+                ui.label("this layout has no [[station]] / [[connection]] entries");
+                return;
+            }
+            ui.horizontal(|ui| {
+                ui.add(egui::DragValue::new(&mut dialogs.sim_hours).range(0.1..=168.0).speed(0.1).suffix(" h"));
+                if dialogs.simulation.is_some() {
+                    ui.spinner();
+                } else if ui.button("Simulate").clicked() {
+                    let hours = if dialogs.sim_hours > 0.0 { dialogs.sim_hours } else { 8.0 };
+                    dialogs.simulation = Some(spawn_simulation(doc.layout.clone(), hours));
+                }
+            });
+            if let Some(r) = &dialogs.report {
+                ui.label(format!(
+                    "{:.1} h: {} tokens created, {} delivered, {} in the system, {} failed",
+                    r.until_s / 3600.0,
+                    r.tokens_created,
+                    r.tokens_delivered,
+                    r.tokens_in_system,
+                    r.tokens_failed
+                ));
+                for v in &r.vehicles {
+                    ui.horizontal(|ui| {
+                        ui.label(format!("{:<12}", v.name));
+                        ui.add(egui::ProgressBar::new(v.utilisation as f32).text(format!("{:.0}% · {} jobs", v.utilisation * 100.0, v.jobs)));
+                    });
+                }
+                for c in &r.connections {
+                    ui.label(format!(
+                        "{} -> {}: {} jobs, {:.1}/h, transport {:.0} s (p95 {:.0} s), wait {:.0} s",
+                        c.from, c.to, c.jobs, c.throughput_per_h, c.transport_mean_s, c.transport_p95_s, c.waiting_mean_s
+                    ));
+                }
+                for f in r.failures.iter().take(5) {
+                    ui.colored_label(egui::Color32::RED, format!("{:.0} s {}: {}", f.time, f.connection, f.reason));
+                }
+                gantt(ui, r);
             }
         });
         ui.collapsing("Routes", |ui| {
