@@ -221,16 +221,7 @@ pub fn replan(layout: &Layout, meshes: &MeshCache, res: Resolution, generation: 
     };
     let planned = plan(&scene, &params, &class_requests(layout));
     let t = Instant::now();
-    let graphs = planned
-        .classes
-        .iter()
-        .map(|c| {
-            c.plan
-                .as_ref()
-                .ok()
-                .map(|p| NavGraph::build(planned.voxels_for(&c.request.class), &p.rects))
-        })
-        .collect();
+    let graphs = planned.search_graphs();
     let surfaces = planned
         .classes
         .iter()

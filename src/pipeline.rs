@@ -50,6 +50,20 @@ impl Planned {
     }
 }
 
+impl Planned {
+    /// A path search graph per class (same order as `classes`), where a surface exists.
+    pub fn search_graphs(&self) -> Vec<Option<crate::path::NavGraph>> {
+        self.classes
+            .iter()
+            .map(|c| {
+                c.plan.as_ref().ok().map(|p| {
+                    crate::path::NavGraph::build(self.voxels_for(&c.request.class), &p.rects)
+                })
+            })
+            .collect()
+    }
+}
+
 pub fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1000.0
 }
@@ -92,23 +106,20 @@ pub fn plan(scene: &Scene, params: &VoxelParams, requests: &[ClassRequest]) -> P
             .find(|&f| key(&requests[f].class) == key(&requests[i].class))
             .expect("every class has a first request")
     };
+    let plan_all = |which: &[usize], plans: &mut [Option<Result<ClassPlan, SeedError>>]| {
+        let done: Vec<_> = which
+            .par_iter()
+            .map(|&i| {
+                let r = &requests[i];
+                (i, plan_class(voxels_of(&r.class), &r.class, r.seed))
+            })
+            .collect();
+        for (i, p) in done {
+            plans[i] = Some(p);
+        }
+    };
     let mut plans: Vec<Option<Result<ClassPlan, SeedError>>> = vec![None; requests.len()];
-    for (i, p) in firsts
-        .par_iter()
-        .map(|&i| {
-            (
-                i,
-                plan_class(
-                    voxels_of(&requests[i].class),
-                    &requests[i].class,
-                    requests[i].seed,
-                ),
-            )
-        })
-        .collect::<Vec<_>>()
-    {
-        plans[i] = Some(p);
-    }
+    plan_all(&firsts, &mut plans);
     // The others share their first's surface when their seed is on it, else grow their own.
     let own: Vec<usize> = (0..requests.len())
         .filter(|&i| plans[i].is_none())
@@ -126,22 +137,7 @@ pub fn plan(scene: &Scene, params: &VoxelParams, requests: &[ClassRequest]) -> P
             !on_first
         })
         .collect();
-    for (i, p) in own
-        .par_iter()
-        .map(|&i| {
-            (
-                i,
-                plan_class(
-                    voxels_of(&requests[i].class),
-                    &requests[i].class,
-                    requests[i].seed,
-                ),
-            )
-        })
-        .collect::<Vec<_>>()
-    {
-        plans[i] = Some(p);
-    }
+    plan_all(&own, &mut plans);
     for i in 0..requests.len() {
         if plans[i].is_none() {
             let mut p = plans[first_of(i)].clone().expect("first planned");

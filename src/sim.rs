@@ -623,16 +623,7 @@ impl<'m> Sim<'m> {
                     let conn = self.jobs[j].conn;
                     let (a, b) = (self.m.conn_from[conn], self.m.conn_to[conn]);
                     // The token leaves the pick-up's output buffer: space for held tokens.
-                    if let Some(pos) = self.st[a]
-                        .output
-                        .iter()
-                        .position(|&x| x == self.jobs[j].token)
-                    {
-                        self.st[a].output.remove(pos);
-                        self.st[a].claimed -= 1;
-                        self.queue_changed(a);
-                    }
-                    self.release_held(a);
+                    self.take_from_output(a, self.jobs[j].token);
                     let from = self.m.stations[a].pickup_point();
                     let to = DVec3::from(self.m.stations[b].position);
                     match travel.time(v, from, to) {
@@ -716,6 +707,16 @@ impl<'m> Sim<'m> {
         }
     }
 
+    /// Removes a claimed token from station `s`'s output buffer and lets held tokens in.
+    fn take_from_output(&mut self, s: usize, tok: usize) {
+        if let Some(pos) = self.st[s].output.iter().position(|&x| x == tok) {
+            self.st[s].output.remove(pos);
+            self.st[s].claimed -= 1;
+            self.queue_changed(s);
+        }
+        self.release_held(s);
+    }
+
     fn make_job(&mut self, s: usize, tok: usize) {
         let conns: Vec<usize> = (0..self.m.connections.len())
             .filter(|&c| self.m.conn_from[c] == s)
@@ -781,17 +782,7 @@ impl<'m> Sim<'m> {
     fn fail(&mut self, v: usize, j: usize, reason: String) {
         let conn = self.jobs[j].conn;
         // A token never picked up leaves its station's buffer: it is reported, not kept.
-        let a = self.m.conn_from[conn];
-        if let Some(pos) = self.st[a]
-            .output
-            .iter()
-            .position(|&x| x == self.jobs[j].token)
-        {
-            self.st[a].output.remove(pos);
-            self.st[a].claimed -= 1;
-            self.queue_changed(a);
-            self.release_held(a);
-        }
+        self.take_from_output(self.m.conn_from[conn], self.jobs[j].token);
         self.failed[conn] += 1;
         self.failures.push(Failure {
             time: self.now,

@@ -37,16 +37,7 @@ impl PathTravel {
         let params = VoxelParams::resolve(res, None, hi)?;
         let requests = class_requests(layout);
         let planned = plan(&scene, &params, &requests);
-        let graphs = planned
-            .classes
-            .iter()
-            .map(|c| {
-                c.plan
-                    .as_ref()
-                    .ok()
-                    .map(|p| NavGraph::build(planned.voxels_for(&c.request.class), &p.rects))
-            })
-            .collect();
+        let graphs = planned.search_graphs();
         let vehicles = layout
             .vehicles
             .iter()
