@@ -96,7 +96,6 @@ fn factory_benchmark(c: &mut Criterion) {
     let grid = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
     let vox = voxelize(&scene, &grid, false);
     let plan = plan_class(&vox, &forklift, lm.floor3_forklift_start).unwrap();
-    let graph = NavGraph::build(&vox, &plan.rects);
     let cells: Vec<usize> = (0..vox.spans.len())
         .filter(|&s| plan.surface.reached[s])
         .collect();
@@ -114,6 +113,29 @@ fn factory_benchmark(c: &mut Criterion) {
             (a, b)
         })
         .collect();
+    // Criterion reports the mean over batches; the requirement is on the median query, so
+    // time each one on its own as well.
+    let t = std::time::Instant::now();
+    let graph = NavGraph::build(&vox, &plan.rects);
+    let build_ms = t.elapsed().as_secs_f64() * 1e3;
+    let mut each: Vec<f64> = (0..3)
+        .flat_map(|_| pairs.iter())
+        .map(|&(a, z)| {
+            let t = std::time::Instant::now();
+            black_box(graph.find_path(&vox, &plan.surface, a, z));
+            t.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    each.sort_by(f64::total_cmp);
+    let q = |f: f64| each[((each.len() - 1) as f64 * f) as usize];
+    println!(
+        "factory_648k_paths: {} search nodes built in {build_ms:.1} ms; per query over {} random pairs: median {:.1} us, p90 {:.1} us, max {:.1} us",
+        graph.node_count(),
+        pairs.len(),
+        q(0.5),
+        q(0.9),
+        q(1.0)
+    );
     let mut g = c.benchmark_group("factory_648k_paths");
     g.sample_size(50);
     let mut i = 0;

@@ -3,9 +3,10 @@
 //! The free space for the vehicle's centre is cut into convex pieces: each rectangle's box
 //! of cell centres, and between two neighbouring rectangles the strip joining their border
 //! cell centres along a portal. A straight segment inside one piece stays on the surface.
-//! Like Chen et al.'s framed quadtrees, a wave (A*) runs over the pieces' corner points
-//! with straight-line costs inside each piece; the corridor of pieces it finds is then
-//! straightened exactly by a funnel (string pulling) through the gates between pieces.
+//! Like Chen et al.'s framed quadtrees, a wave (A*) runs over points on the rectangles'
+//! frames (rows of points along each portal) with straight-line costs across each rectangle,
+//! guided by landmark distances (ALT); the corridor of pieces it finds is then straightened
+//! exactly by a funnel (string pulling) through the gates between pieces.
 
 use crate::rects::{FramedRect, FramedRects};
 use crate::surface::{DX, DZ, DrivingSurface, NONE, snap_point};
@@ -47,12 +48,28 @@ pub struct NavGraph {
     strips: Vec<Strip>,
     /// Node positions (local metres, y on the surface).
     nodes: Vec<Vec3>,
-    /// The two pieces each node lies on (a rectangle and a strip).
+    /// The two rectangles each node joins.
     node_pieces: Vec<[u32; 2]>,
-    /// Nodes of each piece (rectangles first, then strips).
-    piece_nodes: Vec<Vec<u32>>,
+    /// The strip (piece number) each node crosses.
+    node_strip: Vec<u32>,
+    /// Nodes of each piece with their positions, so a wave step reads one array.
+    piece_nodes: Vec<Vec<(u32, Vec3)>>,
     span_rect: Vec<u32>,
+    landmarks: Landmarks,
 }
+
+/// Graph distances from a few far-apart nodes (ALT): by the triangle inequality
+/// |d(L, goal) - d(L, v)| never overestimates d(v, goal), and across floors it is far
+/// tighter than the straight line, which ignores where the ramps are.
+#[derive(Debug, Clone, Default)]
+struct Landmarks {
+    k: usize,
+    /// `dist[v * k + l]`: from landmark `l` to node `v`, infinite when unreachable.
+    dist: Vec<f32>,
+}
+
+/// How many landmarks the heuristic uses.
+const LANDMARKS: usize = 8;
 
 /// Outcome of a path query.
 #[derive(Debug, Clone, PartialEq)]
@@ -126,42 +143,133 @@ impl NavGraph {
                 gate_b: gate(eb, p.to),
             });
         }
+        // One node row per portal, on the edge the two rectangles share: the wave runs over
+        // rectangles only (a step across a portal is free), the funnel then threads the
+        // exact gates of each strip.
         let mut nodes = Vec::new();
         let mut node_pieces = Vec::new();
-        let mut piece_nodes = vec![Vec::new(); nr + strips.len()];
+        let mut node_strip = Vec::new();
+        let mut piece_nodes = vec![Vec::new(); nr];
         let height = |r: u32, p: Vec2| rects.rects[r as usize].height_at(p.x / cell, p.y / cell);
         for (i, st) in strips.iter().enumerate() {
-            let sp = (nr + i) as u32;
-            for g in [st.gate_a, st.gate_b] {
-                // End points, plus points along long gates so the wave's straight-line
-                // costs stay close to the true ones and it picks the right corridor.
-                let len = g.a.distance(g.b);
-                let parts = (len / GATE_SPACING).ceil().max(1.0) as usize;
-                let ends: Vec<Vec2> = if len < 1e-6 {
-                    vec![g.a]
+            let (ga, gb) = (st.gate_a, st.gate_b);
+            // End points, plus points along long gates so the wave's straight-line
+            // costs stay close to the true ones and it picks the right corridor.
+            let len = ga.a.distance(ga.b);
+            let parts = if len < 1e-6 {
+                0
+            } else {
+                (len / GATE_SPACING).ceil().max(1.0) as usize
+            };
+            for k in 0..=parts {
+                let t = if parts == 0 {
+                    0.0
                 } else {
-                    (0..=parts)
-                        .map(|k| g.a.lerp(g.b, k as f32 / parts as f32))
-                        .collect()
+                    k as f32 / parts as f32
                 };
-                for e in ends {
-                    let id = nodes.len() as u32;
-                    nodes.push(Vec3::new(e.x, height(g.rect, e), e.y));
-                    node_pieces.push([g.rect, sp]);
-                    piece_nodes[g.rect as usize].push(id);
-                    piece_nodes[sp as usize].push(id);
-                }
+                let (ea, eb) = (ga.a.lerp(ga.b, t), gb.a.lerp(gb.b, t));
+                let e = (ea + eb) * 0.5;
+                let y = (height(ga.rect, ea) + height(gb.rect, eb)) * 0.5;
+                let id = nodes.len() as u32;
+                let pos = Vec3::new(e.x, y, e.y);
+                nodes.push(pos);
+                node_pieces.push([st.a, st.b]);
+                node_strip.push((nr + i) as u32);
+                piece_nodes[st.a as usize].push((id, pos));
+                piece_nodes[st.b as usize].push((id, pos));
             }
         }
-        NavGraph {
+        let mut g = NavGraph {
             cell,
             rects: rects.rects.clone(),
             strips,
             nodes,
             node_pieces,
+            node_strip,
             piece_nodes,
             span_rect: rects.span_rect.clone(),
+            landmarks: Landmarks::default(),
+        };
+        g.landmarks = g.choose_landmarks(LANDMARKS);
+        g
+    }
+
+    /// Dijkstra over the whole graph from one node.
+    fn distances_from(&self, src: u32) -> Vec<f32> {
+        let n = self.nodes.len();
+        let mut d = vec![f32::INFINITY; n];
+        let mut via = vec![NONE; n];
+        let mut done = vec![false; n];
+        let mut heap = BinaryHeap::new();
+        d[src as usize] = 0.0;
+        heap.push(Open(0.0, src));
+        while let Some(Open(du, u)) = heap.pop() {
+            let ui = u as usize;
+            if done[ui] {
+                continue;
+            }
+            done[ui] = true;
+            let pu = self.nodes[ui];
+            for piece in self.node_pieces[ui] {
+                if piece == via[ui] {
+                    continue;
+                }
+                for &(m, pm) in &self.piece_nodes[piece as usize] {
+                    let mi = m as usize;
+                    if done[mi] {
+                        continue;
+                    }
+                    let c = du + pu.distance(pm);
+                    if c < d[mi] {
+                        d[mi] = c;
+                        via[mi] = piece;
+                        heap.push(Open(c, m));
+                    }
+                }
+            }
         }
+        d
+    }
+
+    /// Farthest-point landmarks: each next one is the node farthest (by graph distance)
+    /// from those chosen so far, so they sit at the ends of floors and dead ends.
+    fn choose_landmarks(&self, k: usize) -> Landmarks {
+        let n = self.nodes.len();
+        if n == 0 {
+            return Landmarks::default();
+        }
+        let farthest = |d: &[f32]| {
+            (0..n)
+                .filter(|&i| d[i].is_finite())
+                .max_by(|&a, &b| d[a].total_cmp(&d[b]))
+                .unwrap_or(0) as u32
+        };
+        let mut first = farthest(&self.distances_from(0));
+        let mut tables: Vec<Vec<f32>> = Vec::new();
+        let mut nearest = vec![f32::INFINITY; n];
+        for _ in 0..k.min(n) {
+            let d = self.distances_from(first);
+            for (m, &x) in nearest.iter_mut().zip(&d) {
+                // Unreached nodes (other components) count as farthest.
+                *m = m.min(if x.is_finite() { x } else { f32::MAX });
+            }
+            tables.push(d);
+            let next = (0..n)
+                .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]))
+                .unwrap() as u32;
+            if nearest[next as usize] <= 0.0 {
+                break;
+            }
+            first = next;
+        }
+        let k = tables.len();
+        let mut dist = vec![0.0; n * k];
+        for (l, t) in tables.iter().enumerate() {
+            for v in 0..n {
+                dist[v * k + l] = t[v];
+            }
+        }
+        Landmarks { k, dist }
     }
 
     pub fn node_count(&self) -> usize {
@@ -217,13 +325,19 @@ impl NavGraph {
                 ));
             }
         };
-        let funnelled = self.straighten(&pieces, ps, pg);
-        let mut local = self.pull_string(vox, surf, &funnelled).unwrap_or(funnelled);
-        // A second pass sees past the first one's new corners.
-        if let Some(again) = self.pull_string(vox, surf, &local) {
-            let len = |p: &[Vec3]| p.windows(2).map(|w| w[0].distance(w[1])).sum::<f32>();
-            if len(&again) < len(&local) - 1e-4 {
-                local = again;
+        let mut local = self.straighten(&pieces, ps, pg);
+        // A second pass sees past the first one's new corners; it only pays when the first
+        // one cut something.
+        for _ in 0..2 {
+            match self.pull_string(vox, surf, &local) {
+                Some(p) if p != local => {
+                    let len = |p: &[Vec3]| p.windows(2).map(|w| w[0].distance(w[1])).sum::<f32>();
+                    if len(&p) >= len(&local) - 1e-4 {
+                        break;
+                    }
+                    local = p;
+                }
+                _ => break,
             }
         }
         let points: Vec<DVec3> = local.iter().map(|&p| vox.to_world(p)).collect();
@@ -247,90 +361,110 @@ impl NavGraph {
             .with(|cell| {
                 let mut sc = cell.borrow_mut();
                 sc.reset(n + 1);
-                let Scratch {
-                    stamp,
-                    now,
-                    g,
-                    parent,
-                    closed,
-                } = &mut *sc;
+                let Scratch { now, state } = &mut *sc;
                 let now = *now;
                 // Lazily reset entries: an entry counts only if stamped in this query.
-                let mut get =
-                    |i: usize, g: &mut [f32], parent: &mut [(u32, u32)], closed: &mut [bool]| {
-                        if stamp[i] != now {
-                            stamp[i] = now;
-                            g[i] = f32::INFINITY;
-                            parent[i] = (NONE, NONE);
-                            closed[i] = false;
-                        }
-                    };
+                let fresh = State {
+                    stamp: now,
+                    g: f32::INFINITY,
+                    h: f32::NAN,
+                    parent: NONE,
+                    via: NONE,
+                    closed: false,
+                };
                 let mut heap = BinaryHeap::new();
-                let h = |p: Vec3| p.distance(pg);
-                for &m in &self.piece_nodes[rs as usize] {
-                    let m = m as usize;
-                    get(m, g, parent, closed);
-                    let c = ps.distance(self.nodes[m]);
-                    if c < g[m] {
-                        g[m] = c;
-                        parent[m] = (NONE, rs);
-                        heap.push(Open(c + h(self.nodes[m]), m as u32));
+                // Landmark distances of the goal point, through the nodes of its rectangle.
+                let k = self.landmarks.k;
+                let ld = &self.landmarks.dist;
+                let mut goal_d = [f32::INFINITY; LANDMARKS];
+                for &(m, pm) in &self.piece_nodes[rg as usize] {
+                    let e = pm.distance(pg);
+                    for (l, gd) in goal_d[..k].iter_mut().enumerate() {
+                        *gd = gd.min(ld[m as usize * k + l] + e);
                     }
                 }
-                get(n, g, parent, closed);
+                let h = |m: usize, pm: Vec3| {
+                    let mut best = pm.distance(pg);
+                    for (&gd, &dm) in goal_d[..k].iter().zip(&ld[m * k..m * k + k]) {
+                        match (dm.is_finite(), gd.is_finite()) {
+                            (true, true) => best = best.max((gd - dm).abs()),
+                            (false, false) => {}
+                            // One side reaches the landmark, the other does not.
+                            _ => return f32::INFINITY,
+                        }
+                    }
+                    best
+                };
+                for &(m, pm) in &self.piece_nodes[rs as usize] {
+                    let st = &mut state[m as usize];
+                    *st = fresh;
+                    st.h = h(m as usize, pm);
+                    if st.h.is_finite() {
+                        st.g = ps.distance(pm);
+                        st.via = rs;
+                        heap.push(Open(st.g + st.h, m));
+                    }
+                }
+                state[n] = fresh;
                 while let Some(Open(_, u)) = heap.pop() {
                     if u == goal {
                         break;
                     }
                     let ui = u as usize;
-                    if closed[ui] {
+                    if state[ui].closed {
                         continue;
                     }
-                    closed[ui] = true;
+                    state[ui].closed = true;
                     let pu = self.nodes[ui];
-                    let gu = g[ui];
-                    let (from_node, from_piece) = parent[ui];
+                    let State { g: gu, via, .. } = state[ui];
                     for piece in self.node_pieces[ui] {
-                        if piece == from_piece && from_node != NONE {
+                        if piece == via {
                             // Going on inside the piece we came through is never shorter.
                             continue;
                         }
                         if piece == rg {
                             let c = gu + pu.distance(pg);
-                            if c < g[n] {
-                                g[n] = c;
-                                parent[n] = (u, piece);
+                            let sg = &mut state[n];
+                            if c < sg.g {
+                                sg.g = c;
+                                sg.parent = u;
+                                sg.via = piece;
                                 heap.push(Open(c, goal));
                             }
                         }
-                        for &m in &self.piece_nodes[piece as usize] {
-                            let mi = m as usize;
-                            if m == u {
+                        for &(m, pm) in &self.piece_nodes[piece as usize] {
+                            let st = &mut state[m as usize];
+                            if st.stamp != now {
+                                *st = fresh;
+                            }
+                            if st.closed {
                                 continue;
                             }
-                            get(mi, g, parent, closed);
-                            if closed[mi] {
-                                continue;
-                            }
-                            let pm = self.nodes[mi];
                             let c = gu + pu.distance(pm);
-                            if c < g[mi] {
-                                g[mi] = c;
-                                parent[mi] = (u, piece);
-                                heap.push(Open(c + h(pm), m));
+                            if c < st.g {
+                                if st.h.is_nan() {
+                                    st.h = h(m as usize, pm);
+                                }
+                                if st.h.is_finite() {
+                                    st.g = c;
+                                    st.parent = u;
+                                    st.via = piece;
+                                    heap.push(Open(c + st.h, m));
+                                }
                             }
                         }
                     }
                 }
-                if !g[n].is_finite() {
+                let g = &*state;
+                if !g[n].g.is_finite() {
                     return None;
                 }
-                let mut seq = Vec::new();
-                let mut cur = goal;
+                let mut seq = vec![rg];
+                let mut cur = g[n].parent;
                 while cur != NONE {
-                    let (p, piece) = parent[cur as usize];
-                    seq.push(piece);
-                    cur = p;
+                    seq.push(self.node_strip[cur as usize]);
+                    seq.push(g[cur as usize].via);
+                    cur = g[cur as usize].parent;
                 }
                 Some(seq)
             })
@@ -546,6 +680,56 @@ impl NavGraph {
         Some(out)
     }
 
+    /// Whether the path bends at a cell centre `v` around a unit square that is off the
+    /// surface on the inner side of the turn: the funnel's bends at obstacle corners.
+    fn tight_corner(
+        &self,
+        vox: &Voxels,
+        surf: &DrivingSurface,
+        prev: Vec3,
+        v: Vec3,
+        next: Vec3,
+    ) -> bool {
+        let u = centre_coords(self.cell, Vec2::new(v.x, v.z));
+        if (u - u.round()).abs().max_element() > 1e-3 {
+            return false;
+        }
+        let Some(sv) = self.span_at(vox, surf, v) else {
+            return false;
+        };
+        let flat = |p: Vec3| Vec2::new(p.x - v.x, p.z - v.z).normalize_or_zero();
+        let inner = flat(prev) + flat(next);
+        let links = &surf.links;
+        let full = |s00: u32| {
+            if s00 == NONE {
+                return false;
+            }
+            let s10 = links[s00 as usize][2];
+            let s01 = links[s00 as usize][1];
+            s10 != NONE
+                && s01 != NONE
+                && links[s10 as usize][1] != NONE
+                && links[s10 as usize][1] == links[s01 as usize][2]
+        };
+        let step = |s: u32, d: usize| {
+            if s == NONE {
+                NONE
+            } else {
+                links[s as usize][d]
+            }
+        };
+        // Quadrants around v by the corner span of their lower-left cell centre.
+        let quads = [
+            (Vec2::new(1.0, 1.0), sv),
+            (Vec2::new(-1.0, 1.0), step(sv, 0)),
+            (Vec2::new(1.0, -1.0), step(sv, 3)),
+            (Vec2::new(-1.0, -1.0), step(step(sv, 0), 3)),
+        ];
+        quads
+            .iter()
+            .any(|&(dir, s00)| dir.dot(inner) >= 0.0 && !full(s00))
+    }
+
     /// Greedy string pulling by line of sight over the funnel's bends: removes the detours
     /// a corridor through many small rectangles (terrain, clutter) can leave.
     fn pull_string(&self, vox: &Voxels, surf: &DrivingSurface, path: &[Vec3]) -> Option<Vec<Vec3>> {
@@ -555,6 +739,13 @@ impl NavGraph {
         let mut out = vec![path[0]];
         let mut i = 0;
         while i + 1 < path.len() {
+            if i + 2 < path.len() && self.tight_corner(vox, surf, path[i], path[i + 1], path[i + 2])
+            {
+                // Wrapping an edge of the surface: no sight line can cut this bend.
+                out.push(path[i + 1]);
+                i += 1;
+                continue;
+            }
             let mut next = None;
             // Look a few bends ahead only: long sight lines rarely pay for their walk.
             for j in (i + 2..path.len().min(i + 1 + PULL_AHEAD)).rev() {
@@ -578,27 +769,43 @@ impl NavGraph {
     }
 }
 
+/// Search state of one node in one query.
+#[derive(Clone, Copy)]
+struct State {
+    /// Query the entry belongs to; older entries read as fresh.
+    stamp: u32,
+    g: f32,
+    /// Heuristic, NaN until computed.
+    h: f32,
+    parent: u32,
+    /// Piece the best path so far reached this node through.
+    via: u32,
+    closed: bool,
+}
+
 /// Per-thread search state, reused between queries and reset lazily by stamps.
 #[derive(Default)]
 struct Scratch {
-    stamp: Vec<u32>,
     now: u32,
-    g: Vec<f32>,
-    parent: Vec<(u32, u32)>,
-    closed: Vec<bool>,
+    state: Vec<State>,
 }
 
 impl Scratch {
     fn reset(&mut self, n: usize) {
-        if self.stamp.len() < n {
-            self.stamp.resize(n, 0);
-            self.g.resize(n, f32::INFINITY);
-            self.parent.resize(n, (NONE, NONE));
-            self.closed.resize(n, false);
+        let stale = State {
+            stamp: 0,
+            g: f32::INFINITY,
+            h: f32::NAN,
+            parent: NONE,
+            via: NONE,
+            closed: false,
+        };
+        if self.state.len() < n {
+            self.state.resize(n, stale);
         }
         self.now = self.now.wrapping_add(1);
         if self.now == 0 {
-            self.stamp.fill(0);
+            self.state.fill(stale);
             self.now = 1;
         }
     }
