@@ -1,10 +1,11 @@
 //! The whole planning pipeline for several vehicle classes over one scene, timed per stage.
 
+use crate::path::NavGraph;
 use crate::rects::{FramedRects, framed_rects};
-use crate::scene::Scene;
+use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface};
 use crate::vehicle::{Up, VehicleClass};
-use crate::voxel::{VoxelParams, Voxels, voxelize};
+use crate::voxel::{Resolution, VoxelParams, Voxels, voxelize};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -176,4 +177,121 @@ pub fn plan_class(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Result<Cla
         surface_ms,
         rects_ms: ms(t),
     })
+}
+
+/// Per-stage wall time of one replan (ms).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StageTimings {
+    pub scene: f64,
+    pub voxelize: f64,
+    pub surfaces: f64,
+    pub total: f64,
+}
+
+/// The planning core's answer for one snapshot of the layout.
+#[derive(Debug)]
+pub struct PlanOutput {
+    pub generation: u64,
+    pub planned: Option<Planned>,
+    /// Search graph per class (same order as `planned.classes`), where a surface exists.
+    pub graphs: Vec<Option<NavGraph>>,
+    pub triangles: usize,
+    pub timings: StageTimings,
+    pub error: Option<String>,
+}
+
+impl PlanOutput {
+    /// Why the vehicle called `name` has no surface, if it was planned and failed.
+    pub fn class_error(&self, name: &str) -> Option<String> {
+        let c = self
+            .planned
+            .as_ref()?
+            .classes
+            .iter()
+            .find(|c| c.request.class.name == name)?;
+        c.plan.as_ref().err().map(|e| e.to_string())
+    }
+
+    /// The class result, voxels and graph of the vehicle called `name`.
+    pub fn vehicle(
+        &self,
+        name: &str,
+    ) -> Option<(
+        &crate::pipeline::ClassPlan,
+        &crate::voxel::Voxels,
+        &NavGraph,
+    )> {
+        let planned = self.planned.as_ref()?;
+        let i = planned
+            .classes
+            .iter()
+            .position(|c| c.request.class.name == name)?;
+        let c = &planned.classes[i];
+        let plan = c.plan.as_ref().ok()?;
+        Some((
+            plan,
+            planned.voxels_for(&c.request.class),
+            self.graphs[i].as_ref()?,
+        ))
+    }
+}
+
+/// The vehicles to plan for: every layout vehicle with a home.
+pub fn class_requests(layout: &Layout) -> Vec<ClassRequest> {
+    layout
+        .vehicles
+        .iter()
+        .filter_map(|v| {
+            Some(ClassRequest {
+                class: v.vehicle_class(),
+                seed: DVec3::from(v.home?),
+            })
+        })
+        .collect()
+}
+
+/// The whole replan on a snapshot: scene, voxels, surfaces, rectangles, search graphs.
+pub fn replan(layout: &Layout, meshes: &MeshCache, res: Resolution, generation: u64) -> PlanOutput {
+    let t0 = Instant::now();
+    let fail = |e: String, triangles: usize| PlanOutput {
+        generation,
+        planned: None,
+        graphs: Vec::new(),
+        triangles,
+        timings: StageTimings::default(),
+        error: Some(e),
+    };
+    let scene = match layout.to_scene_from(meshes) {
+        Ok(s) => s,
+        Err(e) => return fail(e.to_string(), 0),
+    };
+    let scene_ms = ms(t0);
+    let (_, hi) = scene.local_bounds();
+    let params = match VoxelParams::resolve(res, None, hi) {
+        Ok(p) => p,
+        Err(e) => return fail(e.to_string(), scene.triangles.len()),
+    };
+    let planned = plan(&scene, &params, &class_requests(layout));
+    let t = Instant::now();
+    let graphs = planned.search_graphs();
+    let surfaces = planned
+        .classes
+        .iter()
+        .filter_map(|c| c.plan.as_ref().ok())
+        .map(|p| p.surface_ms + p.rects_ms)
+        .fold(0.0, f64::max)
+        + ms(t);
+    PlanOutput {
+        generation,
+        timings: StageTimings {
+            scene: scene_ms,
+            voxelize: planned.voxelize_ms,
+            surfaces,
+            total: ms(t0),
+        },
+        planned: Some(planned),
+        graphs,
+        triangles: scene.triangles.len(),
+        error: None,
+    }
 }

@@ -7,6 +7,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap, VecDeque};
+use std::sync::Arc;
 
 /// A time distribution (seconds).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -130,6 +131,10 @@ pub struct SimVehicle {
 /// Travel time of a vehicle between two points, or why it cannot go.
 pub trait Travel {
     fn time(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Result<f64, String>;
+    /// The polyline the vehicle drives (for animation); a straight line when `None`.
+    fn path(&mut self, _vehicle: usize, _from: DVec3, _to: DVec3) -> Option<Arc<Vec<DVec3>>> {
+        None
+    }
 }
 
 /// Which waiting job goes to which idle vehicle.
@@ -306,9 +311,11 @@ enum Ev {
     Create(usize),
     ProcessDone(usize, usize),
     /// Vehicle reached the pick-up, finished loading, reached the drop-off, finished unloading.
-    AtPickup(usize),
+    /// Arrivals carry the number of the leg they end: a rerouted vehicle's old arrival
+    /// is ignored.
+    AtPickup(usize, u64),
     Loaded(usize),
-    AtDropoff(usize),
+    AtDropoff(usize, u64),
     Unloaded(usize),
 }
 
@@ -350,6 +357,19 @@ enum Phase {
     Waiting,
 }
 
+impl Phase {
+    fn name(self) -> &'static str {
+        match self {
+            Phase::Idle => "idle",
+            Phase::Empty => "driving empty",
+            Phase::Loading => "loading",
+            Phase::Loaded => "driving loaded",
+            Phase::Unloading => "unloading",
+            Phase::Waiting => "waiting for space",
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 struct VehicleState {
     pos: DVec3,
@@ -358,6 +378,9 @@ struct VehicleState {
     since: f64,
     time: [f64; 6],
     jobs: u64,
+    leg: Option<Leg>,
+    leg_no: u64,
+    heading: DVec3,
 }
 
 /// One line of the event log.
@@ -441,11 +464,71 @@ pub fn simulate(
     seed: u64,
     keep_log: bool,
 ) -> Report {
-    Sim::new(model, seed, keep_log).run(travel, policy, until)
+    let mut sim = Simulation::new(Arc::new(model.clone()), seed, keep_log);
+    sim.advance(travel, policy, until);
+    sim.report()
 }
 
-struct Sim<'m> {
-    m: &'m Model,
+/// One drive of a vehicle: along `points` from `t0` to `t1` at constant speed.
+#[derive(Debug, Clone)]
+pub struct Leg {
+    pub t0: f64,
+    pub t1: f64,
+    pub points: Arc<Vec<DVec3>>,
+    pub loaded: bool,
+}
+
+impl Leg {
+    /// Position and horizontal direction of travel at time `t`.
+    pub fn at(&self, t: f64) -> (DVec3, DVec3) {
+        let p = &self.points;
+        let total: f64 = p.windows(2).map(|w| w[0].distance(w[1])).sum();
+        let f = if self.t1 > self.t0 {
+            ((t - self.t0) / (self.t1 - self.t0)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let mut left = total * f;
+        let heading = |a: DVec3, b: DVec3| {
+            let d = DVec3::new(b.x - a.x, 0.0, b.z - a.z);
+            if d.length() > 1e-9 {
+                d.normalize()
+            } else {
+                DVec3::X
+            }
+        };
+        for w in p.windows(2) {
+            let l = w[0].distance(w[1]);
+            if left <= l && l > 0.0 {
+                return (w[0].lerp(w[1], left / l), heading(w[0], w[1]));
+            }
+            left -= l;
+        }
+        let n = p.len();
+        let dir = if n >= 2 {
+            heading(p[n - 2], p[n - 1])
+        } else {
+            DVec3::X
+        };
+        (p[n - 1], dir)
+    }
+}
+
+/// What a vehicle is doing at the simulation's current time (for animation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleView {
+    pub name: String,
+    pub position: DVec3,
+    /// Horizontal unit direction it faces.
+    pub heading: DVec3,
+    pub activity: &'static str,
+    pub loaded: bool,
+}
+
+/// A running simulation: advance it step by step (the editor) or in one go ([`simulate`]).
+#[derive(Clone)]
+pub struct Simulation {
+    m: Arc<Model>,
     now: f64,
     seq: u64,
     queue: BinaryHeap<Reverse<(OrdF64, u64, usize)>>,
@@ -462,6 +545,7 @@ struct Sim<'m> {
     keep_log: bool,
     count: u64,
     seed: u64,
+    tokens: usize,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -478,10 +562,9 @@ impl Ord for OrdF64 {
     }
 }
 
-impl<'m> Sim<'m> {
-    fn new(m: &'m Model, seed: u64, keep_log: bool) -> Sim<'m> {
-        Sim {
-            m,
+impl Simulation {
+    pub fn new(m: Arc<Model>, seed: u64, keep_log: bool) -> Simulation {
+        let mut sim = Simulation {
             now: 0.0,
             seq: 0,
             queue: BinaryHeap::new(),
@@ -500,6 +583,9 @@ impl<'m> Sim<'m> {
                     since: 0.0,
                     time: [0.0; 6],
                     jobs: 0,
+                    leg: None,
+                    leg_no: 0,
+                    heading: DVec3::X,
                 })
                 .collect(),
             jobs: Vec::new(),
@@ -511,6 +597,122 @@ impl<'m> Sim<'m> {
             keep_log,
             count: 0,
             seed,
+            tokens: 0,
+            m,
+        };
+        let m = Arc::clone(&sim.m);
+        for (s, def) in m.stations.iter().enumerate() {
+            if def.kind == StationKind::Source {
+                if def.times.is_empty() {
+                    let t = def.interval.expect("checked").sample(&mut sim.rngs[s]);
+                    sim.at(t, Ev::Create(s));
+                } else {
+                    for &t in &def.times {
+                        sim.at(t, Ev::Create(s));
+                    }
+                }
+            }
+        }
+        sim
+    }
+
+    /// Simulation time reached so far (s).
+    pub fn now(&self) -> f64 {
+        self.now
+    }
+
+    /// Time of the next event, if any.
+    pub fn next_event(&self) -> Option<f64> {
+        self.queue.peek().map(|Reverse((t, _, _))| t.0)
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.m
+    }
+
+    /// Every vehicle's position, heading and activity now.
+    pub fn vehicles(&self) -> Vec<VehicleView> {
+        self.m
+            .vehicles
+            .iter()
+            .zip(&self.veh)
+            .map(|(def, v)| {
+                let (position, heading) = match &v.leg {
+                    Some(l) if matches!(v.phase, Phase::Empty | Phase::Loaded) => l.at(self.now),
+                    _ => (v.pos, v.heading),
+                };
+                VehicleView {
+                    name: def.name.clone(),
+                    position,
+                    heading,
+                    activity: v.phase.name(),
+                    loaded: matches!(v.phase, Phase::Loaded | Phase::Unloading | Phase::Waiting),
+                }
+            })
+            .collect()
+    }
+
+    /// The leg vehicle `v` is driving now, if it is driving.
+    pub fn leg(&self, v: usize) -> Option<&Leg> {
+        let s = &self.veh[v];
+        s.leg
+            .as_ref()
+            .filter(|_| matches!(s.phase, Phase::Empty | Phase::Loaded))
+    }
+
+    /// Starts a drive of vehicle `v` to `to`; on arrival `arrive` (numbered with the leg) runs.
+    fn drive(&mut self, travel: &mut dyn Travel, v: usize, from: DVec3, to: DVec3, dt: f64) {
+        let loaded = self.veh[v].phase == Phase::Loaded;
+        let points = travel
+            .path(v, from, to)
+            .unwrap_or_else(|| Arc::new(vec![from, to]));
+        let vs = &mut self.veh[v];
+        vs.leg_no += 1;
+        vs.leg = Some(Leg {
+            t0: self.now,
+            t1: self.now + dt,
+            points,
+            loaded,
+        });
+        let n = vs.leg_no;
+        let ev = if loaded {
+            Ev::AtDropoff(v, n)
+        } else {
+            Ev::AtPickup(v, n)
+        };
+        self.at(self.now + dt, ev);
+    }
+
+    /// The layout changed: every driving vehicle replans from where it is with `travel`
+    /// (the new paths); one that can no longer reach its goal stops there and its job is
+    /// reported as failed. Jobs not yet started use `travel` anyway.
+    pub fn reroute(&mut self, travel: &mut dyn Travel) {
+        let m = Arc::clone(&self.m);
+        for v in 0..self.veh.len() {
+            let Some(leg) = self.leg(v).cloned() else {
+                continue;
+            };
+            let (here, heading) = leg.at(self.now);
+            let to = *leg.points.last().expect("a leg has points");
+            let j = self.veh[v].job.expect("driving vehicles have a job");
+            self.veh[v].pos = here;
+            self.veh[v].heading = heading;
+            match travel.time(v, here, to) {
+                Ok(dt) => self.drive(travel, v, here, to, dt),
+                Err(e) => {
+                    self.veh[v].leg = None;
+                    self.veh[v].leg_no += 1;
+                    let conn = &m.connections[self.jobs[j].conn];
+                    self.fail(
+                        v,
+                        j,
+                        format!(
+                            "blocked at {:.1},{:.1},{:.1} on the way {} -> {}: {e}",
+                            here.x, here.y, here.z, conn.from, conn.to
+                        ),
+                    );
+                }
+            }
         }
     }
 
@@ -529,15 +731,16 @@ impl<'m> Sim<'m> {
         vehicle: Option<usize>,
         token: Option<usize>,
     ) {
+        let m = Arc::clone(&self.m);
         if self.keep_log {
             self.log.push(LogEntry {
                 time: self.now,
                 event: event.into(),
                 station: station
-                    .map(|s| self.m.stations[s].name.clone())
+                    .map(|s| m.stations[s].name.clone())
                     .unwrap_or_default(),
                 vehicle: vehicle
-                    .map(|v| self.m.vehicles[v].name.clone())
+                    .map(|v| m.vehicles[v].name.clone())
                     .unwrap_or_default(),
                 token,
             });
@@ -567,110 +770,128 @@ impl<'m> Sim<'m> {
         vs.since = self.now;
     }
 
-    fn run(mut self, travel: &mut dyn Travel, policy: &mut dyn Policy, until: f64) -> Report {
-        for s in 0..self.m.stations.len() {
-            let def = &self.m.stations[s];
-            if def.kind == StationKind::Source {
+    /// Runs every event up to `until` (s) and moves the clock there.
+    pub fn advance(&mut self, travel: &mut dyn Travel, policy: &mut dyn Policy, until: f64) {
+        while self.step_before(travel, policy, until) {}
+        self.now = self.now.max(until);
+    }
+
+    /// Runs the next event if it is due by `until`; false when there is none.
+    pub fn step_before(
+        &mut self,
+        travel: &mut dyn Travel,
+        policy: &mut dyn Policy,
+        until: f64,
+    ) -> bool {
+        let m = Arc::clone(&self.m);
+        let Some(&Reverse((OrdF64(t), _, e))) = self.queue.peek() else {
+            return false;
+        };
+        if t > until {
+            return false;
+        }
+        self.queue.pop();
+        self.now = t;
+        match self.events[e] {
+            Ev::Create(s) => {
+                let def = &m.stations[s];
                 if def.times.is_empty() {
-                    let t = def.interval.expect("checked").sample(&mut self.rngs[s]);
-                    self.at(t, Ev::Create(s));
-                } else {
-                    let times = def.times.clone();
-                    for t in times {
-                        self.at(t, Ev::Create(s));
-                    }
+                    let dt = def.interval.expect("checked").sample(&mut self.rngs[s]);
+                    self.at(t + dt, Ev::Create(s));
+                }
+                let tok = self.tokens;
+                self.tokens += 1;
+                self.st[s].created += 1;
+                self.note("create", Some(s), None, Some(tok));
+                self.finish_token(s, tok);
+            }
+            Ev::ProcessDone(s, tok) => {
+                self.note("processed", Some(s), None, Some(tok));
+                if self.finish_token(s, tok) {
+                    self.st[s].busy -= 1;
+                    self.start_processing(s);
                 }
             }
-        }
-        let mut tokens = 0usize;
-        while let Some(Reverse((OrdF64(t), _, e))) = self.queue.pop() {
-            if t > until {
-                break;
+            // An arrival planned before the vehicle was rerouted.
+            Ev::AtPickup(v, n) | Ev::AtDropoff(v, n) if n != self.veh[v].leg_no => return true,
+            Ev::AtPickup(v, _) => {
+                self.arrive(v);
+                self.set_phase(v, Phase::Loading);
+                let j = self.veh[v].job.expect("busy");
+                let s = m.conn_from[self.jobs[j].conn];
+                self.veh[v].pos = m.stations[s].pickup_point();
+                self.note("load", Some(s), Some(v), Some(self.jobs[j].token));
+                let lt = m.vehicles[v].load_time;
+                self.at(t + lt, Ev::Loaded(v));
             }
-            self.now = t;
-            self.count += 1;
-            match self.events[e] {
-                Ev::Create(s) => {
-                    let def = &self.m.stations[s];
-                    if def.times.is_empty() {
-                        let dt = def.interval.expect("checked").sample(&mut self.rngs[s]);
-                        self.at(t + dt, Ev::Create(s));
+            Ev::Loaded(v) => {
+                let j = self.veh[v].job.expect("busy");
+                let conn = self.jobs[j].conn;
+                let (a, b) = (m.conn_from[conn], m.conn_to[conn]);
+                // The token leaves the pick-up's output buffer: space for held tokens.
+                self.take_from_output(a, self.jobs[j].token);
+                let from = m.stations[a].pickup_point();
+                let to = DVec3::from(m.stations[b].position);
+                match travel.time(v, from, to) {
+                    Ok(dt) => {
+                        self.set_phase(v, Phase::Loaded);
+                        self.drive(travel, v, from, to, dt);
                     }
-                    let tok = tokens;
-                    tokens += 1;
-                    self.st[s].created += 1;
-                    self.note("create", Some(s), None, Some(tok));
-                    self.finish_token(s, tok);
-                }
-                Ev::ProcessDone(s, tok) => {
-                    self.note("processed", Some(s), None, Some(tok));
-                    if self.finish_token(s, tok) {
-                        self.st[s].busy -= 1;
-                        self.start_processing(s);
-                    }
-                }
-                Ev::AtPickup(v) => {
-                    self.set_phase(v, Phase::Loading);
-                    let j = self.veh[v].job.expect("busy");
-                    let s = self.m.conn_from[self.jobs[j].conn];
-                    self.veh[v].pos = self.m.stations[s].pickup_point();
-                    self.note("load", Some(s), Some(v), Some(self.jobs[j].token));
-                    let lt = self.m.vehicles[v].load_time;
-                    self.at(t + lt, Ev::Loaded(v));
-                }
-                Ev::Loaded(v) => {
-                    let j = self.veh[v].job.expect("busy");
-                    let conn = self.jobs[j].conn;
-                    let (a, b) = (self.m.conn_from[conn], self.m.conn_to[conn]);
-                    // The token leaves the pick-up's output buffer: space for held tokens.
-                    self.take_from_output(a, self.jobs[j].token);
-                    let from = self.m.stations[a].pickup_point();
-                    let to = DVec3::from(self.m.stations[b].position);
-                    match travel.time(v, from, to) {
-                        Ok(dt) => {
-                            self.set_phase(v, Phase::Loaded);
-                            self.at(t + dt, Ev::AtDropoff(v));
-                        }
-                        Err(reason) => self.fail(v, j, reason),
-                    }
-                }
-                Ev::AtDropoff(v) => {
-                    let j = self.veh[v].job.expect("busy");
-                    let b = self.m.conn_to[self.jobs[j].conn];
-                    self.veh[v].pos = DVec3::from(self.m.stations[b].position);
-                    self.try_unload(v);
-                }
-                Ev::Unloaded(v) => {
-                    let j = self.veh[v].job.take().expect("busy");
-                    let job = self.jobs[j].clone();
-                    let b = self.m.conn_to[job.conn];
-                    self.done[job.conn].push((job.assigned - job.created, t - job.assigned));
-                    self.note("unload", Some(b), Some(v), Some(job.token));
-                    self.veh[v].jobs += 1;
-                    self.set_phase(v, Phase::Idle);
-                    self.deliver(b, job.token);
+                    Err(reason) => self.fail(v, j, reason),
                 }
             }
-            self.dispatch(travel, policy);
-        }
-        self.now = until;
-        for s in 0..self.st.len() {
-            self.queue_changed(s);
-            if let Some(b) = self.st[s].blocked_since.take() {
-                self.st[s].blocked += until - b;
+            Ev::AtDropoff(v, _) => {
+                self.arrive(v);
+                let j = self.veh[v].job.expect("busy");
+                let b = m.conn_to[self.jobs[j].conn];
+                self.veh[v].pos = DVec3::from(m.stations[b].position);
+                self.try_unload(v);
+            }
+            Ev::Unloaded(v) => {
+                let j = self.veh[v].job.take().expect("busy");
+                let job = self.jobs[j].clone();
+                let b = m.conn_to[job.conn];
+                self.done[job.conn].push((job.assigned - job.created, t - job.assigned));
+                self.note("unload", Some(b), Some(v), Some(job.token));
+                self.veh[v].jobs += 1;
+                self.set_phase(v, Phase::Idle);
+                self.deliver(b, job.token);
             }
         }
-        for v in 0..self.veh.len() {
-            let p = self.veh[v].phase;
-            self.set_phase(v, p);
+        self.count += 1;
+        self.dispatch(travel, policy);
+        true
+    }
+
+    /// End of a drive: the vehicle keeps facing the way it came.
+    fn arrive(&mut self, v: usize) {
+        if let Some(leg) = self.veh[v].leg.take() {
+            self.veh[v].heading = leg.at(leg.t1).1;
         }
-        self.report(until, tokens as u64)
+    }
+
+    /// The statistics as of now (the running simulation goes on unchanged).
+    pub fn report(&self) -> Report {
+        let mut s = self.clone();
+        let until = s.now;
+        for i in 0..s.st.len() {
+            s.queue_changed(i);
+            if let Some(b) = s.st[i].blocked_since.take() {
+                s.st[i].blocked += until - b;
+            }
+        }
+        for v in 0..s.veh.len() {
+            let p = s.veh[v].phase;
+            s.set_phase(v, p);
+        }
+        s.finish_report(until, s.tokens as u64)
     }
 
     /// A token is ready at station `s` (created, or processed): into its output buffer, or
     /// held (blocking the station) when the buffer is full. True when it went in.
     fn finish_token(&mut self, s: usize, tok: usize) -> bool {
-        let def = &self.m.stations[s];
+        let m = Arc::clone(&self.m);
+        let def = &m.stations[s];
         let full = def
             .output_buffer
             .is_some_and(|cap| self.st[s].output.len() >= cap as usize);
@@ -686,8 +907,9 @@ impl<'m> Sim<'m> {
     }
 
     fn release_held(&mut self, s: usize) {
+        let m = Arc::clone(&self.m);
         while let Some(&tok) = self.st[s].held.front() {
-            let cap = self.m.stations[s].output_buffer.unwrap_or(u32::MAX) as usize;
+            let cap = m.stations[s].output_buffer.unwrap_or(u32::MAX) as usize;
             if self.st[s].output.len() >= cap {
                 break;
             }
@@ -695,7 +917,7 @@ impl<'m> Sim<'m> {
             self.st[s].output.push_back(tok);
             self.queue_changed(s);
             self.make_job(s, tok);
-            if self.m.stations[s].kind == StationKind::Machine {
+            if m.stations[s].kind == StationKind::Machine {
                 self.st[s].busy -= 1;
                 self.start_processing(s);
             }
@@ -718,8 +940,9 @@ impl<'m> Sim<'m> {
     }
 
     fn make_job(&mut self, s: usize, tok: usize) {
-        let conns: Vec<usize> = (0..self.m.connections.len())
-            .filter(|&c| self.m.conn_from[c] == s)
+        let m = Arc::clone(&self.m);
+        let conns: Vec<usize> = (0..m.connections.len())
+            .filter(|&c| m.conn_from[c] == s)
             .collect();
         if conns.is_empty() {
             return;
@@ -737,7 +960,8 @@ impl<'m> Sim<'m> {
     }
 
     fn deliver(&mut self, b: usize, tok: usize) {
-        let def = &self.m.stations[b];
+        let m = Arc::clone(&self.m);
+        let def = &m.stations[b];
         match def.kind {
             StationKind::Sink => {
                 self.st[b].consumed += 1;
@@ -751,7 +975,8 @@ impl<'m> Sim<'m> {
     }
 
     fn start_processing(&mut self, s: usize) {
-        let def = &self.m.stations[s];
+        let m = Arc::clone(&self.m);
+        let def = &m.stations[s];
         while self.st[s].busy < def.capacity && !self.st[s].input.is_empty() {
             let tok = self.st[s].input.pop_front().expect("non-empty");
             self.queue_changed(s);
@@ -763,9 +988,10 @@ impl<'m> Sim<'m> {
     }
 
     fn try_unload(&mut self, v: usize) {
+        let m = Arc::clone(&self.m);
         let j = self.veh[v].job.expect("busy");
-        let b = self.m.conn_to[self.jobs[j].conn];
-        let def = &self.m.stations[b];
+        let b = m.conn_to[self.jobs[j].conn];
+        let def = &m.stations[b];
         let full = def.kind == StationKind::Machine
             && def
                 .input_buffer
@@ -775,27 +1001,25 @@ impl<'m> Sim<'m> {
             return;
         }
         self.set_phase(v, Phase::Unloading);
-        let ut = self.m.vehicles[v].unload_time;
+        let ut = m.vehicles[v].unload_time;
         self.at(self.now + ut, Ev::Unloaded(v));
     }
 
     fn fail(&mut self, v: usize, j: usize, reason: String) {
+        let m = Arc::clone(&self.m);
         let conn = self.jobs[j].conn;
         // A token never picked up leaves its station's buffer: it is reported, not kept.
-        self.take_from_output(self.m.conn_from[conn], self.jobs[j].token);
+        self.take_from_output(m.conn_from[conn], self.jobs[j].token);
         self.failed[conn] += 1;
         self.failures.push(Failure {
             time: self.now,
-            connection: format!(
-                "{} -> {}",
-                self.m.connections[conn].from, self.m.connections[conn].to
-            ),
-            vehicle: self.m.vehicles[v].name.clone(),
+            connection: format!("{} -> {}", m.connections[conn].from, m.connections[conn].to),
+            vehicle: m.vehicles[v].name.clone(),
             reason,
         });
         self.note(
             "failed",
-            Some(self.m.conn_from[conn]),
+            Some(m.conn_from[conn]),
             Some(v),
             Some(self.jobs[j].token),
         );
@@ -804,6 +1028,7 @@ impl<'m> Sim<'m> {
     }
 
     fn dispatch(&mut self, travel: &mut dyn Travel, policy: &mut dyn Policy) {
+        let m = Arc::clone(&self.m);
         // Vehicles waiting for buffer space retry first.
         for v in 0..self.veh.len() {
             if self.veh[v].phase == Phase::Waiting {
@@ -818,7 +1043,6 @@ impl<'m> Sim<'m> {
                 return;
             }
             let jobs = self.waiting.clone();
-            let m = self.m;
             let veh = &self.veh;
             let all_jobs = &self.jobs;
             let mut unreachable: Vec<(usize, usize, String)> = Vec::new();
@@ -848,7 +1072,7 @@ impl<'m> Sim<'m> {
                 let mut dropped = Vec::new();
                 for (v, j, e) in unreachable {
                     let conn = self.jobs[j].conn;
-                    let others = self.m.serve[conn]
+                    let others = m.serve[conn]
                         .iter()
                         .any(|&w| w != v && self.veh[w].phase != Phase::Idle);
                     if !others && !dropped.contains(&j) {
@@ -862,21 +1086,22 @@ impl<'m> Sim<'m> {
             self.waiting.retain(|&x| x != j);
             self.jobs[j].assigned = self.now;
             self.veh[v].job = Some(j);
-            let a = self.m.conn_from[self.jobs[j].conn];
-            let to = self.m.stations[a].pickup_point();
+            let a = m.conn_from[self.jobs[j].conn];
+            let to = m.stations[a].pickup_point();
             let from = self.veh[v].pos;
             self.note("assign", Some(a), Some(v), Some(self.jobs[j].token));
             match travel.time(v, from, to) {
                 Ok(dt) => {
                     self.set_phase(v, Phase::Empty);
-                    self.at(self.now + dt, Ev::AtPickup(v));
+                    self.drive(travel, v, from, to, dt);
                 }
                 Err(e) => self.fail(v, j, e),
             }
         }
     }
 
-    fn report(&self, until: f64, tokens: u64) -> Report {
+    fn finish_report(&self, until: f64, tokens: u64) -> Report {
+        let m = Arc::clone(&self.m);
         let vehicles = self
             .m
             .vehicles
@@ -961,7 +1186,7 @@ impl<'m> Sim<'m> {
             tokens_in_system: self
                 .st
                 .iter()
-                .zip(&self.m.stations)
+                .zip(&m.stations)
                 .map(|(s, d)| {
                     let queued = (s.input.len() + s.output.len()) as u64;
                     match d.kind {

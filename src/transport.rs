@@ -1,68 +1,96 @@
-//! Travel times for the simulation from real paths on each vehicle's driving surface,
-//! cached per vehicle class and point pair (a new plan, a new cache).
+//! Travel times and paths for the simulation from real paths on each vehicle's driving
+//! surface, cached per vehicle class and point pair (a new plan, a new cache).
 
-use crate::ecs::class_requests;
 use crate::error::{InputError, Result};
-use crate::path::NavGraph;
-use crate::pipeline::{Planned, plan};
-use crate::scene::Layout;
+use crate::pipeline::{PlanOutput, replan};
+use crate::scene::{Layout, MeshCache};
 use crate::sim::{SimVehicle, Travel};
-use crate::voxel::{Resolution, VoxelParams};
+use crate::voxel::Resolution;
 use glam::DVec3;
 use std::collections::HashMap;
+use std::sync::Arc;
+
+type Route = std::result::Result<(f64, Arc<Vec<DVec3>>), String>;
 
 pub struct PathTravel {
-    planned: Planned,
-    graphs: Vec<Option<NavGraph>>,
-    /// Per simulation vehicle: its class in `planned.classes` and its speed.
-    vehicles: Vec<(usize, f64)>,
-    cache: HashMap<(usize, [u64; 6]), std::result::Result<f64, String>>,
+    plan: Arc<PlanOutput>,
+    /// Per simulation vehicle: its class name and speed.
+    vehicles: Vec<(String, f64)>,
+    cache: HashMap<(usize, [u64; 6]), Route>,
+}
+
+/// The layout's vehicles as the simulation sees them; each needs a home.
+pub fn sim_vehicles(layout: &Layout) -> Result<Vec<SimVehicle>> {
+    layout
+        .vehicles
+        .iter()
+        .map(|v| {
+            let home = v.home.ok_or_else(|| {
+                InputError::file(
+                    &layout.path,
+                    None,
+                    format!("vehicle '{}' needs a home to be simulated", v.name),
+                )
+            })?;
+            Ok(SimVehicle {
+                name: v.name.clone(),
+                home: DVec3::from(home),
+                load_time: v.load_time.unwrap_or(10.0),
+                unload_time: v.unload_time.unwrap_or(10.0),
+            })
+        })
+        .collect()
 }
 
 impl PathTravel {
     /// Plans every layout vehicle's surface from its home. Returns the travel model and the
     /// vehicles as the simulation sees them.
     pub fn new(layout: &Layout, res: Resolution) -> Result<(PathTravel, Vec<SimVehicle>)> {
-        for v in &layout.vehicles {
-            if v.home.is_none() {
-                return Err(InputError::file(
-                    &layout.path,
-                    None,
-                    format!("vehicle '{}' needs a home to be simulated", v.name),
-                ));
-            }
+        let vehicles = sim_vehicles(layout)?;
+        let mut meshes = MeshCache::new();
+        layout.load_meshes(&mut meshes)?;
+        let plan = replan(layout, &meshes, res, 0);
+        if let Some(e) = &plan.error {
+            return Err(InputError::file(&layout.path, None, e.clone()));
         }
-        let scene = layout.to_scene()?;
-        let (_, hi) = scene.local_bounds();
-        let params = VoxelParams::resolve(res, None, hi)?;
-        let requests = class_requests(layout);
-        let planned = plan(&scene, &params, &requests);
-        let graphs = planned.search_graphs();
-        let vehicles = layout
-            .vehicles
-            .iter()
-            .enumerate()
-            .map(|(i, v)| (i, v.vehicle_class().speed as f64))
-            .collect();
-        let sim_vehicles = layout
-            .vehicles
-            .iter()
-            .map(|v| SimVehicle {
-                name: v.name.clone(),
-                home: DVec3::from(v.home.expect("checked")),
-                load_time: v.load_time.unwrap_or(10.0),
-                unload_time: v.unload_time.unwrap_or(10.0),
-            })
-            .collect();
-        Ok((
-            PathTravel {
-                planned,
-                graphs,
-                vehicles,
-                cache: HashMap::new(),
-            },
-            sim_vehicles,
-        ))
+        Ok((PathTravel::from_plan(layout, Arc::new(plan)), vehicles))
+    }
+
+    /// Travel on an existing plan of `layout` (the editor's latest result).
+    pub fn from_plan(layout: &Layout, plan: Arc<PlanOutput>) -> PathTravel {
+        PathTravel {
+            plan,
+            vehicles: layout
+                .vehicles
+                .iter()
+                .map(|v| (v.name.clone(), v.vehicle_class().speed as f64))
+                .collect(),
+            cache: HashMap::new(),
+        }
+    }
+
+    fn route(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Route {
+        let key = [from.x, from.y, from.z, to.x, to.y, to.z].map(f64::to_bits);
+        if let Some(r) = self.cache.get(&(vehicle, key)) {
+            return r.clone();
+        }
+        let (name, speed) = &self.vehicles[vehicle];
+        let r = match self.plan.vehicle(name) {
+            Some((p, vox, g)) => {
+                let r = g.find_path(vox, &p.surface, from, to);
+                if r.found {
+                    Ok((r.length_m / speed, Arc::new(r.points)))
+                } else {
+                    Err(r.reason.unwrap_or_else(|| "no path".into()))
+                }
+            }
+            None => Err(match self.plan.class_error(name) {
+                Some(e) => format!("'{name}' has no driving surface at its home: {e}"),
+                None => format!("'{name}' has no driving surface"),
+            }),
+        };
+        self.cache.insert((vehicle, key), r.clone());
+        r
     }
 }
 
@@ -71,29 +99,13 @@ impl Travel for PathTravel {
         if from.distance(to) < 1e-6 {
             return Ok(0.0);
         }
-        let (class, speed) = self.vehicles[vehicle];
-        let key = [from.x, from.y, from.z, to.x, to.y, to.z].map(f64::to_bits);
-        if let Some(r) = self.cache.get(&(class, key)) {
-            return r.clone();
+        self.route(vehicle, from, to).map(|r| r.0)
+    }
+
+    fn path(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Option<Arc<Vec<DVec3>>> {
+        if from.distance(to) < 1e-6 {
+            return None;
         }
-        let c = &self.planned.classes[class];
-        let r = match (&c.plan, &self.graphs[class]) {
-            (Ok(p), Some(g)) => {
-                let vox = self.planned.voxels_for(&c.request.class);
-                let r = g.find_path(vox, &p.surface, from, to);
-                if r.found {
-                    Ok(r.length_m / speed)
-                } else {
-                    Err(r.reason.unwrap_or_else(|| "no path".into()))
-                }
-            }
-            (Err(e), _) => Err(format!(
-                "'{}' has no driving surface at its home: {e}",
-                c.request.class.name
-            )),
-            _ => Err("no search graph".into()),
-        };
-        self.cache.insert((class, key), r.clone());
-        r
+        self.route(vehicle, from, to).ok().map(|r| r.1)
     }
 }
