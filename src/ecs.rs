@@ -166,10 +166,19 @@ impl Plugin for PlanningPlugin {
                 ..Default::default()
             })
             .init_resource::<Routes>()
+            .init_resource::<LiveSimulation>()
             .add_message::<Edit>()
+            .add_message::<SimControl>()
             .add_systems(
                 Update,
-                (apply_edits, start_replan, finish_replan, update_routes).chain(),
+                (
+                    apply_edits,
+                    start_replan,
+                    finish_replan,
+                    update_routes,
+                    run_live_simulation,
+                )
+                    .chain(),
             );
     }
 }
@@ -410,4 +419,146 @@ pub fn vehicle_class(doc: &Document, name: &str) -> Option<VehicleClass> {
         .iter()
         .find(|v| v.name == name)
         .map(|v| v.vehicle_class())
+}
+
+/// Controls of the live material-flow simulation (the editor's play bar, or a test).
+#[derive(Message, Debug, Clone, PartialEq)]
+pub enum SimControl {
+    /// Start over from t = 0 on the current layout, playing.
+    Start,
+    Play,
+    Pause,
+    /// Run the next event, then pause.
+    Step,
+    /// Simulation seconds per real second.
+    Speed(f64),
+    /// Run up to this simulation time at once (tests, scripted pictures).
+    RunTo(f64),
+    Stop,
+}
+
+/// The material-flow simulation running in simulation time on the latest plan. When a new
+/// plan arrives (the layout changed), waiting jobs use its paths and driving vehicles
+/// replan from where they are.
+#[derive(Resource)]
+pub struct LiveSimulation {
+    pub sim: Option<crate::sim::Simulation>,
+    travel: Option<crate::transport::PathTravel>,
+    /// Plan generation the travel model comes from.
+    travel_generation: Option<u64>,
+    pub playing: bool,
+    pub speed: f64,
+    /// Why the simulation could not start.
+    pub error: Option<String>,
+    /// How often driving vehicles were rerouted onto a new plan.
+    pub reroutes: u64,
+}
+
+impl Default for LiveSimulation {
+    fn default() -> Self {
+        LiveSimulation {
+            sim: None,
+            travel: None,
+            travel_generation: None,
+            playing: false,
+            speed: 10.0,
+            error: None,
+            reroutes: 0,
+        }
+    }
+}
+
+impl LiveSimulation {
+    /// Whether it waits for a plan before it can run.
+    pub fn waiting_for_plan(&self) -> bool {
+        self.sim.is_some() && self.travel.is_none()
+    }
+}
+
+fn live_model(layout: &Layout) -> Result<crate::sim::Model, String> {
+    if layout.stations.is_empty() || layout.connections.is_empty() {
+        return Err("the layout has no stations and connections to simulate".into());
+    }
+    let vehicles = crate::transport::sim_vehicles(layout).map_err(|e| e.to_string())?;
+    crate::sim::Model::new(
+        layout.stations.clone(),
+        layout.connections.clone(),
+        vehicles,
+    )
+}
+
+fn run_live_simulation(
+    time: Res<Time>,
+    doc: Res<Document>,
+    planning: Res<Planning>,
+    mut live: ResMut<LiveSimulation>,
+    mut controls: MessageReader<SimControl>,
+) {
+    let live = &mut *live;
+    let mut run_to = None;
+    let mut step = false;
+    for c in controls.read() {
+        match c {
+            SimControl::Start => match live_model(&doc.layout) {
+                Ok(m) => {
+                    live.sim = Some(crate::sim::Simulation::new(Arc::new(m), 1, true));
+                    live.error = None;
+                    live.playing = true;
+                    live.reroutes = 0;
+                    // A fresh travel model on the current plan: no rerouting to do.
+                    live.travel = None;
+                    live.travel_generation = None;
+                }
+                Err(e) => {
+                    live.sim = None;
+                    live.error = Some(e);
+                }
+            },
+            SimControl::Play => live.playing = live.sim.is_some(),
+            SimControl::Pause => live.playing = false,
+            SimControl::Step => {
+                live.playing = false;
+                step = true;
+            }
+            SimControl::Speed(s) => live.speed = s.clamp(0.1, 1000.0),
+            SimControl::RunTo(t) => run_to = Some(*t),
+            SimControl::Stop => {
+                live.sim = None;
+                live.travel = None;
+                live.travel_generation = None;
+                live.playing = false;
+            }
+        }
+    }
+    let Some(sim) = live.sim.as_mut() else {
+        return;
+    };
+    // A plan for the current layout that the travel model does not use yet.
+    if let Some(plan) = &planning.result
+        && plan.generation == planning.generation
+        && live.travel_generation != Some(plan.generation)
+        && plan.error.is_none()
+    {
+        let mut travel = crate::transport::PathTravel::from_plan(&doc.layout, Arc::clone(plan));
+        if live.travel.is_some() {
+            sim.reroute(&mut travel);
+            live.reroutes += 1;
+        }
+        live.travel = Some(travel);
+        live.travel_generation = Some(plan.generation);
+    }
+    let Some(travel) = live.travel.as_mut() else {
+        return;
+    };
+    let policy = &mut crate::sim::NearestIdle;
+    if let Some(t) = run_to {
+        sim.advance(travel, policy, t);
+    }
+    if step && let Some(t) = sim.next_event() {
+        sim.advance(travel, policy, t);
+    }
+    if live.playing {
+        let until = sim.now() + time.delta_secs_f64() * live.speed;
+        sim.advance(travel, policy, until);
+    }
 }

@@ -1,7 +1,10 @@
 //! The ECS layer under MinimalPlugins: edits, background replanning, stale results, undo.
 
 use bevy::prelude::*;
-use driveway::ecs::{Edit, Planning, PlanningPlugin, RouteRequest, Routes, update_until_planned};
+use driveway::ecs::{
+    Edit, LiveSimulation, Planning, PlanningPlugin, RouteRequest, Routes, SimControl,
+    update_until_planned,
+};
 use driveway::factory::{FactoryParams, TRUCK_AWAY_OFFSET, TRUCK_DOCKED, landmarks, write_assets};
 use driveway::scene::Layout;
 use std::time::Duration;
@@ -84,4 +87,170 @@ fn a_result_for_an_outdated_layout_is_dropped() {
     );
     assert_eq!(p.result.as_ref().unwrap().generation, p.generation);
     assert!(!truck_bed_route(&mut app).found, "the newest layout wins");
+}
+
+/// The demo factory with the truck docked, its live simulation started and paused.
+fn app_simulating(name: &str) -> App {
+    let dir = crate::common::scratch(name);
+    write_assets(&dir, &FactoryParams::default()).unwrap();
+    let layout = Layout::load(&dir.join("factory.toml")).unwrap();
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, PlanningPlugin { layout }));
+    app.world_mut()
+        .resource_mut::<driveway::ecs::PlanConfig>()
+        .debounce = Duration::ZERO;
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    app.world_mut().write_message(SimControl::Start);
+    app.world_mut().write_message(SimControl::Pause);
+    app.update();
+    app
+}
+
+fn run_to(app: &mut App, t: f64) {
+    app.world_mut().write_message(SimControl::RunTo(t));
+    app.update();
+}
+
+#[test]
+fn a_forklift_whose_way_to_the_truck_is_cut_stops_where_it_is_and_the_job_is_reported() {
+    let mut app = app_simulating("ecs-live-block");
+    let truck = glam::DVec3::from(
+        app.world()
+            .resource::<driveway::ecs::Document>()
+            .layout
+            .stations
+            .iter()
+            .find(|s| s.name == "truck")
+            .unwrap()
+            .position,
+    );
+    // Run until a forklift carries goods towards the truck.
+    let mut t = 0.0;
+    let (v, here) = loop {
+        t += 2.0;
+        assert!(
+            t < 7200.0,
+            "no forklift drove to the truck within two hours"
+        );
+        run_to(&mut app, t);
+        let live = app.world().resource::<LiveSimulation>();
+        let sim = live.sim.as_ref().unwrap();
+        let driving = sim.vehicles().into_iter().enumerate().find(|(i, view)| {
+            view.loaded
+                && sim.leg(*i).is_some_and(|l| {
+                    l.points.last().unwrap().distance(truck) < 1.0 && t < l.t1 - 5.0
+                })
+        });
+        if let Some((i, view)) = driving {
+            break (i, view.position);
+        }
+    };
+    let before = app
+        .world()
+        .resource::<LiveSimulation>()
+        .sim
+        .as_ref()
+        .unwrap()
+        .report();
+    assert!(before.failures.is_empty(), "{:?}", before.failures);
+    // The truck leaves the dock while the forklift is on its way.
+    move_truck(&mut app, TRUCK_DOCKED + glam::DVec3::X * TRUCK_AWAY_OFFSET);
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    app.update();
+    let live = app.world().resource::<LiveSimulation>();
+    assert_eq!(live.reroutes, 1);
+    let sim = live.sim.as_ref().unwrap();
+    assert_eq!(
+        sim.now(),
+        t,
+        "paused: the clock stood still while replanning"
+    );
+    let view = &sim.vehicles()[v];
+    assert!(!view.loaded && view.activity == "idle", "{view:?}");
+    assert!(view.position.distance(here) < 1e-9, "stopped where it was");
+    let r = sim.report();
+    assert_eq!(r.failures.len(), 1, "{:?}", r.failures);
+    let f = &r.failures[0];
+    assert_eq!(f.connection, "interim_storage -> truck");
+    assert!(f.reason.contains("blocked at"), "{}", f.reason);
+    // Later jobs to the truck are impossible too: each one is reported, none is lost.
+    run_to(&mut app, t + 1800.0);
+    let r = app
+        .world()
+        .resource::<LiveSimulation>()
+        .sim
+        .as_ref()
+        .unwrap()
+        .report();
+    assert!(r.failures.len() > 1, "{:?}", r.failures);
+    assert!(
+        r.failures
+            .iter()
+            .all(|f| f.connection == "interim_storage -> truck")
+    );
+    assert_eq!(
+        r.tokens_created,
+        r.tokens_delivered + r.tokens_in_system + r.tokens_failed
+    );
+    // Docked again: the forklifts deliver to the truck again on the new paths.
+    let delivered = |app: &App| {
+        let r = app
+            .world()
+            .resource::<LiveSimulation>()
+            .sim
+            .as_ref()
+            .unwrap()
+            .report();
+        r.connections.iter().find(|c| c.to == "truck").unwrap().jobs
+    };
+    let jobs = delivered(&app);
+    move_truck(&mut app, TRUCK_DOCKED);
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    app.update();
+    run_to(&mut app, t + 3600.0);
+    assert!(delivered(&app) > jobs);
+}
+
+#[test]
+fn play_moves_vehicles_along_their_paths_in_simulation_time() {
+    let mut app = app_simulating("ecs-live-play");
+    run_to(&mut app, 1800.0);
+    let live = app.world().resource::<LiveSimulation>();
+    let sim = live.sim.as_ref().unwrap();
+    assert_eq!(sim.now(), 1800.0);
+    let next = sim.next_event().unwrap();
+    let homes: Vec<glam::DVec3> = sim.model().vehicles.iter().map(|v| v.home).collect();
+    let views = sim.vehicles();
+    assert!(
+        views
+            .iter()
+            .zip(&homes)
+            .any(|(v, h)| v.position.distance(*h) > 1.0),
+        "someone left home in half an hour: {views:?}"
+    );
+    // A driving vehicle is on its leg's polyline, facing along it.
+    for (i, view) in views.iter().enumerate() {
+        if let Some(leg) = sim.leg(i) {
+            let on = leg.points.windows(2).any(|w| {
+                let (a, b) = (w[0], w[1]);
+                let t = ((view.position - a).dot(b - a) / (b - a).length_squared().max(1e-12))
+                    .clamp(0.0, 1.0);
+                (a + (b - a) * t).distance(view.position) < 1e-6
+            });
+            assert!(on, "{view:?} off its path");
+            assert!((view.heading.length() - 1.0).abs() < 1e-9 && view.heading.y == 0.0);
+        }
+    }
+    // A step runs exactly the next event.
+    app.world_mut().write_message(SimControl::Step);
+    app.update();
+    let now = app
+        .world()
+        .resource::<LiveSimulation>()
+        .sim
+        .as_ref()
+        .unwrap()
+        .now();
+    assert_eq!(now, next);
+    assert!(!app.world().resource::<LiveSimulation>().playing);
 }
