@@ -217,6 +217,10 @@ struct EditArgs {
     /// shows how long the replan took to reach the screen.
     #[arg(long = "move", value_name = "OBJECT:X,Y,Z", allow_hyphen_values = true)]
     then_move: Option<String>,
+    /// Start the material-flow simulation paused at this simulation time (s): the vehicles
+    /// are shown where they are then.
+    #[arg(long, value_name = "SECONDS")]
+    sim_time: Option<f64>,
 }
 
 /// The demo factory written to a per-user scratch folder (it is generated, not stored).
@@ -278,6 +282,15 @@ fn edit_cmd(a: &EditArgs) -> Result<()> {
             Some((name.to_string(), p.to_array()))
         }
     };
+    if let Some(t) = a.sim_time
+        && !(t.is_finite() && t >= 0.0)
+    {
+        return Err(InputError::arg(
+            "--sim-time",
+            format!("{t}: expected seconds >= 0"),
+        ));
+    }
+    let sim_time = a.sim_time;
     crate::editor::run(
         layout,
         crate::editor::EditorOptions {
@@ -287,6 +300,7 @@ fn edit_cmd(a: &EditArgs) -> Result<()> {
             camera,
             routes,
             then_move,
+            sim_time,
         },
     );
     Ok(())
@@ -755,6 +769,7 @@ where
         None => edit_cmd(&EditArgs {
             layout: None,
             screenshot: None,
+            sim_time: None,
             frames: 10,
             cut: None,
             camera: None,

@@ -176,7 +176,7 @@ impl Plugin for PlanningPlugin {
                     start_replan,
                     finish_replan,
                     update_routes,
-                    run_live_simulation,
+                    run_live_simulation.in_set(LiveSimulationSet),
                 )
                     .chain(),
             );
@@ -421,6 +421,10 @@ pub fn vehicle_class(doc: &Document, name: &str) -> Option<VehicleClass> {
         .map(|v| v.vehicle_class())
 }
 
+/// Where the live simulation advances (the view reads its state after it).
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct LiveSimulationSet;
+
 /// Controls of the live material-flow simulation (the editor's play bar, or a test).
 #[derive(Message, Debug, Clone, PartialEq)]
 pub enum SimControl {
@@ -508,8 +512,10 @@ fn run_live_simulation(
                     // A fresh travel model on the current plan: no rerouting to do.
                     live.travel = None;
                     live.travel_generation = None;
+                    info!("live simulation started");
                 }
                 Err(e) => {
+                    warn!("cannot simulate: {e}");
                     live.sim = None;
                     live.error = Some(e);
                 }

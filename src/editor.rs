@@ -2,8 +2,12 @@
 //! red paths, egui panels and file dialogs. Everything it changes goes through the
 //! planning plugin's `Edit` messages, so the headless tests exercise the same commands.
 
-use crate::ecs::{Document, Edit, PlanConfig, Planning, PlanningPlugin, RouteRequest, Routes};
+use crate::ecs::{
+    Document, Edit, LiveSimulation, PlanConfig, Planning, PlanningPlugin, RouteRequest, Routes,
+    SimControl,
+};
 use crate::scene::{Layout, LayoutObject, ObjMesh, Role};
+use crate::vehicle::Preset;
 use crate::voxel::Resolution;
 use bevy::asset::RenderAssetUsages;
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
@@ -36,6 +40,8 @@ pub struct EditorOptions {
     /// Once the first plan is on screen, move this object here (as a drag release would);
     /// the screenshot then waits for the replan.
     pub then_move: Option<(String, [f64; 3])>,
+    /// Once planned, start the simulation paused at this simulation time (s).
+    pub sim_time: Option<f64>,
 }
 
 /// Opens the editor window on a layout; returns when the window closes.
@@ -99,6 +105,7 @@ impl Plugin for EditorPlugin {
             drawn_generation: None,
             levels: Vec::new(),
             cut_chosen: self.opts.cut.is_some(),
+            sim_open: self.opts.sim_time.is_some(),
         })
         .insert_resource(Capture {
             path: self.opts.screenshot.clone(),
@@ -108,6 +115,8 @@ impl Plugin for EditorPlugin {
             then_move: self.opts.then_move.clone(),
         })
         .insert_resource(StartCamera(self.opts.camera))
+        .insert_resource(ScriptedSim(self.opts.sim_time))
+        .init_resource::<LiveStats>()
         .insert_resource(GlobalAmbientLight {
             color: Color::WHITE,
             brightness: 400.0,
@@ -132,6 +141,8 @@ impl Plugin for EditorPlugin {
                 update_title,
                 close_requests,
                 capture,
+                scripted_simulation,
+                sync_vehicle_models.after(crate::ecs::LiveSimulationSet),
             ),
         )
         .add_systems(EguiPrimaryContextPass, panels);
@@ -162,6 +173,8 @@ struct View {
     levels: Vec<f64>,
     /// The cut came from the command line: keep it.
     cut_chosen: bool,
+    /// Open the simulation panel from the start (`--sim-time`).
+    sim_open: bool,
 }
 
 #[derive(Resource)]
@@ -1228,6 +1241,11 @@ fn panels(
     mut edits: MessageWriter<Edit>,
     mut dialogs: ResMut<Dialogs>,
     mut exit: MessageWriter<AppExit>,
+    (live, mut controls, mut stats): (
+        Res<LiveSimulation>,
+        MessageWriter<SimControl>,
+        ResMut<LiveStats>,
+    ),
 ) -> Result {
     let ctx = contexts.ctx_mut()?.clone();
     let ctx = &ctx;
@@ -1403,11 +1421,15 @@ fn panels(
                 ui.label("click an object to select it");
             }
         });
-        ui.collapsing("Simulation", |ui| {
+        egui::CollapsingHeader::new("Simulation").default_open(view.sim_open).show(ui, |ui| {
             if doc.layout.stations.is_empty() {
                 ui.label("this layout has no [[station]] / [[connection]] entries");
                 return;
             }
+            ui.label(egui::RichText::new("Live (animated in the 3D view)").strong());
+            live_simulation_ui(ui, &live, &mut controls, &mut stats);
+            ui.separator();
+            ui.label(egui::RichText::new("Whole run (background)").strong());
             ui.horizontal(|ui| {
                 ui.add(egui::DragValue::new(&mut dialogs.sim_hours).range(0.1..=168.0).speed(0.1).suffix(" h"));
                 if dialogs.simulation.is_some() {
@@ -1539,3 +1561,370 @@ pub const HELP: &[(&str, &str)] = &[
     ("Esc", "clear selection and route start"),
     ("H or F1", "this help"),
 ];
+
+/// `--sim-time`: where the simulation is shown once the plan is on screen.
+#[derive(Resource)]
+struct ScriptedSim(Option<f64>);
+
+fn scripted_simulation(
+    mut script: ResMut<ScriptedSim>,
+    planning: Res<Planning>,
+    mut controls: MessageWriter<SimControl>,
+) {
+    if planning.busy() {
+        return;
+    }
+    if let Some(t) = script.0.take() {
+        controls.write(SimControl::Start);
+        controls.write(SimControl::Pause);
+        controls.write(SimControl::RunTo(t));
+    }
+}
+
+/// The 3D model of a simulated vehicle (built facing +X).
+#[derive(Component)]
+struct VehicleModel(usize);
+
+/// The load a vehicle carries: shown only while it is loaded.
+#[derive(Component)]
+struct LoadModel(usize);
+
+/// Simple, recognisable models built from primitives, sized from the vehicle class.
+fn spawn_vehicle_model(
+    commands: &mut Commands,
+    meshes: &mut Assets<Mesh>,
+    materials: &mut Assets<StandardMaterial>,
+    index: usize,
+    v: &crate::scene::LayoutVehicle,
+) {
+    let c = v.vehicle_class();
+    let mat = |materials: &mut Assets<StandardMaterial>, r: f32, g: f32, b: f32| {
+        materials.add(StandardMaterial {
+            base_color: Color::srgb(r, g, b),
+            perceptual_roughness: 0.7,
+            ..default()
+        })
+    };
+    let body = mat(materials, 0.95, 0.65, 0.1);
+    let steel = mat(materials, 0.2, 0.2, 0.22);
+    let carton = mat(materials, 0.78, 0.6, 0.38);
+    let wood = mat(materials, 0.55, 0.4, 0.25);
+    let mut parts: Vec<(Mesh, Handle<StandardMaterial>, Vec3, bool)> = Vec::new();
+    let (l, w, h) = (c.length, c.width, c.height);
+    match v.class {
+        Preset::Forklift => {
+            // Counterweighted body at the back, overhead guard, mast and forks in front.
+            let bl = l * 0.55;
+            let bx = -l * 0.5 + bl * 0.5;
+            parts.push((
+                Cuboid::new(bl, 1.0, w).into(),
+                body.clone(),
+                Vec3::new(bx, 0.65, 0.0),
+                false,
+            ));
+            parts.push((
+                Cuboid::new(bl * 0.9, 0.06, w * 0.95).into(),
+                steel.clone(),
+                Vec3::new(bx, h - 0.03, 0.0),
+                false,
+            ));
+            for (dx, dz) in [(-0.4, -0.45), (-0.4, 0.45), (0.4, -0.45), (0.4, 0.45)] {
+                parts.push((
+                    Cuboid::new(0.06, h - 1.15, 0.06).into(),
+                    steel.clone(),
+                    Vec3::new(bx + dx * bl, 1.15 + (h - 1.15) * 0.5, dz * w),
+                    false,
+                ));
+            }
+            let mx = bx + bl * 0.5 + 0.08;
+            for dz in [-0.3, 0.3] {
+                parts.push((
+                    Cuboid::new(0.1, h, 0.1).into(),
+                    steel.clone(),
+                    Vec3::new(mx, h * 0.5, dz * w),
+                    false,
+                ));
+            }
+            let fl = l - bl - 0.16;
+            for dz in [-0.22, 0.22] {
+                parts.push((
+                    Cuboid::new(fl, 0.05, 0.12).into(),
+                    steel.clone(),
+                    Vec3::new(mx + 0.05 + fl * 0.5, 0.12, dz * w),
+                    false,
+                ));
+            }
+            // Pallet and carton on the forks.
+            let fx = mx + 0.05 + fl * 0.5;
+            parts.push((
+                Cuboid::new(fl, 0.14, w * 0.9).into(),
+                wood.clone(),
+                Vec3::new(fx, 0.22, 0.0),
+                true,
+            ));
+            parts.push((
+                Cuboid::new(fl * 0.9, 0.8, w * 0.8).into(),
+                carton.clone(),
+                Vec3::new(fx, 0.69, 0.0),
+                true,
+            ));
+        }
+        Preset::Worker => {
+            let shirt = mat(materials, 0.15, 0.35, 0.8);
+            let skin = mat(materials, 0.9, 0.72, 0.6);
+            let hat = mat(materials, 1.0, 0.85, 0.0);
+            parts.push((
+                Capsule3d::new(0.2, h * 0.5).into(),
+                shirt,
+                Vec3::new(0.0, h * 0.45, 0.0),
+                false,
+            ));
+            parts.push((
+                Sphere::new(0.13).into(),
+                skin,
+                Vec3::new(0.0, h * 0.88, 0.0),
+                false,
+            ));
+            parts.push((
+                Cylinder::new(0.15, 0.06).into(),
+                hat,
+                Vec3::new(0.0, h * 0.95, 0.0),
+                false,
+            ));
+            parts.push((
+                Cuboid::new(0.35, 0.3, 0.4).into(),
+                carton.clone(),
+                Vec3::new(0.3, h * 0.55, 0.0),
+                true,
+            ));
+        }
+        Preset::Packet => {
+            // A carrier tray riding the belt, with the work piece on it when loaded.
+            parts.push((
+                Cuboid::new(l, 0.04, w).into(),
+                steel.clone(),
+                Vec3::new(0.0, 0.02, 0.0),
+                false,
+            ));
+            parts.push((
+                Cuboid::new(l * 0.85, h.min(0.4), w * 0.85).into(),
+                carton.clone(),
+                Vec3::new(0.0, 0.04 + h.min(0.4) * 0.5, 0.0),
+                true,
+            ));
+        }
+        Preset::Agv | Preset::Crane => {
+            let teal = mat(materials, 0.1, 0.6, 0.6);
+            let lh = h.min(0.35);
+            parts.push((
+                Cuboid::new(l, lh, w).into(),
+                teal,
+                Vec3::new(0.0, lh * 0.5, 0.0),
+                false,
+            ));
+            parts.push((
+                Cylinder::new(0.08, 0.1).into(),
+                steel.clone(),
+                Vec3::new(l * 0.4, lh + 0.05, 0.0),
+                false,
+            ));
+            parts.push((
+                Cuboid::new(l * 0.8, 0.6, w * 0.8).into(),
+                carton.clone(),
+                Vec3::new(0.0, lh + 0.3, 0.0),
+                true,
+            ));
+        }
+    }
+    commands
+        .spawn((
+            Transform::default(),
+            Visibility::Hidden,
+            VehicleModel(index),
+        ))
+        .with_children(|p| {
+            for (mesh, m, at, load) in parts {
+                let mut e = p.spawn((
+                    Mesh3d(meshes.add(mesh)),
+                    MeshMaterial3d(m),
+                    Transform::from_translation(at),
+                ));
+                if load {
+                    e.insert((LoadModel(index), Visibility::Hidden));
+                }
+            }
+        });
+}
+
+/// Puts each vehicle model where the simulation has it now, facing along its path, with
+/// its load shown while it carries one.
+#[allow(clippy::too_many_arguments)]
+fn sync_vehicle_models(
+    mut commands: Commands,
+    live: Res<LiveSimulation>,
+    doc: Res<Document>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut models: Query<(Entity, &VehicleModel, &mut Transform, &mut Visibility), Without<LoadModel>>,
+    mut loads: Query<(&LoadModel, &mut Visibility), Without<VehicleModel>>,
+    view: Res<View>,
+) {
+    let Some(sim) = live.sim.as_ref() else {
+        for (e, ..) in &models {
+            commands.entity(e).despawn();
+        }
+        return;
+    };
+    let views = sim.vehicles();
+    if models.is_empty() {
+        for (i, v) in doc.layout.vehicles.iter().enumerate().take(views.len()) {
+            spawn_vehicle_model(&mut commands, &mut meshes, &mut materials, i, v);
+        }
+        return;
+    }
+    let cut = view.cut.unwrap_or(f32::INFINITY);
+    for (_, m, mut tf, mut vis) in &mut models {
+        let Some(v) = views.get(m.0) else { continue };
+        let p = v.position.as_vec3();
+        tf.translation = p;
+        // Yaw along the path, pitched with the ramp it is on.
+        tf.rotation = Quat::from_rotation_y((-v.heading.z as f32).atan2(v.heading.x as f32))
+            * Quat::from_rotation_z((v.climb as f32).atan());
+        // Vehicles on floors cut away are hidden with them.
+        *vis = if p.y < cut {
+            Visibility::Inherited
+        } else {
+            Visibility::Hidden
+        };
+    }
+    for (l, mut vis) in &mut loads {
+        let loaded = views.get(l.0).is_some_and(|v| v.loaded);
+        *vis = if loaded {
+            Visibility::Inherited
+        } else {
+            Visibility::Hidden
+        };
+    }
+}
+
+fn clock(t: f64) -> String {
+    let s = t.max(0.0) as u64;
+    format!("{:02}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+}
+
+/// The play bar of the live simulation, its clock and what it reports.
+fn live_simulation_ui(
+    ui: &mut egui::Ui,
+    live: &LiveSimulation,
+    controls: &mut MessageWriter<SimControl>,
+    stats: &mut LiveStats,
+) {
+    ui.horizontal(|ui| match &live.sim {
+        None => {
+            if ui
+                .button("▶ Start")
+                .on_hover_text("run the material flow on the current layout")
+                .clicked()
+            {
+                controls.write(SimControl::Start);
+            }
+        }
+        Some(_) => {
+            if live.playing {
+                if ui.button("⏸ Pause").clicked() {
+                    controls.write(SimControl::Pause);
+                }
+            } else if ui.button("▶ Play").clicked() {
+                controls.write(SimControl::Play);
+            }
+            if ui
+                .button("Step")
+                .on_hover_text("run the next event")
+                .clicked()
+            {
+                controls.write(SimControl::Step);
+            }
+            if ui.button("⟲ Restart").clicked() {
+                controls.write(SimControl::Start);
+            }
+            if ui.button("■ Stop").clicked() {
+                controls.write(SimControl::Stop);
+            }
+        }
+    });
+    let mut speed = live.speed;
+    ui.horizontal(|ui| {
+        ui.label("speed ×");
+        for s in [1.0, 5.0, 10.0, 50.0, 100.0] {
+            if ui
+                .selectable_label((speed - s).abs() < 1e-9, format!("{s}"))
+                .clicked()
+            {
+                speed = s;
+            }
+        }
+    });
+    if ui
+        .add(
+            egui::Slider::new(&mut speed, 1.0..=100.0)
+                .logarithmic(true)
+                .text("sim s per s"),
+        )
+        .changed()
+        || speed != live.speed
+    {
+        controls.write(SimControl::Speed(speed));
+    }
+    if let Some(e) = &live.error {
+        ui.colored_label(egui::Color32::RED, e);
+    }
+    let Some(sim) = &live.sim else { return };
+    ui.horizontal(|ui| {
+        ui.monospace(format!("t = {}", clock(sim.now())));
+        if live.waiting_for_plan() {
+            ui.spinner();
+            ui.label("waiting for the plan");
+        }
+        if live.reroutes > 0 {
+            ui.label(format!("· rerouted {}×", live.reroutes));
+        }
+    });
+    // A report costs a copy of the simulation: refresh it a few times a second only.
+    if stats.at != Some(sim.now())
+        && stats
+            .refreshed
+            .is_none_or(|t| t.elapsed().as_millis() > 300)
+    {
+        stats.report = Some(sim.report());
+        stats.at = Some(sim.now());
+        stats.refreshed = Some(std::time::Instant::now());
+    }
+    for v in sim.vehicles() {
+        ui.label(format!(
+            "{:<12} {}{}",
+            v.name,
+            v.activity,
+            if v.loaded { " · loaded" } else { "" }
+        ));
+    }
+    if let Some(r) = &stats.report {
+        ui.label(format!(
+            "{} created, {} delivered, {} in the system, {} failed",
+            r.tokens_created, r.tokens_delivered, r.tokens_in_system, r.tokens_failed
+        ));
+        for f in r.failures.iter().rev().take(5) {
+            ui.colored_label(
+                egui::Color32::RED,
+                format!("{} {}: {}", clock(f.time), f.connection, f.reason),
+            );
+        }
+    }
+}
+
+/// The live simulation's last report, refreshed a few times a second.
+#[derive(Resource, Default)]
+struct LiveStats {
+    report: Option<crate::sim::Report>,
+    at: Option<f64>,
+    refreshed: Option<std::time::Instant>,
+}

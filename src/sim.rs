@@ -481,6 +481,12 @@ pub struct Leg {
 impl Leg {
     /// Position and horizontal direction of travel at time `t`.
     pub fn at(&self, t: f64) -> (DVec3, DVec3) {
+        let (p, h, _) = self.pose(t);
+        (p, h)
+    }
+
+    /// Position, horizontal direction and climb (rise per horizontal metre) at time `t`.
+    pub fn pose(&self, t: f64) -> (DVec3, DVec3, f64) {
         let p = &self.points;
         let total: f64 = p.windows(2).map(|w| w[0].distance(w[1])).sum();
         let f = if self.t1 > self.t0 {
@@ -497,10 +503,18 @@ impl Leg {
                 DVec3::X
             }
         };
+        let climb = |a: DVec3, b: DVec3| {
+            let run = DVec3::new(b.x - a.x, 0.0, b.z - a.z).length();
+            if run > 1e-6 { (b.y - a.y) / run } else { 0.0 }
+        };
         for w in p.windows(2) {
             let l = w[0].distance(w[1]);
             if left <= l && l > 0.0 {
-                return (w[0].lerp(w[1], left / l), heading(w[0], w[1]));
+                return (
+                    w[0].lerp(w[1], left / l),
+                    heading(w[0], w[1]),
+                    climb(w[0], w[1]),
+                );
             }
             left -= l;
         }
@@ -510,7 +524,7 @@ impl Leg {
         } else {
             DVec3::X
         };
-        (p[n - 1], dir)
+        (p[n - 1], dir, 0.0)
     }
 }
 
@@ -521,6 +535,8 @@ pub struct VehicleView {
     pub position: DVec3,
     /// Horizontal unit direction it faces.
     pub heading: DVec3,
+    /// Rise per horizontal metre of the stretch it is on (ramps, stairs).
+    pub climb: f64,
     pub activity: &'static str,
     pub loaded: bool,
 }
@@ -637,14 +653,15 @@ impl Simulation {
             .iter()
             .zip(&self.veh)
             .map(|(def, v)| {
-                let (position, heading) = match &v.leg {
-                    Some(l) if matches!(v.phase, Phase::Empty | Phase::Loaded) => l.at(self.now),
-                    _ => (v.pos, v.heading),
+                let (position, heading, climb) = match &v.leg {
+                    Some(l) if matches!(v.phase, Phase::Empty | Phase::Loaded) => l.pose(self.now),
+                    _ => (v.pos, v.heading, 0.0),
                 };
                 VehicleView {
                     name: def.name.clone(),
                     position,
                     heading,
+                    climb,
                     activity: v.phase.name(),
                     loaded: matches!(v.phase, Phase::Loaded | Phase::Unloading | Phase::Waiting),
                 }
