@@ -55,7 +55,7 @@ impl Planned {
     /// A path search graph per class (same order as `classes`), where a surface exists.
     pub fn search_graphs(&self) -> Vec<Option<crate::path::NavGraph>> {
         self.classes
-            .iter()
+            .par_iter()
             .map(|c| {
                 c.plan.as_ref().ok().map(|p| {
                     crate::path::NavGraph::build(self.voxels_for(&c.request.class), &p.rects)

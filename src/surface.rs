@@ -138,41 +138,55 @@ fn raw_link(vox: &Voxels, walkable: &[bool], r: &Rules, i: usize, d: usize) -> u
     best
 }
 
-/// Links between walkable spans for the whole grid (in parallel), made mutual: A links B
-/// iff B links A, as the flood and the rectangles need.
-fn walkable_links(vox: &Voxels, walkable: &[bool], r: &Rules) -> Vec<[u32; 4]> {
-    let raw: Vec<[u32; 4]> = (0..vox.spans.len())
-        .into_par_iter()
-        .map(|i| {
-            if !walkable[i] {
-                return [NONE; 4];
-            }
-            [0, 1, 2, 3].map(|d| raw_link(vox, walkable, r, i, d))
-        })
-        .collect();
-    (0..raw.len())
-        .into_par_iter()
-        .map(|i| {
-            let mut l = raw[i];
-            for (d, slot) in l.iter_mut().enumerate() {
-                if *slot != NONE && raw[*slot as usize][(d + 2) % 4] != i as u32 {
-                    *slot = NONE;
-                }
-            }
-            l
-        })
-        .collect()
+/// Marks a span whose links are not computed yet.
+const UNSET: u32 = NONE - 1;
+
+/// Links between walkable spans, computed only for the spans a flood reaches (a class
+/// confined to belts or one floor never pays for the rest of the grid) and made mutual:
+/// A links B iff B links A, as the flood and the rectangles need.
+struct LazyLinks<'a> {
+    vox: &'a Voxels,
+    walkable: &'a [bool],
+    rules: &'a Rules,
+    /// Raw links until a span is visited, its mutual links after; `UNSET` before either.
+    links: Vec<[u32; 4]>,
 }
 
-/// The walkable spans linked to `root`, sorted in raster order.
-fn component(root: u32, seen: &mut [bool], links: &[[u32; 4]]) -> Vec<u32> {
+impl LazyLinks<'_> {
+    fn raw(&mut self, i: usize) -> [u32; 4] {
+        if self.links[i][0] == UNSET {
+            self.links[i] = if self.walkable[i] {
+                [0, 1, 2, 3].map(|d| raw_link(self.vox, self.walkable, self.rules, i, d))
+            } else {
+                [NONE; 4]
+            };
+        }
+        self.links[i]
+    }
+
+    /// The mutual links of `i`. Keeping them in place of the raw ones changes no later
+    /// check: a mutual link is a raw link whose partner links back.
+    fn visit(&mut self, i: usize) -> [u32; 4] {
+        let mut l = self.raw(i);
+        for (d, slot) in l.iter_mut().enumerate() {
+            if *slot != NONE && self.raw(*slot as usize)[(d + 2) % 4] != i as u32 {
+                *slot = NONE;
+            }
+        }
+        self.links[i] = l;
+        l
+    }
+}
+
+/// The walkable spans linked to `root`, sorted in raster order; their links are final.
+fn component(root: u32, seen: &mut [bool], links: &mut LazyLinks) -> Vec<u32> {
     let mut comp = vec![root];
     seen[root as usize] = true;
     let mut k = 0;
     while k < comp.len() {
         let i = comp[k] as usize;
         k += 1;
-        for &j in &links[i] {
+        for j in links.visit(i) {
             if j != NONE && !seen[j as usize] {
                 seen[j as usize] = true;
                 comp.push(j);
@@ -331,7 +345,12 @@ pub fn driving_surface(
     let local = vox.to_local(seed);
     let n = vox.spans.len();
     let mut seen = vec![false; n];
-    let links = walkable_links(vox, &walkable, &rules);
+    let mut lazy = LazyLinks {
+        vox,
+        walkable: &walkable,
+        rules: &rules,
+        links: vec![[UNSET; 4]; n],
+    };
     let r2 = rules.radius_cells * rules.radius_cells;
     let mut usable = vec![false; n];
     let mut start = None;
@@ -346,13 +365,14 @@ pub fn driving_surface(
             Err(SeedError::NoFit) | Err(SeedError::NoFloor) if seen.iter().any(|&b| b) => break,
             Err(e) => return Err(e),
         };
-        let comp = component(root, &mut seen, &links);
+        let comp = component(root, &mut seen, &mut lazy);
+        let links = &lazy.links;
         if rules.radius_cells <= 0.0 {
             for &i in &comp {
                 usable[i as usize] = true;
             }
         } else {
-            let d2 = border_distance(vox, &comp, &links);
+            let d2 = border_distance(vox, &comp, links);
             for &i in &comp {
                 usable[i as usize] = d2[i as usize] >= r2 * (1.0 - 1e-4);
             }
@@ -363,6 +383,7 @@ pub fn driving_surface(
         }
     }
     let start = start.ok_or(SeedError::NoFit)?;
+    let links = lazy.links;
     let mut reached = vec![false; n];
     let mut stack = vec![start];
     reached[start as usize] = true;
