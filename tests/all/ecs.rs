@@ -253,4 +253,16 @@ fn play_moves_vehicles_along_their_paths_in_simulation_time() {
         .now();
     assert_eq!(now, next);
     assert!(!app.world().resource::<LiveSimulation>().playing);
+    // Play at x100 runs the clock at a hundred simulated seconds per real second.
+    app.world_mut().write_message(SimControl::Speed(100.0));
+    app.world_mut().write_message(SimControl::Play);
+    app.update();
+    std::thread::sleep(Duration::from_millis(200));
+    app.update();
+    let live = app.world().resource::<LiveSimulation>();
+    let played = live.sim.as_ref().unwrap().now() - now;
+    assert!(
+        live.playing && played >= 15.0,
+        "{played} s in 0.2 s at x100"
+    );
 }
