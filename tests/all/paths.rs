@@ -126,10 +126,9 @@ fn room_with_boxes(room: f64, boxes: &[[f64; 4]]) -> SceneBuilder {
     b
 }
 
-const CELL: f32 = 0.05;
-
-#[test]
-fn flat_floor_paths_are_near_the_exact_shortest() {
+/// Paths on a flat floor with four boxes against the exact shortest paths around the boxes
+/// inflated by the clearance radius; `within` bounds ours over the exact ones.
+fn flat_floor_against_exact(cell: f32, within: f64) {
     let boxes = [
         [4.13, 3.07, 7.71, 9.42],
         [10.37, 6.58, 12.24, 17.11],
@@ -138,7 +137,7 @@ fn flat_floor_paths_are_near_the_exact_shortest() {
     ];
     let b = room_with_boxes(20.0, &boxes);
     let c = Preset::Forklift.class();
-    let (vox, p) = surface_at(&b, &c, d(1.5, 0.0, 1.5), CELL);
+    let (vox, p) = surface_at(&b, &c, d(1.5, 0.0, 1.5), cell);
     let p = p.unwrap();
     let checker = Checker::new(&b.build());
     let cases = [
@@ -157,10 +156,10 @@ fn flat_floor_paths_are_near_the_exact_shortest() {
         // The grid keeps its obstacles up to 1.5 cells larger than they are (a cell touched
         // by a box is blocked, and centres sit on a lattice).
         let margin =
-            reference_length(20.0, &boxes, rr + 1.5 * CELL as f64, a, z).expect("reference path");
+            reference_length(20.0, &boxes, rr + 1.5 * cell as f64, a, z).expect("reference path");
         let ours = r.length_m;
         eprintln!(
-            "({ax},{az})->({bx},{bz}): ours {ours:.3}, exact {exact:.3}, exact with grid margin {margin:.3}"
+            "{cell} m cells, ({ax},{az})->({bx},{bz}): ours {ours:.3}, exact {exact:.3}, exact with grid margin {margin:.3}"
         );
         assert!(
             ours >= exact * 0.999,
@@ -170,10 +169,25 @@ fn flat_floor_paths_are_near_the_exact_shortest() {
             ours <= margin * 1.01,
             "{ours:.3} vs {margin:.3} with the grid's margin"
         );
-        assert!(ours <= exact * 1.02, "{ours:.3} vs exact {exact:.3}");
+        assert!(
+            ours <= exact * (1.0 + within),
+            "{ours:.3} vs exact {exact:.3} at {cell} m cells"
+        );
         let problems = checker.check(&c, &r.points, 0.02);
         assert!(problems.is_empty(), "{problems:?}");
     }
+}
+
+#[test]
+fn flat_floor_paths_are_within_one_percent_of_the_exact_shortest_at_25_mm_cells() {
+    flat_floor_against_exact(0.025, 0.01);
+}
+
+/// At twice the cell size the grid's conservative margin (a cell a box touches is blocked,
+/// centres sit on a lattice) costs up to 2% where a path squeezes between several boxes.
+#[test]
+fn flat_floor_paths_follow_the_exact_shortest_within_the_grid_margin_at_5_cm_cells() {
+    flat_floor_against_exact(0.05, 0.02);
 }
 
 /// Random room: boxes, optionally a ramp up to a deck and a low beam.
