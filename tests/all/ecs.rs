@@ -106,6 +106,11 @@ fn app_simulating(name: &str) -> App {
     app
 }
 
+fn live_report(app: &App) -> driveway::sim::Report {
+    let live = app.world().resource::<LiveSimulation>();
+    live.sim.as_ref().expect("started").report()
+}
+
 fn run_to(app: &mut App, t: f64) {
     app.world_mut().write_message(SimControl::RunTo(t));
     app.update();
@@ -145,13 +150,7 @@ fn a_forklift_whose_way_to_the_truck_is_cut_stops_where_it_is_and_the_job_is_rep
             break (i, view.position);
         }
     };
-    let before = app
-        .world()
-        .resource::<LiveSimulation>()
-        .sim
-        .as_ref()
-        .unwrap()
-        .report();
+    let before = live_report(&app);
     assert!(before.failures.is_empty(), "{:?}", before.failures);
     // The truck leaves the dock while the forklift is on its way.
     move_truck(&mut app, TRUCK_DOCKED + glam::DVec3::X * TRUCK_AWAY_OFFSET);
@@ -175,13 +174,7 @@ fn a_forklift_whose_way_to_the_truck_is_cut_stops_where_it_is_and_the_job_is_rep
     assert!(f.reason.contains("blocked at"), "{}", f.reason);
     // Later jobs to the truck are impossible too: each one is reported, none is lost.
     run_to(&mut app, t + 1800.0);
-    let r = app
-        .world()
-        .resource::<LiveSimulation>()
-        .sim
-        .as_ref()
-        .unwrap()
-        .report();
+    let r = live_report(&app);
     assert!(r.failures.len() > 1, "{:?}", r.failures);
     assert!(
         r.failures
@@ -194,13 +187,7 @@ fn a_forklift_whose_way_to_the_truck_is_cut_stops_where_it_is_and_the_job_is_rep
     );
     // Docked again: the forklifts deliver to the truck again on the new paths.
     let delivered = |app: &App| {
-        let r = app
-            .world()
-            .resource::<LiveSimulation>()
-            .sim
-            .as_ref()
-            .unwrap()
-            .report();
+        let r = live_report(&app);
         r.connections.iter().find(|c| c.to == "truck").unwrap().jobs
     };
     let jobs = delivered(&app);
