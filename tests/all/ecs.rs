@@ -187,7 +187,7 @@ fn a_forklift_whose_way_to_the_truck_is_cut_stops_where_it_is_and_the_job_is_rep
     );
     // Docked again: the forklifts deliver to the truck again on the new paths.
     let delivered = |app: &App| {
-        let r = live_report(&app);
+        let r = live_report(app);
         r.connections.iter().find(|c| c.to == "truck").unwrap().jobs
     };
     let jobs = delivered(&app);
