@@ -536,9 +536,28 @@ fn run_live_simulation(
             }
         }
     }
+    // Another layout opened, or its vehicles renamed, added or removed: this run no longer
+    // matches it.
+    if doc.is_changed()
+        && let Some(sim) = &live.sim
+        && !sim.model().vehicles.iter().map(|v| &v.name).eq(doc
+            .layout
+            .vehicles
+            .iter()
+            .map(|v| &v.name))
+    {
+        live.sim = None;
+        live.travel = None;
+        live.travel_generation = None;
+        live.playing = false;
+        live.error = Some("the layout's vehicles changed: start the simulation again".into());
+    }
     let Some(sim) = live.sim.as_mut() else {
         return;
     };
+    if doc.is_changed() {
+        sim.move_stations(&doc.layout.stations);
+    }
     // A plan for the current layout that the travel model does not use yet.
     if let Some(plan) = &planning.result
         && plan.generation == planning.generation

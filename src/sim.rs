@@ -700,6 +700,26 @@ impl Simulation {
         self.at(self.now + dt, ev);
     }
 
+    /// Stations moved in the layout: later drives go to their new places (stations are
+    /// matched by name; others are kept).
+    pub fn move_stations(&mut self, stations: &[Station]) {
+        if stations.iter().all(|n| {
+            self.m
+                .stations
+                .iter()
+                .all(|s| s.name != n.name || (s.position == n.position && s.pickup == n.pickup))
+        }) {
+            return;
+        }
+        let m = Arc::make_mut(&mut self.m);
+        for s in &mut m.stations {
+            if let Some(n) = stations.iter().find(|n| n.name == s.name) {
+                s.position = n.position;
+                s.pickup = n.pickup;
+            }
+        }
+    }
+
     /// The layout changed: every driving vehicle replans from where it is with `travel`
     /// (the new paths); one that can no longer reach its goal stops there and its job is
     /// reported as failed. Jobs not yet started use `travel` anyway.
@@ -710,8 +730,14 @@ impl Simulation {
                 continue;
             };
             let (here, heading) = leg.at(self.now);
-            let to = *leg.points.last().expect("a leg has points");
             let j = self.veh[v].job.expect("driving vehicles have a job");
+            let conn = self.jobs[j].conn;
+            // Where the job goes now (its stations may have moved).
+            let to = if leg.loaded {
+                DVec3::from(m.stations[m.conn_to[conn]].position)
+            } else {
+                m.stations[m.conn_from[conn]].pickup_point()
+            };
             self.veh[v].pos = here;
             self.veh[v].heading = heading;
             match travel.time(v, here, to) {
@@ -719,13 +745,13 @@ impl Simulation {
                 Err(e) => {
                     self.veh[v].leg = None;
                     self.veh[v].leg_no += 1;
-                    let conn = &m.connections[self.jobs[j].conn];
+                    let c = &m.connections[conn];
                     self.fail(
                         v,
                         j,
                         format!(
                             "blocked at {:.1},{:.1},{:.1} on the way {} -> {}: {e}",
-                            here.x, here.y, here.z, conn.from, conn.to
+                            here.x, here.y, here.z, c.from, c.to
                         ),
                     );
                 }

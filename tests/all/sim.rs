@@ -2,8 +2,8 @@
 //! the demo factory's scenario on real paths.
 
 use driveway::sim::{
-    Connection, Dist, EarliestCompletion, Fifo, Model, NearestIdle, Policy, SimVehicle, Station,
-    StationKind, Travel, simulate,
+    Connection, Dist, EarliestCompletion, Fifo, Model, NearestIdle, Policy, SimVehicle, Simulation,
+    Station, StationKind, Travel, simulate,
 };
 use glam::DVec3;
 use proptest::prelude::*;
@@ -307,4 +307,42 @@ fn demo_factory_scenario_runs_eight_hours_on_real_paths() {
         forklifts.iter().all(|v| v.jobs > 0 && v.utilisation > 0.05),
         "{forklifts:?}"
     );
+}
+
+#[test]
+fn a_station_moved_mid_drive_is_where_the_rerouted_vehicle_goes() {
+    // As in the hand calculation: the first token at t = 200, loaded at A by 205, then a
+    // 50 s drive to B. At t = 230 the vehicle is halfway (x = 25) when B moves to x = 80.
+    let mut a = station("A", StationKind::Source, 0.0);
+    a.interval = Some(Dist::Fixed { value: 200.0 });
+    let b = station("B", StationKind::Sink, 50.0);
+    let conn = Connection {
+        from: "A".into(),
+        to: "B".into(),
+        vehicles: vec!["fl".into()],
+    };
+    let model = Model::new(vec![a, b.clone()], vec![conn], vec![vehicle("fl", 0.0)]).unwrap();
+    let mut travel = Straight {
+        speed: vec![1.0],
+        blocked: Vec::new(),
+    };
+    let mut sim = Simulation::new(std::sync::Arc::new(model), 7, false);
+    sim.advance(&mut travel, &mut NearestIdle, 230.0);
+    let v = &sim.vehicles()[0];
+    assert!(v.loaded && (v.position.x - 25.0).abs() < 1e-9, "{v:?}");
+    let mut moved = b;
+    moved.position = [80.0, 0.0, 0.0];
+    sim.move_stations(&[moved]);
+    sim.reroute(&mut travel);
+    let leg = sim.leg(0).unwrap();
+    assert_eq!(*leg.points.last().unwrap(), DVec3::new(80.0, 0.0, 0.0));
+    assert!((leg.t1 - 285.0).abs() < 1e-9, "{leg:?}");
+    sim.advance(&mut travel, &mut NearestIdle, 300.0);
+    let r = sim.report();
+    let c = &r.connections[0];
+    assert_eq!(c.jobs, 1);
+    // Assigned at 200, unloaded at 285 + 5.
+    assert!((c.transport_mean_s - 90.0).abs() < 1e-9, "{c:?}");
+    assert!(r.failures.is_empty());
+    assert_eq!(sim.vehicles()[0].position, DVec3::new(80.0, 0.0, 0.0));
 }
