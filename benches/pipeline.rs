@@ -160,7 +160,23 @@ fn editor_replan(c: &mut Criterion) {
     let mut g = c.benchmark_group("demo_factory_replan");
     g.sample_size(10).measurement_time(Duration::from_secs(6));
     g.bench_function("five_vehicles", |b| {
-        b.iter(|| black_box(replan(&layout, &meshes, Resolution::Cell(0.1), 1)))
+        b.iter(|| black_box(replan(&layout, &meshes, Resolution::Cell(0.1), 1, None)))
+    });
+    // The truck dragged onto the dock: only its columns are rasterized again.
+    let mut away = layout.clone();
+    let truck = away.objects.iter_mut().find(|o| o.name == "truck").unwrap();
+    truck.position[0] += driveway::factory::TRUCK_AWAY_OFFSET;
+    let before = replan(&away, &meshes, Resolution::Cell(0.1), 1, None);
+    g.bench_function("truck_docked_after_away", |b| {
+        b.iter(|| {
+            black_box(replan(
+                &layout,
+                &meshes,
+                Resolution::Cell(0.1),
+                2,
+                Some(&before),
+            ))
+        })
     });
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);

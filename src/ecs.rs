@@ -339,8 +339,9 @@ fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMu
     let layout = doc.layout.clone();
     let meshes = doc.meshes.clone();
     let res = config.resolution;
-    let task =
-        AsyncComputeTaskPool::get().spawn(async move { replan(&layout, &meshes, res, generation) });
+    let previous = planning.result.clone();
+    let task = AsyncComputeTaskPool::get()
+        .spawn(async move { replan(&layout, &meshes, res, generation, previous.as_deref()) });
     // Measured from the last edit: for a drag, its release.
     let since = planning.last_edit.unwrap_or_else(Instant::now);
     planning.task = Some((generation, since, task));

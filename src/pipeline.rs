@@ -5,9 +5,10 @@ use crate::rects::{FramedRects, framed_rects};
 use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface};
 use crate::vehicle::{Up, VehicleClass};
-use crate::voxel::{Resolution, VoxelParams, Voxels, voxelize};
-use glam::DVec3;
+use crate::voxel::{Resolution, VoxelParams, Voxels, revoxelize, voxelize};
+use glam::{DVec3, Vec2};
 use rayon::prelude::*;
+use std::sync::Arc;
 use std::time::Instant;
 
 #[derive(Debug, Clone)]
@@ -72,12 +73,77 @@ pub fn ms(t: Instant) -> f64 {
 /// Voxelizes once per needed orientation, then grows every class's surface and its
 /// rectangles in parallel.
 pub fn plan(scene: &Scene, params: &VoxelParams, requests: &[ClassRequest]) -> Planned {
+    plan_reusing(scene, params, requests, None)
+}
+
+/// Where two scenes differ, as a local (x, z) box over the old and new places of every
+/// changed object; `Some(None)` when nothing moved, `None` when they cannot be compared
+/// object by object (added or removed objects, other meshes, another origin).
+pub fn changed_region(old: &Scene, new: &Scene) -> Option<Option<(Vec2, Vec2)>> {
+    if old.origin != new.origin
+        || old.objects.len() != new.objects.len()
+        || old
+            .objects
+            .iter()
+            .zip(&new.objects)
+            .any(|(a, b)| a.triangles != b.triangles)
+    {
+        return None;
+    }
+    let mut region: Option<(Vec2, Vec2)> = None;
+    for o in &new.objects {
+        let (a, b) = (
+            &old.triangles[o.triangles.clone()],
+            &new.triangles[o.triangles.clone()],
+        );
+        if a == b {
+            continue;
+        }
+        for p in a.iter().chain(b).flatten() {
+            let q = Vec2::new(p.x, p.z);
+            region = Some(match region {
+                Some((lo, hi)) => (lo.min(q), hi.max(q)),
+                None => (q, q),
+            });
+        }
+    }
+    Some(region)
+}
+
+/// [`plan`], re-rasterizing only where the scene changed since `previous` (its scene and
+/// plan): dragging one machine costs the columns under its old and new place.
+pub fn plan_reusing(
+    scene: &Scene,
+    params: &VoxelParams,
+    requests: &[ClassRequest],
+    previous: Option<(&Scene, &Planned)>,
+) -> Planned {
     let t = Instant::now();
     let need_up = requests.iter().any(|r| r.class.up == Up::PosY);
     let need_down = requests.iter().any(|r| r.class.up == Up::NegY);
+    let region = previous.and_then(|(old, _)| changed_region(old, scene));
+    let voxels = |mirror: bool| {
+        let old = previous.and_then(|(_, p)| {
+            if mirror {
+                p.down.as_ref()
+            } else {
+                p.up.as_ref()
+            }
+        });
+        match (old, region) {
+            (Some(old), Some(None))
+                if old.cell == params.cell && old.cell_height == params.cell_height =>
+            {
+                old.clone()
+            }
+            (Some(old), Some(Some(r))) => revoxelize(old, scene, params, mirror, r)
+                .unwrap_or_else(|| voxelize(scene, params, mirror)),
+            _ => voxelize(scene, params, mirror),
+        }
+    };
     let (up, down) = rayon::join(
-        || need_up.then(|| voxelize(scene, params, false)),
-        || need_down.then(|| voxelize(scene, params, true)),
+        || need_up.then(|| voxels(false)),
+        || need_down.then(|| voxels(true)),
     );
     let voxelize_ms = ms(t);
     // Classes that see the same surface (same limits) grow it once when their seeds share it.
@@ -198,6 +264,8 @@ pub struct PlanOutput {
     pub triangles: usize,
     pub timings: StageTimings,
     pub error: Option<String>,
+    /// The scene it was planned on (the next replan re-rasterizes only what changed).
+    pub scene: Option<Arc<Scene>>,
 }
 
 impl PlanOutput {
@@ -251,7 +319,16 @@ pub fn class_requests(layout: &Layout) -> Vec<ClassRequest> {
 }
 
 /// The whole replan on a snapshot: scene, voxels, surfaces, rectangles, search graphs.
-pub fn replan(layout: &Layout, meshes: &MeshCache, res: Resolution, generation: u64) -> PlanOutput {
+///
+/// With `previous` (the plan of an earlier snapshot), only the columns where objects moved
+/// are rasterized again.
+pub fn replan(
+    layout: &Layout,
+    meshes: &MeshCache,
+    res: Resolution,
+    generation: u64,
+    previous: Option<&PlanOutput>,
+) -> PlanOutput {
     let t0 = Instant::now();
     let fail = |e: String, triangles: usize| PlanOutput {
         generation,
@@ -260,6 +337,7 @@ pub fn replan(layout: &Layout, meshes: &MeshCache, res: Resolution, generation: 
         triangles,
         timings: StageTimings::default(),
         error: Some(e),
+        scene: None,
     };
     let scene = match layout.to_scene_from(meshes) {
         Ok(s) => s,
@@ -271,7 +349,8 @@ pub fn replan(layout: &Layout, meshes: &MeshCache, res: Resolution, generation: 
         Ok(p) => p,
         Err(e) => return fail(e.to_string(), scene.triangles.len()),
     };
-    let planned = plan(&scene, &params, &class_requests(layout));
+    let reuse = previous.and_then(|p| Some((p.scene.as_deref()?, p.planned.as_ref()?)));
+    let planned = plan_reusing(&scene, &params, &class_requests(layout), reuse);
     let t = Instant::now();
     let graphs = planned.search_graphs();
     let surfaces = planned
@@ -293,5 +372,6 @@ pub fn replan(layout: &Layout, meshes: &MeshCache, res: Resolution, generation: 
         graphs,
         triangles: scene.triangles.len(),
         error: None,
+        scene: Some(Arc::new(scene)),
     }
 }

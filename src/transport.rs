@@ -49,7 +49,7 @@ impl PathTravel {
         let vehicles = sim_vehicles(layout)?;
         let mut meshes = MeshCache::new();
         layout.load_meshes(&mut meshes)?;
-        let plan = replan(layout, &meshes, res, 0);
+        let plan = replan(layout, &meshes, res, 0, None);
         if let Some(e) = &plan.error {
             return Err(InputError::file(&layout.path, None, e.clone()));
         }

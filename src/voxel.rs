@@ -430,28 +430,192 @@ impl Poly {
 /// Rasterizes all triangles (in parallel bands of rows) into sparse voxels.
 /// `mirror`: build the `up = -Y` view (y flipped, winding swapped so normals stay outward).
 pub fn voxelize(scene: &Scene, params: &VoxelParams, mirror: bool) -> Voxels {
+    let (tris, objects, hi, mirror_height) = prepared(scene, mirror);
+    rasterize(&tris, &objects, hi, params, scene.origin, mirror_height)
+}
+
+/// The scene's triangles as the rasterizer sees them (mirrored for `up = -Y`), the object
+/// of each, the local extent and the mirror height.
+fn prepared(
+    scene: &Scene,
+    mirror: bool,
+) -> (
+    std::borrow::Cow<'_, [Triangle]>,
+    Vec<u32>,
+    Vec3,
+    Option<f32>,
+) {
     let (_, hi) = scene.local_bounds();
     let hi = hi.max(Vec3::ZERO);
-    let mirrored: Vec<Triangle>;
-    let (tris, mirror_height): (&[Triangle], Option<f32>) = if mirror {
-        let h = hi.y;
-        mirrored = scene
-            .triangles
-            .iter()
-            .map(|t| {
-                let f = |p: Vec3| Vec3::new(p.x, h - p.y, p.z);
-                [f(t[0]), f(t[2]), f(t[1])]
-            })
-            .collect();
-        (&mirrored, Some(h))
-    } else {
-        (&scene.triangles, None)
+    let mirror_height = mirror.then_some(hi.y);
+    let tris: std::borrow::Cow<'_, [Triangle]> = match mirror_height {
+        Some(h) => std::borrow::Cow::Owned(
+            scene
+                .triangles
+                .iter()
+                .map(|t| {
+                    let f = |p: Vec3| Vec3::new(p.x, h - p.y, p.z);
+                    [f(t[0]), f(t[2]), f(t[1])]
+                })
+                .collect(),
+        ),
+        None => std::borrow::Cow::Borrowed(&scene.triangles),
     };
     let mut objects = vec![0u32; tris.len()];
     for (i, o) in scene.objects.iter().enumerate() {
         objects[o.triangles.clone()].fill(i as u32);
     }
-    rasterize(tris, &objects, hi, params, scene.origin, mirror_height)
+    (tris, objects, hi, mirror_height)
+}
+
+/// `voxelize` for a scene that differs from the one `old` was made of only inside the local
+/// box `lo..hi` (x, z; the old and new places of moved objects): re-rasterizes the columns
+/// of that box and copies the others. The result equals a full `voxelize`. `None` when the
+/// grid itself changed (other bounds or origin): voxelize in full then.
+pub fn revoxelize(
+    old: &Voxels,
+    scene: &Scene,
+    params: &VoxelParams,
+    mirror: bool,
+    (lo, hi): (glam::Vec2, glam::Vec2),
+) -> Option<Voxels> {
+    let (tris, objects, extent, mirror_height) = prepared(scene, mirror);
+    let cs = params.cell;
+    let ch = params.cell_height;
+    let nx = ((extent.x / cs).ceil() as u32).max(1);
+    let nz = ((extent.z / cs).ceil() as u32).max(1);
+    if nx != old.nx
+        || nz != old.nz
+        || cs != old.cell
+        || ch != old.cell_height
+        || scene.origin != old.origin
+        || mirror_height != old.mirror_height
+    {
+        return None;
+    }
+    // The window, one cell wider all round: a triangle on a cell border touches both.
+    let cell_of = |v: f32, n: u32| ((v / cs).floor() as i64).clamp(0, n as i64 - 1) as u32;
+    let (x0, x1) = (
+        cell_of(lo.x, nx).saturating_sub(1),
+        (cell_of(hi.x, nx) + 2).min(nx),
+    );
+    let (z0, z1) = (
+        cell_of(lo.y, nz).saturating_sub(1),
+        (cell_of(hi.y, nz) + 2).min(nz),
+    );
+    let mut band = Band {
+        z0,
+        z1,
+        nx,
+        cell: cs,
+        cell_height: ch,
+        heads: vec![NIL; (nx * (z1 - z0)) as usize],
+        pool: Vec::new(),
+        free: NIL,
+    };
+    let (wx0, wx1) = (x0 as f32 * cs, x1 as f32 * cs);
+    let (wz0, wz1) = (z0 as f32 * cs, z1 as f32 * cs);
+    let inv = 1.0 / cs;
+    // Every triangle reaching into the window, in scene order (tie rules see the same
+    // sequence as a full run); columns outside the window are not used.
+    for (i, t) in tris.iter().enumerate() {
+        let (tx0, tx1) = (
+            t[0].x.min(t[1].x).min(t[2].x),
+            t[0].x.max(t[1].x).max(t[2].x),
+        );
+        let (tz0, tz1) = (
+            t[0].z.min(t[1].z).min(t[2].z),
+            t[0].z.max(t[1].z).max(t[2].z),
+        );
+        if tx1 < wx0 - cs || tx0 > wx1 + cs || tz1 < wz0 - cs || tz0 > wz1 + cs {
+            continue;
+        }
+        let r0 = ((tz0 * inv).floor().max(0.0) as u32).min(nz - 1);
+        let r1 = ((tz1 * inv).floor().max(0.0) as u32).min(nz - 1);
+        if r1 < z0 || r0 >= z1 {
+            continue;
+        }
+        rasterize_tri(
+            &mut band,
+            t,
+            objects[i],
+            (r0.max(z0), r1.min(z1 - 1)),
+            cs,
+            ch,
+        );
+    }
+    let mut columns = Vec::with_capacity(old.columns.len());
+    let mut spans = Vec::with_capacity(old.spans.len() + band.pool.len());
+    let mut span_column = Vec::with_capacity(old.spans.len() + band.pool.len());
+    columns.push(0u32);
+    // Unchanged columns c0..c1 (row-major) are copied as one block.
+    let copy = |c0: usize,
+                c1: usize,
+                columns: &mut Vec<u32>,
+                spans: &mut Vec<Span>,
+                span_column: &mut Vec<u32>| {
+        let (s0, s1) = (old.columns[c0] as usize, old.columns[c1] as usize);
+        let shift = spans.len() as i64 - s0 as i64;
+        spans.extend_from_slice(&old.spans[s0..s1]);
+        span_column.extend_from_slice(&old.span_column[s0..s1]);
+        columns.extend(
+            old.columns[c0 + 1..=c1]
+                .iter()
+                .map(|&o| (o as i64 + shift) as u32),
+        );
+    };
+    let row = |z: u32| (z * nx) as usize;
+    copy(0, row(z0), &mut columns, &mut spans, &mut span_column);
+    for z in z0..z1 {
+        copy(
+            row(z),
+            row(z) + x0 as usize,
+            &mut columns,
+            &mut spans,
+            &mut span_column,
+        );
+        for x in x0..x1 {
+            let c = row(z) + x as usize;
+            let start = spans.len();
+            let mut cur = band.heads[((z - z0) * nx + x) as usize];
+            while cur != NIL {
+                let n = band.pool[cur as usize];
+                spans.push(Span {
+                    bottom: n.bottom,
+                    top: n.top.level,
+                    height: n.top.height,
+                    ceiling: f32::INFINITY,
+                    normal: n.top.normal,
+                });
+                cur = n.next;
+            }
+            for i in start..spans.len().saturating_sub(1) {
+                spans[i].ceiling = spans[i + 1].bottom as f32 * ch;
+            }
+            span_column.extend(std::iter::repeat_n(c as u32, spans.len() - start));
+            columns.push(spans.len() as u32);
+        }
+        copy(
+            row(z) + x1 as usize,
+            row(z + 1),
+            &mut columns,
+            &mut spans,
+            &mut span_column,
+        );
+    }
+    copy(row(z1), row(nz), &mut columns, &mut spans, &mut span_column);
+    Some(Voxels {
+        origin: old.origin,
+        mirror_height,
+        cell: cs,
+        cell_height: ch,
+        nx,
+        nz,
+        columns,
+        spans,
+        span_column,
+        triangles: tris.len(),
+    })
 }
 
 fn rasterize(

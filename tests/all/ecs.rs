@@ -62,6 +62,24 @@ fn moving_the_truck_to_the_dock_puts_its_load_bed_on_the_forklift_surface() {
     assert!(r.found, "{:?}", r.reason);
     assert!((r.points.last().unwrap().y - 1.2).abs() < 0.01);
     assert!(app.world().resource::<Planning>().last_latency_ms.is_some());
+    // That replan redid only the truck's columns; it matches planning from scratch.
+    {
+        let doc = app.world().resource::<driveway::ecs::Document>();
+        let res = app
+            .world()
+            .resource::<driveway::ecs::PlanConfig>()
+            .resolution;
+        let fresh = driveway::pipeline::replan(&doc.layout, &doc.meshes, res, 0, None);
+        let fresh = fresh.planned.unwrap();
+        let result = app.world().resource::<Planning>().result.clone().unwrap();
+        let live = result.planned.as_ref().unwrap();
+        assert!(live.up.as_ref().unwrap().spans == fresh.up.as_ref().unwrap().spans);
+        for (a, b) in live.classes.iter().zip(&fresh.classes) {
+            let (a, b) = (a.plan.as_ref().unwrap(), b.plan.as_ref().unwrap());
+            assert_eq!(a.surface.reached, b.surface.reached);
+            assert_eq!(a.rects.rects.len(), b.rects.rects.len());
+        }
+    }
     // Undo: the truck goes back, and so does the surface.
     app.world_mut().write_message(Edit::Undo);
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));

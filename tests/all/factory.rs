@@ -166,3 +166,40 @@ fn truck_moved_away_leaves_the_load_bed_unreachable() {
     let r = path(&f, &c, lm_docked.dock_top, lm_docked.truck_bed);
     assert!(!r.found, "nothing to drive on where the bed was");
 }
+
+#[test]
+fn moving_the_truck_re_rasterizes_only_its_columns_with_the_same_voxels_as_a_full_run() {
+    let scene = |docked| {
+        factory(&FactoryParams {
+            detail: 1,
+            truck_docked: docked,
+        })
+        .build()
+    };
+    let (away, docked) = (scene(false), scene(true));
+    let region = driveway::pipeline::changed_region(&away, &docked)
+        .expect("same objects")
+        .expect("the truck moved");
+    // Only the truck's old and new places: a small part of the site.
+    let (_, hi) = docked.local_bounds();
+    let size = region.1 - region.0;
+    assert!(size.x * size.y < 0.1 * hi.x * hi.z, "{region:?}");
+    for cell in [0.1f32, 0.07] {
+        let params = VoxelParams::resolve(Resolution::Cell(cell), None, hi).unwrap();
+        for mirror in [false, true] {
+            let old = voxelize(&away, &params, mirror);
+            let full = voxelize(&docked, &params, mirror);
+            let part = driveway::voxel::revoxelize(&old, &docked, &params, mirror, region)
+                .expect("same grid");
+            assert_eq!(part.columns, full.columns, "cell {cell}, mirror {mirror}");
+            assert_eq!(part.span_column, full.span_column);
+            assert!(part.spans == full.spans, "cell {cell}, mirror {mirror}");
+            assert_ne!(old.spans, full.spans, "the move changed something");
+        }
+    }
+    // Nothing moved: nothing to redo.
+    assert_eq!(
+        driveway::pipeline::changed_region(&docked, &scene(true)),
+        Some(None)
+    );
+}
