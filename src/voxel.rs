@@ -299,6 +299,28 @@ struct Band {
 }
 
 impl Band {
+    /// Appends column `col`'s spans, bottom to top, each with the ceiling the next one
+    /// leaves; returns how many.
+    fn column_spans(&self, col: usize, spans: &mut Vec<Span>) -> usize {
+        let start = spans.len();
+        let mut cur = self.heads[col];
+        while cur != NIL {
+            let n = self.pool[cur as usize];
+            spans.push(Span {
+                bottom: n.bottom,
+                top: n.top.level,
+                height: n.top.height,
+                ceiling: f32::INFINITY,
+                normal: n.top.normal,
+            });
+            cur = n.next;
+        }
+        for i in start..spans.len().saturating_sub(1) {
+            spans[i].ceiling = spans[i + 1].bottom as f32 * self.cell_height;
+        }
+        spans.len() - start
+    }
+
     fn add(&mut self, col: usize, mut bottom: u16, mut top: Top) {
         let mut prev = NIL;
         let mut cur = self.heads[col];
@@ -576,23 +598,8 @@ pub fn revoxelize(
         );
         for x in x0..x1 {
             let c = row(z) + x as usize;
-            let start = spans.len();
-            let mut cur = band.heads[((z - z0) * nx + x) as usize];
-            while cur != NIL {
-                let n = band.pool[cur as usize];
-                spans.push(Span {
-                    bottom: n.bottom,
-                    top: n.top.level,
-                    height: n.top.height,
-                    ceiling: f32::INFINITY,
-                    normal: n.top.normal,
-                });
-                cur = n.next;
-            }
-            for i in start..spans.len().saturating_sub(1) {
-                spans[i].ceiling = spans[i + 1].bottom as f32 * ch;
-            }
-            span_column.extend(std::iter::repeat_n(c as u32, spans.len() - start));
+            let n = band.column_spans(((z - z0) * nx + x) as usize, &mut spans);
+            span_column.extend(std::iter::repeat_n(c as u32, n));
             columns.push(spans.len() as u32);
         }
         copy(
@@ -679,24 +686,8 @@ fn rasterize(
         .map(|band| {
             let mut spans = Vec::with_capacity(band.pool.len());
             let mut counts = Vec::with_capacity(band.heads.len());
-            for &head in &band.heads {
-                let start = spans.len();
-                let mut cur = head;
-                while cur != NIL {
-                    let n = band.pool[cur as usize];
-                    spans.push(Span {
-                        bottom: n.bottom,
-                        top: n.top.level,
-                        height: n.top.height,
-                        ceiling: f32::INFINITY,
-                        normal: n.top.normal,
-                    });
-                    cur = n.next;
-                }
-                for i in start..spans.len().saturating_sub(1) {
-                    spans[i].ceiling = spans[i + 1].bottom as f32 * ch;
-                }
-                counts.push((spans.len() - start) as u32);
+            for col in 0..band.heads.len() {
+                counts.push(band.column_spans(col, &mut spans) as u32);
             }
             (spans, counts)
         })

@@ -9,14 +9,14 @@ use driveway::factory::{FactoryParams, TRUCK_AWAY_OFFSET, TRUCK_DOCKED, landmark
 use driveway::scene::Layout;
 use std::time::Duration;
 
-/// The demo factory written to a scratch folder with the truck parked away from the dock.
-fn app_with_truck_away(name: &str) -> App {
+/// The demo factory written to a scratch folder, replanning without debounce.
+fn factory_app(name: &str, truck_docked: bool) -> App {
     let dir = crate::common::scratch(name);
     write_assets(
         &dir,
         &FactoryParams {
             detail: 1,
-            truck_docked: false,
+            truck_docked,
         },
     )
     .unwrap();
@@ -27,6 +27,11 @@ fn app_with_truck_away(name: &str) -> App {
         .resource_mut::<driveway::ecs::PlanConfig>()
         .debounce = Duration::ZERO;
     app
+}
+
+/// The demo factory with the truck parked away from the dock.
+fn app_with_truck_away(name: &str) -> App {
+    factory_app(name, false)
 }
 
 fn truck_bed_route(app: &mut App) -> driveway::path::PathResult {
@@ -109,14 +114,7 @@ fn a_result_for_an_outdated_layout_is_dropped() {
 
 /// The demo factory with the truck docked, its live simulation started and paused.
 fn app_simulating(name: &str) -> App {
-    let dir = crate::common::scratch(name);
-    write_assets(&dir, &FactoryParams::default()).unwrap();
-    let layout = Layout::load(&dir.join("factory.toml")).unwrap();
-    let mut app = App::new();
-    app.add_plugins((MinimalPlugins, PlanningPlugin { layout }));
-    app.world_mut()
-        .resource_mut::<driveway::ecs::PlanConfig>()
-        .debounce = Duration::ZERO;
+    let mut app = factory_app(name, true);
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));
     app.world_mut().write_message(SimControl::Start);
     app.world_mut().write_message(SimControl::Pause);
