@@ -10,9 +10,9 @@ use crate::scene::{Layout, LayoutObject, MeshCache};
 use crate::vehicle::VehicleClass;
 use crate::voxel::Resolution;
 use bevy::prelude::*;
-use bevy::tasks::{AsyncComputeTaskPool, Task, futures::check_ready};
+use bevy::tasks::{AsyncComputeTaskPool, Task};
 use glam::DVec3;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The layout being edited, with its undo history.
@@ -76,7 +76,8 @@ pub enum Edit {
 #[derive(Resource, Debug, Clone)]
 pub struct PlanConfig {
     pub resolution: Resolution,
-    /// Wait this long after the last edit before replanning (drags send many edits).
+    /// While edits stream in (a drag), wait this long after the last one before replanning;
+    /// a single edit replans at once.
     pub debounce: Duration,
 }
 
@@ -95,15 +96,38 @@ pub struct Planning {
     /// Bumped by every edit.
     pub generation: u64,
     pub result: Option<Arc<PlanOutput>>,
-    task: Option<(u64, Instant, Task<PlanOutput>)>,
+    task: Option<Replan>,
     last_edit: Option<Instant>,
+    /// The last edit came shortly after the one before (a drag): wait out the debounce.
+    streaming: bool,
     /// Edit-to-result time of the last swapped-in result (ms).
     pub last_latency_ms: Option<f64>,
     /// Results dropped because a newer edit came in meanwhile.
     pub stale_dropped: u64,
+    /// Called from the task when a result is ready, so a window that only redraws on
+    /// input (or a headless host) can pick it up at once instead of at its next tick.
+    pub wake: Option<Arc<dyn Fn() + Send + Sync>>,
+}
+
+/// A replan in flight: the task fills `done`, then calls the waker.
+struct Replan {
+    generation: u64,
+    since: Instant,
+    done: Arc<Mutex<Option<PlanOutput>>>,
+    _task: Task<()>,
 }
 
 impl Planning {
+    /// When the last edit was made (for a drag, its release).
+    pub fn last_edit(&self) -> Option<Instant> {
+        self.last_edit
+    }
+
+    /// A replan task is in flight.
+    pub fn running(&self) -> bool {
+        self.task.is_some()
+    }
+
     pub fn busy(&self) -> bool {
         self.task.is_some()
             || self
@@ -172,10 +196,9 @@ impl Plugin for PlanningPlugin {
             .add_systems(
                 Update,
                 (
-                    apply_edits,
-                    start_replan,
-                    finish_replan,
-                    update_routes,
+                    (apply_edits, start_replan, finish_replan, update_routes)
+                        .chain()
+                        .in_set(PlanningSet),
                     run_live_simulation.in_set(LiveSimulationSet),
                 )
                     .chain(),
@@ -231,6 +254,9 @@ fn apply_edits(
             doc.modified = true;
             planning.generation += 1;
             let now = Instant::now();
+            planning.streaming = planning
+                .last_edit
+                .is_some_and(|t| now - t < Duration::from_millis(250));
             planning.last_edit = Some(now);
         }
     }
@@ -324,14 +350,15 @@ fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMu
     let running_latest = planning
         .task
         .as_ref()
-        .is_some_and(|t| t.0 == planning.generation);
+        .is_some_and(|t| t.generation == planning.generation);
     if up_to_date || running_latest || planning.task.is_some() {
         // One task at a time; a newer edit starts its own once this one is in.
         return;
     }
-    if planning
-        .last_edit
-        .is_some_and(|t| t.elapsed() < config.debounce)
+    if planning.streaming
+        && planning
+            .last_edit
+            .is_some_and(|t| t.elapsed() < config.debounce)
     {
         return;
     }
@@ -340,21 +367,34 @@ fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMu
     let meshes = doc.meshes.clone();
     let res = config.resolution;
     let previous = planning.result.clone();
-    let task = AsyncComputeTaskPool::get()
-        .spawn(async move { replan(&layout, &meshes, res, generation, previous.as_deref()) });
+    let wake = planning.wake.clone();
+    let done = Arc::new(Mutex::new(None));
+    let slot = done.clone();
+    let task = AsyncComputeTaskPool::get().spawn(async move {
+        let out = replan(&layout, &meshes, res, generation, previous.as_deref());
+        *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
+        if let Some(wake) = wake {
+            wake();
+        }
+    });
     // Measured from the last edit: for a drag, its release.
     let since = planning.last_edit.unwrap_or_else(Instant::now);
-    planning.task = Some((generation, since, task));
+    planning.task = Some(Replan {
+        generation,
+        since,
+        done,
+        _task: task,
+    });
 }
 
 fn finish_replan(mut planning: ResMut<Planning>) {
-    let Some((generation, since, task)) = planning.task.as_mut() else {
+    let Some(task) = planning.task.as_ref() else {
         return;
     };
-    let Some(out) = check_ready(task) else {
+    let Some(out) = task.done.lock().unwrap_or_else(|e| e.into_inner()).take() else {
         return;
     };
-    let (generation, since) = (*generation, *since);
+    let (generation, since) = (task.generation, task.since);
     planning.task = None;
     if generation != planning.generation {
         // An edit came in while this ran: its layout is outdated.
@@ -425,6 +465,10 @@ pub fn vehicle_class(doc: &Document, name: &str) -> Option<VehicleClass> {
 /// Where the live simulation advances (the view reads its state after it).
 #[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
 pub struct LiveSimulationSet;
+
+/// Edits, replan tasks and routes; a view that draws the latest plan runs after it.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct PlanningSet;
 
 /// Controls of the live material-flow simulation (the editor's play bar, or a test).
 #[derive(Message, Debug, Clone, PartialEq)]

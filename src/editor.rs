@@ -65,17 +65,21 @@ pub fn run(layout: Layout, opts: EditorOptions) {
                 }),
         )
         .add_plugins((MeshPickingPlugin, EguiPlugin::default()))
-        // Draw on input (and a few times a second), not continuously: the replanning task
-        // gets the cores, and a software renderer does not burn them while nothing moves.
+        // Draw on input, not continuously: the replanning task gets the cores, and a
+        // software renderer does not burn them while nothing moves. `pace_frames` asks for
+        // frames while something animates; a finished replan wakes the loop itself.
         .insert_resource(bevy::winit::WinitSettings {
-            focused_mode: bevy::winit::UpdateMode::reactive(std::time::Duration::from_millis(40)),
-            unfocused_mode: bevy::winit::UpdateMode::reactive(std::time::Duration::from_millis(40)),
+            focused_mode: bevy::winit::UpdateMode::reactive(IDLE_TICK),
+            unfocused_mode: bevy::winit::UpdateMode::reactive(IDLE_TICK),
         })
         .add_plugins(PlanningPlugin { layout })
         .insert_resource(Routes::new(opts.routes.clone()))
         .add_plugins(EditorPlugin { opts })
         .run();
 }
+
+/// Longest wait between frames when nothing happens (background dialogs are polled then).
+const IDLE_TICK: std::time::Duration = std::time::Duration::from_millis(1000);
 
 fn window_title(layout: &Layout, modified: bool) -> String {
     let name = layout
@@ -103,6 +107,8 @@ impl Plugin for EditorPlugin {
             message: None,
             confirm_quit: false,
             drawn_generation: None,
+            on_screen_ms: None,
+            on_screen_generation: None,
             levels: Vec::new(),
             cut_chosen: self.opts.cut.is_some(),
             sim_open: self.opts.sim_time.is_some(),
@@ -127,12 +133,18 @@ impl Plugin for EditorPlugin {
             sim_hours: 8.0,
             ..default()
         })
-        .add_systems(Startup, (setup, configure_egui))
+        .add_systems(Startup, (setup, configure_egui, wake_on_plan))
+        .add_systems(
+            PreUpdate,
+            drop_repeated_modifiers
+                .after(bevy_egui::EguiPreUpdateSet::ProcessInput)
+                .before(bevy_egui::EguiPreUpdateSet::BeginPass),
+        )
         .add_systems(
             Update,
             (
                 sync_objects,
-                rebuild_overlays,
+                rebuild_overlays.after(crate::ecs::PlanningSet),
                 apply_cut,
                 draw_paths,
                 orbit_camera,
@@ -143,9 +155,93 @@ impl Plugin for EditorPlugin {
                 capture,
                 scripted_simulation,
                 sync_vehicle_models.after(crate::ecs::LiveSimulationSet),
+                pace_frames.after(rebuild_overlays),
             ),
         )
         .add_systems(EguiPrimaryContextPass, panels);
+    }
+}
+
+/// A finished replan wakes the event loop, which otherwise sleeps until input or the idle tick.
+fn wake_on_plan(proxy: Res<bevy::winit::EventLoopProxyWrapper>, mut planning: ResMut<Planning>) {
+    let proxy = (**proxy).clone();
+    planning.wake = Some(Arc::new(move || {
+        let _ = proxy.send_event(bevy::winit::WinitUserEvent::WakeUp);
+    }));
+}
+
+/// Frames on demand: continuously while the simulation plays or the camera moves by key
+/// or button, and a few more after a new plan is drawn. The first frame showing a new plan
+/// is read back from the window: when that readback arrives, the plan has been rendered,
+/// and the time since the edit is logged and shown in the panel.
+#[allow(clippy::too_many_arguments)]
+fn pace_frames(
+    mut commands: Commands,
+    view: Res<View>,
+    planning: Res<Planning>,
+    live: Res<LiveSimulation>,
+    keys: Res<ButtonInput<KeyCode>>,
+    buttons: Res<ButtonInput<MouseButton>>,
+    dialogs: Res<Dialogs>,
+    mut shown: Local<Option<(u64, u32)>>,
+    mut redraw: MessageWriter<bevy::window::RequestRedraw>,
+) {
+    let camera_keys = [
+        KeyCode::KeyW,
+        KeyCode::KeyA,
+        KeyCode::KeyS,
+        KeyCode::KeyD,
+        KeyCode::KeyQ,
+        KeyCode::KeyE,
+    ];
+    let animating = (live.playing && live.sim.is_some())
+        || keys.any_pressed(camera_keys)
+        || buttons.get_pressed().next().is_some()
+        || dialogs.simulation.is_some();
+    if let Some(g) = view.drawn_generation
+        && shown.is_none_or(|(seen, _)| seen != g)
+    {
+        *shown = Some((g, 0));
+        if g == planning.generation
+            && let Some(edit) = planning.last_edit()
+        {
+            commands.spawn(Screenshot::primary_window()).observe(
+                move |_: On<bevy::render::view::screenshot::ScreenshotCaptured>,
+                      mut view: ResMut<View>| {
+                    let ms = crate::pipeline::ms(edit);
+                    info!("generation {g} on screen {ms:.0} ms after the edit");
+                    view.on_screen_ms = Some(ms);
+                    view.on_screen_generation = Some(g);
+                },
+            );
+        }
+    }
+    // Frames until the readback is in (it arrives a frame or two after the one it
+    // captures), and a couple for any plan (the overlays are built on the first).
+    if let Some((g, frames)) = shown.as_mut()
+        && (*frames < 2
+            || (*g == planning.generation && view.on_screen_generation != Some(*g) && *frames < 30))
+    {
+        *frames += 1;
+        redraw.write(bevy::window::RequestRedraw);
+    }
+    if animating || (planning.busy() && !planning.running()) {
+        // Also while an edit waits out the debounce: its replan starts on a later frame.
+        redraw.write(bevy::window::RequestRedraw);
+    }
+}
+
+/// bevy_egui reports the modifier keys as an event on every frame, and egui repaints
+/// (so Bevy redraws) on any event: the window would never go idle. Only a change is kept.
+fn drop_repeated_modifiers(
+    mut inputs: Query<(Entity, &mut bevy_egui::EguiInput)>,
+    mut last: Local<HashMap<Entity, egui::Modifiers>>,
+) {
+    for (entity, mut input) in &mut inputs {
+        input.events.retain(|e| match e {
+            egui::Event::ModifiersChanged(m) => last.insert(entity, *m) != Some(*m),
+            _ => true,
+        });
     }
 }
 
@@ -170,6 +266,9 @@ struct View {
     message: Option<String>,
     confirm_quit: bool,
     drawn_generation: Option<u64>,
+    /// Edit-to-screen time of the last replan (ms), and the plan it was measured for.
+    on_screen_ms: Option<f64>,
+    on_screen_generation: Option<u64>,
     levels: Vec<f64>,
     /// The cut came from the command line: keep it.
     cut_chosen: bool,
@@ -365,7 +464,12 @@ fn object_transform(o: &LayoutObject) -> Transform {
     )
 }
 
-fn setup(mut commands: Commands, doc: Res<Document>, start: Res<StartCamera>) {
+fn setup(
+    mut commands: Commands,
+    doc: Res<Document>,
+    start: Res<StartCamera>,
+    adapter: Option<Res<bevy::render::renderer::RenderAdapterInfo>>,
+) {
     commands.spawn((
         DirectionalLight {
             illuminance: 9000.0,
@@ -379,7 +483,15 @@ fn setup(mut commands: Commands, doc: Res<Document>, start: Res<StartCamera>) {
         Some((eye, target)) => OrbitCamera::look(eye, target),
         None => frame(lo, hi),
     };
-    commands.spawn((Camera3d::default(), orbit.transform(), orbit));
+    let camera = commands
+        .spawn((Camera3d::default(), orbit.transform(), orbit))
+        .id();
+    // A software rasterizer (no GPU, as under Xvfb) takes about twice as long per frame
+    // with 4x MSAA, and every frame it draws is time the replanning task does not get.
+    if adapter.is_some_and(|a| format!("{:?}", a.device_type) == "Cpu") {
+        info!("software renderer: multisampling off");
+        commands.entity(camera).insert(Msaa::Off);
+    }
 }
 
 /// Camera that shows the box lo..hi from the south-west, above.
@@ -1278,10 +1390,11 @@ fn panels(
         ui.separator();
         // Planning status.
         if planning.busy() {
-            ui.horizontal(|ui| {
-                ui.spinner();
-                ui.label("replanning…");
-            });
+            // No spinner: it would redraw every frame and slow the replan it reports on.
+            ui.label(
+                egui::RichText::new(format!("replanning edit {}…", planning.generation))
+                    .color(egui::Color32::from_rgb(200, 120, 0)),
+            );
         } else {
             ui.label("plan up to date");
         }
@@ -1292,7 +1405,10 @@ fn panels(
                 r.triangles, t.scene, t.voxelize, t.surfaces, t.total
             ));
             if let Some(l) = planning.last_latency_ms {
-                ui.label(format!("last edit on screen after {l:.0} ms"));
+                let shown = view
+                    .on_screen_ms
+                    .map_or(String::new(), |s| format!(", on screen after {s:.0} ms"));
+                ui.label(format!("last edit: plan ready after {l:.0} ms{shown}"));
             }
             if let Some(e) = &r.error {
                 ui.colored_label(egui::Color32::RED, e);
@@ -1882,7 +1998,6 @@ fn live_simulation_ui(
     ui.horizontal(|ui| {
         ui.monospace(format!("t = {}", clock(sim.now())));
         if live.waiting_for_plan() {
-            ui.spinner();
             ui.label("waiting for the plan");
         }
         if live.reroutes > 0 {

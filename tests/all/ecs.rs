@@ -269,3 +269,49 @@ fn play_moves_vehicles_along_their_paths_in_simulation_time() {
         "{played} s in 0.2 s at x100"
     );
 }
+
+#[test]
+fn a_single_edit_replans_at_once_and_the_finished_task_wakes_the_host() {
+    let mut app = app_with_truck_away("ecs-wake");
+    // A long debounce: only edits that stream in (a drag) may wait for it.
+    app.world_mut()
+        .resource_mut::<driveway::ecs::PlanConfig>()
+        .debounce = Duration::from_secs(3600);
+    let woken = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let w = woken.clone();
+    app.world_mut().resource_mut::<Planning>().wake = Some(std::sync::Arc::new(move || {
+        w.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    }));
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    assert_eq!(woken.load(std::sync::atomic::Ordering::SeqCst), 1);
+    move_truck(&mut app, TRUCK_DOCKED);
+    app.update();
+    assert!(
+        app.world().resource::<Planning>().running(),
+        "an isolated edit starts its replan on the frame it arrives"
+    );
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    assert_eq!(woken.load(std::sync::atomic::Ordering::SeqCst), 2);
+    // Two moves in quick succession (a drag): the second waits out the debounce.
+    let mut p = TRUCK_DOCKED;
+    p.x += 1.0;
+    move_truck(&mut app, p);
+    app.update();
+    p.x += 1.0;
+    move_truck(&mut app, p);
+    // The first move's task (if it started) finishes; the second move's does not start.
+    let t = std::time::Instant::now();
+    while app.world().resource::<Planning>().running() && t.elapsed() < Duration::from_secs(120) {
+        app.update();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for _ in 0..3 {
+        app.update();
+    }
+    let planning = app.world().resource::<Planning>();
+    assert!(
+        planning.busy() && !planning.running(),
+        "the drag's last move waits"
+    );
+    assert!(planning.result.as_ref().unwrap().generation < planning.generation);
+}
