@@ -371,7 +371,27 @@ fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMu
     let done = Arc::new(Mutex::new(None));
     let slot = done.clone();
     let task = AsyncComputeTaskPool::get().spawn(async move {
-        let out = replan(&layout, &meshes, res, generation, previous.as_deref());
+        // A panic in the planning core is reported as this plan's error, not a replan that
+        // never ends.
+        let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            replan(&layout, &meshes, res, generation, previous.as_deref())
+        }))
+        .unwrap_or_else(|panic| {
+            let why = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown".into());
+            PlanOutput {
+                generation,
+                planned: None,
+                graphs: Vec::new(),
+                triangles: 0,
+                timings: Default::default(),
+                error: Some(format!("internal error in the planner: {why}")),
+                scene: None,
+            }
+        });
         *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
         if let Some(wake) = wake {
             wake();
