@@ -83,12 +83,14 @@ impl Rules {
     }
 }
 
-/// A border segment (a cell edge) in cell units: its midpoint and direction.
+/// A border segment in cell units: its midpoint, direction and half length. A cell edge,
+/// or the face of a solid that stands in only part of the neighbouring cell.
 #[derive(Clone, Copy)]
 struct Edge {
     x: f32,
     z: f32,
     along_x: bool,
+    half: f32,
 }
 
 impl Edge {
@@ -98,8 +100,79 @@ impl Edge {
         } else {
             (pz - self.z, px - self.x)
         };
-        let u = (u.abs() - 0.5).max(0.0);
+        let u = (u.abs() - self.half).max(0.0);
         u * u + v * v
+    }
+
+    /// The border of span `i`'s cell towards `d`, where it has no link: the near face of
+    /// what stands in the neighbouring cell within the vehicle's height when that is known
+    /// (every such solid stands on a floor covering the cell), else the cell edge.
+    fn border(vox: &Voxels, r: &Rules, i: usize, d: usize) -> Edge {
+        let (x, z) = vox.span_cell(i);
+        let (px, pz) = (x as f32 + 0.5, z as f32 + 0.5);
+        let cell_edge = Edge {
+            x: px + 0.5 * DX[d] as f32,
+            z: pz + 0.5 * DZ[d] as f32,
+            along_x: DX[d] == 0,
+            half: 0.5,
+        };
+        let (nx, nz) = (x as i32 + DX[d], z as i32 + DZ[d]);
+        if nx < 0 || nz < 0 || nx >= vox.nx as i32 || nz >= vox.nz as i32 {
+            return cell_edge;
+        }
+        let s = &vox.spans[i];
+        let (lo, hi) = (s.height + r.climb, s.height + r.height);
+        let mut ext: Option<[f32; 4]> = None;
+        for j in vox.column_spans(vox.column_index(nx as u32, nz as u32)) {
+            let t = &vox.spans[j];
+            if t.height <= lo || t.bottom as f32 * vox.cell_height >= hi {
+                continue;
+            }
+            if t.extent == crate::voxel::FULL_EXTENT {
+                return cell_edge;
+            }
+            let e = t.extent.map(|v| v as f32 / 255.0);
+            ext = Some(match ext {
+                None => e,
+                Some(a) => [
+                    a[0].min(e[0]),
+                    a[1].max(e[1]),
+                    a[2].min(e[2]),
+                    a[3].max(e[3]),
+                ],
+            });
+        }
+        let Some([x0, x1, z0, z1]) = ext else {
+            return cell_edge;
+        };
+        let (ox, oz) = (nx as f32, nz as f32);
+        match d {
+            // -x: the solid's +x face; +x: its -x face (and likewise in z).
+            0 => Edge {
+                x: ox + x1,
+                z: oz + (z0 + z1) * 0.5,
+                along_x: false,
+                half: (z1 - z0) * 0.5,
+            },
+            2 => Edge {
+                x: ox + x0,
+                z: oz + (z0 + z1) * 0.5,
+                along_x: false,
+                half: (z1 - z0) * 0.5,
+            },
+            1 => Edge {
+                x: ox + (x0 + x1) * 0.5,
+                z: oz + z0,
+                along_x: true,
+                half: (x1 - x0) * 0.5,
+            },
+            _ => Edge {
+                x: ox + (x0 + x1) * 0.5,
+                z: oz + z1,
+                along_x: true,
+                half: (x1 - x0) * 0.5,
+            },
+        }
     }
 }
 
@@ -201,7 +274,7 @@ fn component(root: u32, seen: &mut [bool], links: &mut LazyLinks) -> Vec<u32> {
 /// border edge, by a forward and a backward raster pass of vector propagation over the link
 /// graph (8 neighbours): the nearest border edge reaches every cell within the clearance
 /// radius. Entries outside `comp` stay infinite.
-fn border_distance(vox: &Voxels, comp: &[u32], links: &[[u32; 4]]) -> Vec<f32> {
+fn border_distance(vox: &Voxels, rules: &Rules, comp: &[u32], links: &[[u32; 4]]) -> Vec<f32> {
     let n = vox.spans.len();
     let mut nearest: Vec<Option<Edge>> = vec![None; n];
     let mut d2 = vec![f32::INFINITY; n];
@@ -212,13 +285,9 @@ fn border_distance(vox: &Voxels, comp: &[u32], links: &[[u32; 4]]) -> Vec<f32> {
     for &i in comp {
         let i = i as usize;
         let (px, pz) = pos(i);
-        for d in 0..4 {
-            if links[i][d] == NONE {
-                let e = Edge {
-                    x: px + 0.5 * DX[d] as f32,
-                    z: pz + 0.5 * DZ[d] as f32,
-                    along_x: DX[d] == 0,
-                };
+        for (d, &l) in links[i].iter().enumerate() {
+            if l == NONE {
+                let e = Edge::border(vox, rules, i, d);
                 let dd = e.dist2(px, pz);
                 if dd < d2[i] {
                     d2[i] = dd;
@@ -372,7 +441,7 @@ pub fn driving_surface(
                 usable[i as usize] = true;
             }
         } else {
-            let d2 = border_distance(vox, &comp, links);
+            let d2 = border_distance(vox, &rules, &comp, links);
             for &i in &comp {
                 usable[i as usize] = d2[i as usize] >= r2 * (1.0 - 1e-4);
             }

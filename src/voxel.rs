@@ -136,6 +136,46 @@ pub struct Span {
     pub ceiling: f32,
     /// Normal of the triangle forming the top surface.
     pub normal: Vec3,
+    /// Where in the cell the solid stands above its lowest level (x0, x1, z0, z1 in 1/255 of
+    /// a cell), when a floor covers the whole cell below it: a box whose side cuts through
+    /// the cell blocks only its part. The whole cell otherwise.
+    pub extent: [u8; 4],
+}
+
+/// The extent of a span that fills its cell.
+pub const FULL_EXTENT: [u8; 4] = [0, 255, 0, 255];
+
+/// An (x0, x1, z0, z1) box within a cell in 1/255 of a cell, rounded outwards so it never
+/// shrinks the solid; empty when x0 > x1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Ext([u8; 4]);
+
+impl Ext {
+    const EMPTY: Ext = Ext([255, 0, 255, 0]);
+
+    /// The box of x0..x1, z0..z1 given in cell units.
+    fn new(x0: f32, x1: f32, z0: f32, z1: f32) -> Ext {
+        let lo = |v: f32| (v.clamp(0.0, 1.0) * 255.0).floor() as u8;
+        let hi = |v: f32| (v.clamp(0.0, 1.0) * 255.0).ceil() as u8;
+        Ext([lo(x0), hi(x1), lo(z0), hi(z1)])
+    }
+
+    fn union(self, o: Ext) -> Ext {
+        Ext([
+            self.0[0].min(o.0[0]),
+            self.0[1].max(o.0[1]),
+            self.0[2].min(o.0[2]),
+            self.0[3].max(o.0[3]),
+        ])
+    }
+
+    fn is_empty(&self) -> bool {
+        self.0[0] > self.0[1]
+    }
+
+    fn covers_cell(&self) -> bool {
+        self.0 == FULL_EXTENT
+    }
 }
 
 /// Sparse voxels: spans of all columns in row-major order (index = z * nx + x).
@@ -284,6 +324,23 @@ struct Node {
     bottom: u16,
     top: Top,
     next: u32,
+    /// Pieces reaching no higher than one level above the bottom (the floor under a box),
+    /// and how high the highest of them reaches.
+    low: Ext,
+    low_top: u16,
+    /// All other pieces: what stands on that floor.
+    high: Ext,
+}
+
+impl Node {
+    /// The extent a span reports (see [`Span::extent`]).
+    fn extent(&self) -> [u8; 4] {
+        if !self.high.is_empty() && self.low.covers_cell() {
+            self.high.0
+        } else {
+            FULL_EXTENT
+        }
+    }
 }
 
 /// The spans of a band of grid rows, as per-column linked lists in one pool (Recast style).
@@ -312,6 +369,7 @@ impl Band {
                 height: n.top.height,
                 ceiling: f32::INFINITY,
                 normal: n.top.normal,
+                extent: n.extent(),
             });
             cur = n.next;
         }
@@ -321,7 +379,13 @@ impl Band {
         spans.len() - start
     }
 
-    fn add(&mut self, col: usize, mut bottom: u16, mut top: Top) {
+    fn add(&mut self, col: usize, mut bottom: u16, mut top: Top, ext: Ext) {
+        // The piece and every span it merges with, as (low, low_top, high) parts.
+        let (mut low, mut low_top, mut high) = if top.level <= bottom + 1 {
+            (ext, top.level, Ext::EMPTY)
+        } else {
+            (Ext::EMPTY, 0, ext)
+        };
         let mut prev = NIL;
         let mut cur = self.heads[col];
         while cur != NIL {
@@ -335,7 +399,27 @@ impl Band {
                 continue;
             }
             // Overlapping or touching: one solid run from the lower bottom to the higher top.
+            // Floor pieces stay low only while they reach no higher than one level above
+            // the merged bottom (a box's bottom face is not a floor once under its shelf).
             bottom = bottom.min(c.bottom);
+            high = high.union(c.high);
+            let lift = |e: Ext, t: u16, high: &mut Ext| -> Option<(Ext, u16)> {
+                if e.is_empty() {
+                    None
+                } else if t > bottom + 1 {
+                    *high = high.union(e);
+                    None
+                } else {
+                    Some((e, t))
+                }
+            };
+            let mine = lift(low, low_top, &mut high);
+            let theirs = lift(c.low, c.low_top, &mut high);
+            (low, low_top) = match (mine, theirs) {
+                (Some((a, ta)), Some((b, tb))) => (a.union(b), ta.max(tb)),
+                (Some(p), None) | (None, Some(p)) => p,
+                (None, None) => (Ext::EMPTY, 0),
+            };
             let level = top.level.max(c.top.level);
             if c.top.wins_over(&top, self.cell, self.cell_height) {
                 top = c.top;
@@ -355,6 +439,9 @@ impl Band {
             bottom,
             top,
             next: cur,
+            low,
+            low_top,
+            high,
         };
         let idx = if self.free != NIL {
             let i = self.free;
@@ -763,7 +850,15 @@ fn rasterize_tri(
             centred: !vertical && piece.contains_xz(cx, cz),
         };
         let col = ((z - band.z0) * nx + x) as usize;
-        band.add(col, bottom, top);
+        let (x0, x1) = piece.range(0);
+        let (z0, z1) = piece.range(2);
+        let ext = Ext::new(
+            x0 * inv - x as f32,
+            x1 * inv - x as f32,
+            z0 * inv - z as f32,
+            z1 * inv - z as f32,
+        );
+        band.add(col, bottom, top, ext);
     };
     let (xlo, xhi) = (
         t[0].x.min(t[1].x).min(t[2].x),

@@ -153,10 +153,10 @@ fn flat_floor_against_exact(cell: f32, within: f64) {
         let (a, z) = (DVec2::new(ax, az), DVec2::new(bx, bz));
         let rr = c.radius() as f64;
         let exact = reference_length(20.0, &boxes, rr, a, z).expect("reference path");
-        // The grid keeps its obstacles up to 1.5 cells larger than they are (a cell touched
-        // by a box is blocked, and centres sit on a lattice).
+        // The grid keeps its obstacles up to a cell larger than they are: centres sit on a
+        // lattice (a box's side within a cell is kept where it is).
         let margin =
-            reference_length(20.0, &boxes, rr + 1.5 * cell as f64, a, z).expect("reference path");
+            reference_length(20.0, &boxes, rr + cell as f64, a, z).expect("reference path");
         let ours = r.length_m;
         eprintln!(
             "{cell} m cells, ({ax},{az})->({bx},{bz}): ours {ours:.3}, exact {exact:.3}, exact with grid margin {margin:.3}"
@@ -183,11 +183,11 @@ fn flat_floor_paths_are_within_one_percent_of_the_exact_shortest_at_25_mm_cells(
     flat_floor_against_exact(0.025, 0.01);
 }
 
-/// At twice the cell size the grid's conservative margin (a cell a box touches is blocked,
-/// centres sit on a lattice) costs up to 2% where a path squeezes between several boxes.
+/// At twice the cell size the lattice of centres costs up to 1.1% where a path squeezes
+/// between several boxes.
 #[test]
 fn flat_floor_paths_follow_the_exact_shortest_within_the_grid_margin_at_5_cm_cells() {
-    flat_floor_against_exact(0.05, 0.02);
+    flat_floor_against_exact(0.05, 0.011);
 }
 
 /// Random room: boxes, optionally a ramp up to a deck and a low beam.
@@ -319,4 +319,27 @@ proptest! {
             );
         }
     }
+}
+
+/// Two boxes leave a gap whose sides cut through cells: the surface keeps the part of each
+/// cell the boxes leave free, so a forklift passes a gap 12 cm wider than itself at 10 cm
+/// cells. With 4 cm to spare no cell centre fits on the 10 cm lattice, and none is claimed.
+#[test]
+fn a_forklift_passes_a_gap_twelve_cm_wider_than_itself_whose_sides_cut_through_cells() {
+    let c = Preset::Forklift.class();
+    let gap = |spare: f64| {
+        let (x0, x1) = (9.37, 9.37 + c.width as f64 + spare);
+        room_with_boxes(20.0, &[[0.0, 9.0, x0, 11.0], [x1, 9.0, 20.0, 11.0]])
+    };
+    let b = gap(0.12);
+    let (vox, p) = surface_at(&b, &c, d(10.0, 0.0, 3.0), 0.1);
+    let p = p.unwrap();
+    let r = query(&vox, &p, d(10.0, 0.0, 3.0), d(10.0, 0.0, 17.0));
+    assert!(r.found, "{r:?}");
+    assert!(r.length_m < 14.05, "{}", r.length_m);
+    let problems = Checker::new(&b.build()).check(&c, &r.points, 0.02);
+    assert!(problems.is_empty(), "{problems:?}");
+    let (vox, p) = surface_at(&gap(0.04), &c, d(10.0, 0.0, 3.0), 0.1);
+    let r = query(&vox, &p.unwrap(), d(10.0, 0.0, 3.0), d(10.0, 0.0, 17.0));
+    assert!(!r.found, "{r:?}");
 }
