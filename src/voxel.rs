@@ -155,8 +155,13 @@ impl Ext {
 
     /// The box of x0..x1, z0..z1 given in cell units.
     fn new(x0: f32, x1: f32, z0: f32, z1: f32) -> Ext {
-        let lo = |v: f32| (v.clamp(0.0, 1.0) * 255.0).floor() as u8;
-        let hi = |v: f32| (v.clamp(0.0, 1.0) * 255.0).ceil() as u8;
+        // Truncation floors a non-negative value (no libm call on this hot path).
+        let lo = |v: f32| (v.clamp(0.0, 1.0) * 255.0) as u8;
+        let hi = |v: f32| {
+            let f = v.clamp(0.0, 1.0) * 255.0;
+            let t = f as u8;
+            if (t as f32) < f { t + 1 } else { t }
+        };
         Ext([lo(x0), hi(x1), lo(z0), hi(z1)])
     }
 
@@ -525,6 +530,16 @@ impl Poly {
         !(pos && neg)
     }
 
+    fn bounds(&self) -> (Vec3, Vec3) {
+        let mut lo = Vec3::INFINITY;
+        let mut hi = Vec3::NEG_INFINITY;
+        for &p in &self.v[..self.n] {
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        (lo, hi)
+    }
+
     fn range(&self, axis: usize) -> (f32, f32) {
         let mut lo = f32::INFINITY;
         let mut hi = f32::NEG_INFINITY;
@@ -837,7 +852,8 @@ fn rasterize_tri(
         }
     };
     let add = |band: &mut Band, x: u32, z: u32, piece: &Poly| {
-        let (ylo, yhi) = piece.range(1);
+        let (lo, hi) = piece.bounds();
+        let (ylo, yhi) = (lo.y, hi.y);
         let bottom = (ylo / ch).floor().clamp(0.0, max_level) as u16;
         let level = (yhi / ch).ceil().clamp(0.0, max_level) as u16;
         let cx = (x as f32 + 0.5) * cs;
@@ -850,13 +866,11 @@ fn rasterize_tri(
             centred: !vertical && piece.contains_xz(cx, cz),
         };
         let col = ((z - band.z0) * nx + x) as usize;
-        let (x0, x1) = piece.range(0);
-        let (z0, z1) = piece.range(2);
         let ext = Ext::new(
-            x0 * inv - x as f32,
-            x1 * inv - x as f32,
-            z0 * inv - z as f32,
-            z1 * inv - z as f32,
+            lo.x * inv - x as f32,
+            hi.x * inv - x as f32,
+            lo.z * inv - z as f32,
+            hi.z * inv - z as f32,
         );
         band.add(col, bottom, top, ext);
     };
