@@ -96,6 +96,15 @@ pub struct EditorPlugin {
 
 impl Plugin for EditorPlugin {
     fn build(&self, app: &mut App) {
+        // Shaders compile in the background (seconds under a software renderer); a picture
+        // waits until no pipeline is pending, or meshes would be missing from it.
+        let ready = RendererReady::default();
+        if let Some(render) = app.get_sub_app_mut(bevy::render::RenderApp) {
+            render
+                .insert_resource(ready.clone())
+                .add_systems(bevy::render::Render, report_pipelines);
+        }
+        app.insert_resource(ready);
         app.insert_resource(View {
             cut: self.opts.cut,
             show_rects: HashMap::new(),
@@ -118,6 +127,7 @@ impl Plugin for EditorPlugin {
             frames: self.opts.frames,
             countdown: None,
             exit_in: None,
+            blank: false,
             then_move: self.opts.then_move.clone(),
         })
         .insert_resource(StartCamera(self.opts.camera))
@@ -283,6 +293,8 @@ struct Capture {
     countdown: Option<u32>,
     exit_in: Option<u32>,
     then_move: Option<(String, [f64; 3])>,
+    /// The last capture came back blank (the renderer was still compiling its shaders).
+    blank: bool,
 }
 
 #[derive(Resource)]
@@ -1305,6 +1317,8 @@ fn capture(
     doc: Res<Document>,
     mut edits: MessageWriter<Edit>,
     mut exit: MessageWriter<AppExit>,
+    mut redraw: MessageWriter<bevy::window::RequestRedraw>,
+    ready: Res<RendererReady>,
 ) {
     let planned = !planning.busy() && view.drawn_generation == Some(planning.generation);
     if planned && let Some((object, position)) = cap.then_move.take() {
@@ -1318,6 +1332,13 @@ fn capture(
         return;
     }
     let Some(path) = cap.path.clone() else { return };
+    // The window only draws on demand: keep frames coming until the picture is saved.
+    redraw.write(bevy::window::RequestRedraw);
+    if cap.blank {
+        cap.blank = false;
+        cap.exit_in = None;
+        cap.countdown = Some(cap.frames.max(3));
+    }
     if let Some(n) = cap.exit_in {
         // The PNG is written a frame or two after the request.
         if n == 0 {
@@ -1327,19 +1348,60 @@ fn capture(
         return;
     }
     match cap.countdown {
-        None if planned && cap.then_move.is_none() => {
+        None if planned && cap.then_move.is_none() && ready.get() => {
             cap.countdown = Some(cap.frames.max(3));
         }
         None => {}
+        Some(0) if !ready.get() => cap.countdown = Some(cap.frames.max(3)),
         Some(0) => {
             info!("saving screenshot to {}", path.display());
-            commands
-                .spawn(Screenshot::primary_window())
-                .observe(save_to_disk(path));
+            let mut save = save_to_disk(path);
+            commands.spawn(Screenshot::primary_window()).observe(
+                move |shot: On<bevy::render::view::screenshot::ScreenshotCaptured>,
+                      mut cap: ResMut<Capture>| {
+                    if is_blank(&shot.image) {
+                        info!("the frame came back blank; waiting for the renderer");
+                        cap.blank = true;
+                    } else {
+                        save(shot);
+                    }
+                },
+            );
             cap.exit_in = Some(15);
         }
         Some(n) => cap.countdown = Some(n - 1),
     }
+}
+
+/// Whether the render world had no pipeline waiting to compile on its last frame.
+#[derive(Resource, Clone, Default)]
+struct RendererReady(Arc<std::sync::atomic::AtomicBool>);
+
+impl RendererReady {
+    fn get(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+fn report_pipelines(
+    cache: Res<bevy::render::render_resource::PipelineCache>,
+    ready: Res<RendererReady>,
+) {
+    let idle = cache.waiting_pipelines().next().is_none();
+    ready.0.store(idle, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether every pixel of a captured frame is the same (nothing drawn yet).
+fn is_blank(image: &Image) -> bool {
+    let Some(data) = image.data.as_ref() else {
+        return true;
+    };
+    let px = image
+        .texture_descriptor
+        .format
+        .block_copy_size(None)
+        .unwrap_or(4) as usize;
+    data.len() < px || data.chunks_exact(px).all(|p| p == &data[..px])
 }
 
 #[allow(clippy::too_many_arguments)]
