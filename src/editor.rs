@@ -1309,6 +1309,7 @@ fn close_requests(
 }
 
 /// `--screenshot`: once the plan is on screen and N frames have passed, save and exit.
+#[allow(clippy::too_many_arguments)]
 fn capture(
     mut commands: Commands,
     mut cap: ResMut<Capture>,
