@@ -1333,8 +1333,11 @@ fn capture(
         return;
     }
     let Some(path) = cap.path.clone() else { return };
-    // The window only draws on demand: keep frames coming until the picture is saved.
-    redraw.write(bevy::window::RequestRedraw);
+    // The window only draws on demand: keep frames coming until the picture is saved, but
+    // not while a replan runs (the task wakes the window, as it does for a user).
+    if !planning.busy() {
+        redraw.write(bevy::window::RequestRedraw);
+    }
     if cap.blank {
         cap.blank = false;
         cap.exit_in = None;
