@@ -361,6 +361,20 @@ struct Band {
 }
 
 impl Band {
+    /// Rows z0..z1 of an nx-wide grid, empty.
+    fn new(z0: u32, z1: u32, nx: u32, cell: f32, cell_height: f32) -> Band {
+        Band {
+            z0,
+            z1,
+            nx,
+            cell,
+            cell_height,
+            heads: vec![NIL; (nx * (z1 - z0)) as usize],
+            pool: Vec::new(),
+            free: NIL,
+        }
+    }
+
     /// Appends column `col`'s spans, bottom to top, each with the ceiling the next one
     /// leaves; returns how many.
     fn column_spans(&self, col: usize, spans: &mut Vec<Span>) -> usize {
@@ -627,16 +641,7 @@ pub fn revoxelize(
         cell_of(lo.y, nz).saturating_sub(1),
         (cell_of(hi.y, nz) + 2).min(nz),
     );
-    let mut band = Band {
-        z0,
-        z1,
-        nx,
-        cell: cs,
-        cell_height: ch,
-        heads: vec![NIL; (nx * (z1 - z0)) as usize],
-        pool: Vec::new(),
-        free: NIL,
-    };
+    let mut band = Band::new(z0, z1, nx, cs, ch);
     let (wx0, wx1) = (x0 as f32 * cs, x1 as f32 * cs);
     let (wz0, wz1) = (z0 as f32 * cs, z1 as f32 * cs);
     let inv = 1.0 / cs;
@@ -762,16 +767,7 @@ fn rasterize(
             if z0 >= z1 {
                 return None;
             }
-            let mut band = Band {
-                z0,
-                z1,
-                nx,
-                cell: cs,
-                cell_height: ch,
-                heads: vec![NIL; (nx * (z1 - z0)) as usize],
-                pool: Vec::new(),
-                free: NIL,
-            };
+            let mut band = Band::new(z0, z1, nx, cs, ch);
             for (i, (t, &(r0, r1))) in tris.iter().zip(&rows).enumerate() {
                 if r1 < z0 || r0 >= z1 {
                     continue;

@@ -51,11 +51,8 @@ fn vehicle(name: &str, x: f64) -> SimVehicle {
     }
 }
 
-#[test]
-fn one_vehicle_fixed_interval_matches_the_hand_calculation() {
-    // A token every 200 s at A; B is 50 m away; 1 m/s; 5 s to load and to unload.
-    // Job 1 starts at A: 5 + 50 + 5 = 60 s. Jobs 2-4 start at B: 50 + 5 + 50 + 5 = 110 s.
-    // The token of t = 1000 is assigned at the horizon. Busy 60 + 3 * 110 = 390 s of 1000.
+/// A token every 200 s at A, a sink B 50 m down the x axis, one vehicle "fl" at 1 m/s.
+fn a_to_b() -> (Model, Station, Straight) {
     let mut a = station("A", StationKind::Source, 0.0);
     a.interval = Some(Dist::Fixed { value: 200.0 });
     let b = station("B", StationKind::Sink, 50.0);
@@ -64,11 +61,20 @@ fn one_vehicle_fixed_interval_matches_the_hand_calculation() {
         to: "B".into(),
         vehicles: vec!["fl".into()],
     };
-    let model = Model::new(vec![a, b], vec![conn], vec![vehicle("fl", 0.0)]).unwrap();
-    let mut travel = Straight {
+    let model = Model::new(vec![a, b.clone()], vec![conn], vec![vehicle("fl", 0.0)]).unwrap();
+    let travel = Straight {
         speed: vec![1.0],
         blocked: Vec::new(),
     };
+    (model, b, travel)
+}
+
+#[test]
+fn one_vehicle_fixed_interval_matches_the_hand_calculation() {
+    // A token every 200 s at A; B is 50 m away; 1 m/s; 5 s to load and to unload.
+    // Job 1 starts at A: 5 + 50 + 5 = 60 s. Jobs 2-4 start at B: 50 + 5 + 50 + 5 = 110 s.
+    // The token of t = 1000 is assigned at the horizon. Busy 60 + 3 * 110 = 390 s of 1000.
+    let (model, _, mut travel) = a_to_b();
     let r = simulate(&model, &mut travel, &mut NearestIdle, 1000.0, 7, false);
     let v = &r.vehicles[0];
     let close = |a: f64, b: f64| (a - b).abs() < 1e-6;
@@ -313,19 +319,7 @@ fn demo_factory_scenario_runs_eight_hours_on_real_paths() {
 fn a_station_moved_mid_drive_is_where_the_rerouted_vehicle_goes() {
     // As in the hand calculation: the first token at t = 200, loaded at A by 205, then a
     // 50 s drive to B. At t = 230 the vehicle is halfway (x = 25) when B moves to x = 80.
-    let mut a = station("A", StationKind::Source, 0.0);
-    a.interval = Some(Dist::Fixed { value: 200.0 });
-    let b = station("B", StationKind::Sink, 50.0);
-    let conn = Connection {
-        from: "A".into(),
-        to: "B".into(),
-        vehicles: vec!["fl".into()],
-    };
-    let model = Model::new(vec![a, b.clone()], vec![conn], vec![vehicle("fl", 0.0)]).unwrap();
-    let mut travel = Straight {
-        speed: vec![1.0],
-        blocked: Vec::new(),
-    };
+    let (model, b, mut travel) = a_to_b();
     let mut sim = Simulation::new(std::sync::Arc::new(model), 7, false);
     sim.advance(&mut travel, &mut NearestIdle, 230.0);
     let v = &sim.vehicles()[0];
