@@ -7,9 +7,14 @@
 //! frames (rows of points along each portal) with straight-line costs across each rectangle,
 //! guided by landmark distances (ALT); the corridor of pieces it finds is then straightened
 //! exactly by a funnel (string pulling) through the gates between pieces.
+//!
+//! The pieces only hold cell centres, so each bend still sits up to a cell farther from the
+//! obstacle it wraps than the clearance needs. Last, each run of bends near a border is
+//! replaced by the taut string round circles of the clearance radius about the nearest
+//! border points, checked in continuous space against the surface's border edges.
 
 use crate::rects::{FramedRect, FramedRects};
-use crate::surface::{DX, DZ, DrivingSurface, NONE, snap_point};
+use crate::surface::{DX, DZ, DrivingSurface, NONE, TILE, snap_point};
 use crate::voxel::Voxels;
 use glam::{DVec3, Vec2, Vec3};
 use std::cmp::Ordering;
@@ -340,6 +345,9 @@ impl NavGraph {
                 _ => break,
             }
         }
+
+        let local = self.tighten(vox, surf, local);
+
         let points: Vec<DVec3> = local.iter().map(|&p| vox.to_world(p)).collect();
         let length_m = points.windows(2).map(|w| w[0].distance(w[1])).sum();
         PathResult {
@@ -769,6 +777,533 @@ impl NavGraph {
     }
 }
 
+/// How far (m) from a path point's height a span may lie to carry it.
+const LAYER: f32 = 0.3;
+/// How far (m) the surface may leave a straight segment's height profile.
+const HEIGHT_SLACK: f32 = 0.02;
+
+/// The span of cell (cx, cz) nearest height `y` that the vehicle's centre may come near:
+/// reached, or on the surface's component close to its border.
+fn layer_span(vox: &Voxels, surf: &DrivingSurface, cx: i64, cz: i64, y: f32) -> Option<u32> {
+    if cx < 0 || cz < 0 || cx >= vox.nx as i64 || cz >= vox.nz as i64 {
+        return None;
+    }
+    let cells = &surf.border.cells;
+    let mut best = None;
+    let mut best_dh = LAYER;
+    for s in vox.column_spans(vox.column_index(cx as u32, cz as u32)) {
+        let c = cells[s];
+        let dh = (c.height - y).abs();
+        if c.near_surface() && dh <= best_dh {
+            best = Some(s as u32);
+            best_dh = dh;
+        }
+    }
+    best
+}
+
+/// The four corner spans of the unit square (i, j) of cell centres, near height `y`.
+fn square(vox: &Voxels, surf: &DrivingSurface, i: i64, j: i64, y: f32) -> Option<[u32; 4]> {
+    Some([
+        layer_span(vox, surf, i, j, y)?,
+        layer_span(vox, surf, i + 1, j, y)?,
+        layer_span(vox, surf, i, j + 1, y)?,
+        layer_span(vox, surf, i + 1, j + 1, y)?,
+    ])
+}
+
+/// Bilinear height over square (i, j) at lattice point `u` (cell centres on integers).
+fn bilinear(surf: &DrivingSurface, c: [u32; 4], u: Vec2, i: i64, j: i64) -> f32 {
+    let fx = (u.x - i as f32).clamp(0.0, 1.0);
+    let fz = (u.y - j as f32).clamp(0.0, 1.0);
+    let h = |s: u32| surf.border.cells[s as usize].height;
+    let lo = h(c[0]) + (h(c[1]) - h(c[0])) * fx;
+    let hi = h(c[2]) + (h(c[3]) - h(c[2])) * fx;
+    lo + (hi - lo) * fz
+}
+
+/// Height of the surface at local (x, z) `w`, on the layer near `y`.
+fn surface_y(vox: &Voxels, surf: &DrivingSurface, w: Vec2, y: f32) -> Option<f32> {
+    let u = centre_coords(vox.cell, w);
+    let (i, j) = (u.x.floor() as i64, u.y.floor() as i64);
+    Some(bilinear(surf, square(vox, surf, i, j, y)?, u, i, j))
+}
+
+/// [`NavGraph::clear`] on one flat floor, from the border tiles: whether the level segment
+/// a-b keeps the clearance radius from every border edge at its height in the tiles it
+/// crosses. `None` when it is not level or a tile it crosses is not one flat floor at its
+/// height.
+fn clear_flat(vox: &Voxels, surf: &DrivingSurface, a: Vec3, b: Vec3) -> Option<bool> {
+    let border = &surf.border;
+    if (a.y - b.y).abs() > 1e-4 || border.tile_start.is_empty() {
+        return None;
+    }
+    let y = a.y;
+    let r = border.radius;
+    let r2 = r * r * (1.0 - 1e-4);
+    let (pa, pb) = (
+        Vec2::new(a.x, a.z) / vox.cell,
+        Vec2::new(b.x, b.z) / vox.cell,
+    );
+    let (lo, hi) = (pa.min(pb) - Vec2::splat(r), pa.max(pb) + Vec2::splat(r));
+    let tile = TILE as f32;
+    let (ta, tb) = (pa / tile, pb / tile);
+    let d = tb - ta;
+    let (mut ix, mut iz) = (ta.x.floor() as i64, ta.y.floor() as i64);
+    let (ex, ez) = (tb.x.floor() as i64, tb.y.floor() as i64);
+    let step = |v: f32| if v > 0.0 { 1i64 } else { -1 };
+    let first = |u: f32, du: f32| {
+        if du.abs() < 1e-9 {
+            f32::INFINITY
+        } else {
+            let k = if du > 0.0 { u.floor() + 1.0 } else { u.floor() };
+            (k - u) / du
+        }
+    };
+    let (mut tx, mut tz) = (first(ta.x, d.x), first(ta.y, d.y));
+    let (dtx, dtz) = (1.0 / d.x.abs().max(1e-9), 1.0 / d.y.abs().max(1e-9));
+    let tiles_z = border.tile_y.len() as i64 / border.tiles_x as i64;
+    let mut tested = [NONE; 8];
+    let mut next_tested = 0usize;
+    for _ in 0..(ex - ix).abs() + (ez - iz).abs() + 2 {
+        if ix < 0 || iz < 0 || ix >= border.tiles_x as i64 || iz >= tiles_z {
+            return None;
+        }
+        let t = (iz * border.tiles_x as i64 + ix) as usize;
+        if !border.flat_at(t, y, HEIGHT_SLACK) {
+            return None;
+        }
+        let edges =
+            &border.tile_edges[border.tile_start[t] as usize..border.tile_start[t + 1] as usize];
+        for &e in edges {
+            let [elo, ehi] = border.edge_y[e as usize];
+            if y < elo - LAYER || y > ehi + LAYER || tested.contains(&e) {
+                continue;
+            }
+            let edge = &border.edges[e as usize];
+            let (ea, eb) = edge.ends();
+            if ea.max(eb).cmplt(lo).any() || ea.min(eb).cmpgt(hi).any() {
+                continue;
+            }
+            tested[next_tested % tested.len()] = e;
+            next_tested += 1;
+            if edge.segment_dist2(pa, pb) < r2 {
+                return Some(false);
+            }
+        }
+        if (ix, iz) == (ex, ez) {
+            return Some(true);
+        }
+        if tx <= tz {
+            ix += step(d.x);
+            tx += dtx;
+        } else {
+            iz += step(d.y);
+            tz += dtz;
+        }
+    }
+    None
+}
+
+impl NavGraph {
+    /// Whether the straight segment a-b keeps the clearance in continuous space. On one
+    /// flat floor the border tiles answer it (see [`clear_flat`]). Otherwise: inside a
+    /// rectangle's box of cell centres it does (the rectangle lies on the surface, and the
+    /// segment must follow its plane). Elsewhere every unit square of cell centres it
+    /// crosses must lie on one layer that follows its height profile, and where a corner of
+    /// the square is off the surface, the segment must stay the clearance radius away from
+    /// the nearest borders of the square's corners.
+    fn clear(&self, vox: &Voxels, surf: &DrivingSurface, a: Vec3, b: Vec3) -> bool {
+        self.clear_path(vox, surf, &[a, b])
+    }
+
+    /// Whether every segment of `pts` is [clear](NavGraph::clear).
+    fn clear_path(&self, vox: &Voxels, surf: &DrivingSurface, pts: &[Vec3]) -> bool {
+        // The last unit square walked, with its corner spans: the next segment starts there.
+        let mut prev = None;
+        pts.windows(2)
+            .all(|w| match clear_flat(vox, surf, w[0], w[1]) {
+                Some(ok) => ok,
+                None => self.clear_from(vox, surf, w[0], w[1], &mut prev),
+            })
+    }
+
+    /// [`NavGraph::clear`] by walking the unit squares, from the square `prev` left off at.
+    fn clear_from(
+        &self,
+        vox: &Voxels,
+        surf: &DrivingSurface,
+        a: Vec3,
+        b: Vec3,
+        prev: &mut Option<(i64, i64, [u32; 4])>,
+    ) -> bool {
+        let cell = vox.cell;
+        let border = &surf.border;
+        let r2 = border.radius * border.radius * (1.0 - 1e-4);
+        let ua = centre_coords(cell, Vec2::new(a.x, a.z));
+        let ub = centre_coords(cell, Vec2::new(b.x, b.z));
+        let d = ub - ua;
+        let y_at = |t: f32| a.y + (b.y - a.y) * t;
+        let plane_ok = |r: &FramedRect, t: f32| {
+            let u = ua + d * t + Vec2::splat(0.5);
+            (r.height_at(u.x, u.y) - y_at(t)).abs() <= HEIGHT_SLACK
+        };
+        // Next parameter after `t` where the segment crosses a lattice line of one axis.
+        let next_line = |u: f32, du: f32| -> f32 {
+            if du.abs() < 1e-9 {
+                f32::INFINITY
+            } else {
+                let k = if du > 0.0 {
+                    (u + 1e-5).floor() + 1.0
+                } else {
+                    (u - 1e-5).ceil() - 1.0
+                };
+                (k - u) / du
+            }
+        };
+        let mut t = 0.0f32;
+        let whole = (ua + Vec2::splat(0.5), ub + Vec2::splat(0.5));
+        // The last few edges tested against the segment.
+        let mut tested = [NONE; 8];
+        let mut next_tested = 0usize;
+        while t < 1.0 - 1e-6 {
+            let u = ua + d * t;
+            let y = y_at(t);
+            // A rectangle's box carries the segment to where it leaves the box.
+            let (hx, hz) = {
+                let h = (u + Vec2::splat(0.5)).floor();
+                (h.x as i64, h.y as i64)
+            };
+            // The cell under the point is often a corner of the last square.
+            let span_here = match *prev {
+                Some((i, j, c)) if (0..=1).contains(&(hx - i)) && (0..=1).contains(&(hz - j)) => {
+                    Some(c[((hx - i) + 2 * (hz - j)) as usize])
+                }
+                _ => layer_span(vox, surf, hx, hz, y),
+            };
+            if let Some(s) = span_here
+                && surf.border.cells[s as usize].reached()
+            {
+                let r = &self.rects[self.span_rect[s as usize] as usize];
+                let (lo, hi) = (
+                    Vec2::new(r.x0 as f32, r.z0 as f32),
+                    Vec2::new(r.x1 as f32 - 1.0, r.z1 as f32 - 1.0),
+                );
+                let mut exit = 1.0f32;
+                for k in 0..2 {
+                    if d[k].abs() > 1e-9 {
+                        let bound = if d[k] > 0.0 { hi[k] } else { lo[k] };
+                        exit = exit.min((bound - ua[k]) / d[k]);
+                    }
+                }
+                let inside = (u - lo).min_element() >= -1e-4 && (hi - u).min_element() >= -1e-4;
+                if inside && exit > t + 1e-6 {
+                    if !plane_ok(r, t) || !plane_ok(r, exit) {
+                        return false;
+                    }
+                    t = exit;
+                    *prev = None;
+                    continue;
+                }
+            }
+            // Otherwise one unit square of cell centres at a time.
+            let t1 = t + next_line(u.x, d.x).min(next_line(u.y, d.y));
+            let t1 = t1.min(1.0);
+            let mid = ua + d * ((t + t1) * 0.5);
+            let (i, j) = (mid.x.floor() as i64, mid.y.floor() as i64);
+            let ym = y_at((t + t1) * 0.5);
+            let look = |x: i64, z: i64| layer_span(vox, surf, x, z, ym);
+            // Consecutive squares share two corners.
+            let c = match *prev {
+                Some((pi, pj, p)) if (pi, pj) == (i, j) => Some(p),
+                Some((pi, pj, p)) if (pi + 1, pj) == (i, j) => look(i + 1, j)
+                    .zip(look(i + 1, j + 1))
+                    .map(|(b, d)| [p[1], b, p[3], d]),
+                Some((pi, pj, p)) if (pi - 1, pj) == (i, j) => look(i, j)
+                    .zip(look(i, j + 1))
+                    .map(|(a, c)| [a, p[0], c, p[2]]),
+                Some((pi, pj, p)) if (pi, pj + 1) == (i, j) => look(i, j + 1)
+                    .zip(look(i + 1, j + 1))
+                    .map(|(c, d)| [p[2], p[3], c, d]),
+                Some((pi, pj, p)) if (pi, pj - 1) == (i, j) => look(i, j)
+                    .zip(look(i + 1, j))
+                    .map(|(a, b)| [a, b, p[0], p[1]]),
+                _ => square(vox, surf, i, j, ym),
+            };
+            let Some(c) = c else {
+                return false;
+            };
+            *prev = Some((i, j, c));
+            for tt in [t, t1] {
+                if (bilinear(surf, c, ua + d * tt, i, j) - y_at(tt)).abs() > HEIGHT_SLACK {
+                    return false;
+                }
+            }
+            if !c.iter().all(|&s| border.cells[s as usize].reached()) {
+                for &s in &c {
+                    // Corners along a wall share its edge: test each edge once, against
+                    // the whole segment (any part of it near a border is too near).
+                    let Some(e) = border.cells[s as usize].edge() else {
+                        continue;
+                    };
+                    if tested.contains(&e) {
+                        continue;
+                    }
+                    tested[next_tested % tested.len()] = e;
+                    next_tested += 1;
+                    if border.edges[e as usize].segment_dist2(whole.0, whole.1) < r2 {
+                        return false;
+                    }
+                }
+            }
+            t = t1.max(t + 1e-6);
+        }
+        true
+    }
+}
+
+impl NavGraph {
+    /// Takes up the lattice's slack: each bend of the path sits at a cell centre, up to a
+    /// cell farther from the obstacle it wraps than the clearance needs. Each run of bends
+    /// near a border becomes the taut string round circles of the clearance radius about
+    /// the nearest border points (see [`taut`]); where that string is not clear (see
+    /// [`NavGraph::clear`]), each bend moves towards its border point as far as its two
+    /// segments stay clear.
+    fn tighten(&self, vox: &Voxels, surf: &DrivingSurface, path: Vec<Vec3>) -> Vec<Vec3> {
+        let border = &surf.border;
+        let n = path.len();
+        if border.radius <= 0.0 || border.cells.is_empty() || n < 3 {
+            return path;
+        }
+        let cell = vox.cell;
+        let radius = border.radius * cell;
+        let flat = |q: Vec3| Vec2::new(q.x, q.z);
+        // The border point each bend wraps, with the side it keeps it on and its turn.
+        let mut wraps: Vec<Option<(Vec2, f32, f32)>> = vec![None; n];
+        for i in 1..n - 1 {
+            let (a2, v2, b2) = (flat(path[i - 1]), flat(path[i]), flat(path[i + 1]));
+            let (din, dout) = (v2 - a2, b2 - v2);
+            let turn = cross(din, dout);
+            if turn.abs() <= 1e-3 * din.length() * dout.length() {
+                continue;
+            }
+            let Some((cx, cz)) = vox.cell_of(v2.x, v2.y) else {
+                continue;
+            };
+            // The nearest border point on the inner side of the turn, among those the
+            // cells around the bend know.
+            let inner = (a2 - v2).normalize_or_zero() + dout.normalize_or_zero();
+            let near = |q: &Vec2| (*q - v2).dot(inner) > 0.0;
+            // The bend's own cell knows the nearest border point; when that is on the
+            // outer side, look three by three cells, one cell further into the turn.
+            let own = layer_span(vox, surf, cx as i64, cz as i64, path[i].y)
+                .and_then(|s| border.edge(s as usize))
+                .map(|e| e.nearest(v2 / cell) * cell);
+            let mut best: Option<Vec2> = own.filter(near);
+            let dir = inner.normalize_or_zero();
+            let shift = |v: f32| (v.abs() > 0.38) as i64 * v.signum() as i64;
+            let (sx, sz) = (shift(dir.x), shift(dir.y));
+            let window = if best.is_some() { 0..0 } else { sz - 1..sz + 2 };
+            for dz in window {
+                for dx in sx - 1..=sx + 1 {
+                    let Some(e) = layer_span(vox, surf, cx as i64 + dx, cz as i64 + dz, path[i].y)
+                        .and_then(|s| border.edge(s as usize))
+                    else {
+                        continue;
+                    };
+                    let q = e.nearest(v2 / cell) * cell;
+                    if near(&q) && best.is_none_or(|b| q.distance(v2) < b.distance(v2)) {
+                        best = Some(q);
+                    }
+                }
+            }
+            if let Some(q) = best
+                && v2.distance(q) <= radius + 2.0 * cell
+            {
+                wraps[i] = Some((q, turn.signum(), turn.atan2(din.dot(dout)).abs()));
+            }
+        }
+        let mut out = vec![path[0]];
+        let mut i = 1;
+        while i < n {
+            if wraps[i].is_none() {
+                out.push(path[i]);
+                i += 1;
+                continue;
+            }
+            let mut j = i;
+            while wraps[j].is_some() {
+                j += 1;
+            }
+            let (a, b) = (*out.last().unwrap(), path[j]);
+            let mut anchors = vec![Anchor::point(flat(a))];
+            for &(q, side, turn) in wraps[i..j].iter().flatten() {
+                match anchors.last_mut() {
+                    Some(l) if l.r != 0.0 && l.c.distance(q) < 1e-3 && l.r.signum() == side => {
+                        l.turn += turn;
+                    }
+                    _ => anchors.push(Anchor {
+                        c: q,
+                        r: side * radius * (1.0 + 1e-3),
+                        turn,
+                    }),
+                }
+            }
+            anchors.push(Anchor::point(flat(b)));
+            let len = |p: &[Vec3]| p.windows(2).map(|w| w[0].distance(w[1])).sum::<f32>();
+            let mut old = vec![a];
+            old.extend_from_slice(&path[i..j]);
+            old.push(b);
+            // On a flat run the new points keep its height; the check below confirms it.
+            let flat_run = old.iter().all(|p| (p.y - a.y).abs() < 1e-4);
+            let lifted = taut(&anchors).and_then(|pts| {
+                let mut run = vec![a];
+                for &w in &pts[1..pts.len() - 1] {
+                    let y = if flat_run {
+                        a.y
+                    } else {
+                        surface_y(vox, surf, w, path[i].y)?
+                    };
+                    run.push(Vec3::new(w.x, y, w.y));
+                }
+                run.push(b);
+                let ok = self.clear_path(vox, surf, &run);
+                (ok && len(&run) < len(&old)).then_some(run)
+            });
+            match lifted {
+                Some(run) => out.extend_from_slice(&run[1..run.len() - 1]),
+                None => {
+                    for k in i..j {
+                        let (q, _, _) = wraps[k].unwrap();
+                        let v = path[k];
+                        let a = *out.last().unwrap();
+                        let moved = self.nudge(vox, surf, a, v, path[k + 1], q, radius);
+                        out.push(moved.unwrap_or(v));
+                    }
+                }
+            }
+            i = j;
+        }
+        simplify(out)
+    }
+
+    /// `v` moved towards the border point `q` until it is `radius` away, or halfway or a
+    /// quarter of the way there, whichever first keeps both segments clear.
+    #[allow(clippy::too_many_arguments)]
+    fn nudge(
+        &self,
+        vox: &Voxels,
+        surf: &DrivingSurface,
+        a: Vec3,
+        v: Vec3,
+        b: Vec3,
+        q: Vec2,
+        radius: f32,
+    ) -> Option<Vec3> {
+        let v2 = Vec2::new(v.x, v.z);
+        let dist = v2.distance(q);
+        let slack = dist - radius * (1.0 + 1e-3);
+        if slack <= 0.0 {
+            return None;
+        }
+        let target = v2 + (q - v2) * (slack / dist);
+        [1.0, 0.5, 0.25].into_iter().find_map(|t| {
+            let w = v2.lerp(target, t);
+            let w = Vec3::new(w.x, surface_y(vox, surf, w, v.y)?, w.y);
+            (self.clear(vox, surf, a, w) && self.clear(vox, surf, w, b)).then_some(w)
+        })
+    }
+}
+
+/// What the tightened path wraps: a circle round a border point, kept on the left of
+/// travel for a positive radius and on the right for a negative one; or a fixed point.
+#[derive(Debug, Clone, Copy)]
+struct Anchor {
+    c: Vec2,
+    r: f32,
+    /// How far (rad) the lattice path turned round it.
+    turn: f32,
+}
+
+impl Anchor {
+    fn point(c: Vec2) -> Anchor {
+        Anchor {
+            c,
+            r: 0.0,
+            turn: 0.0,
+        }
+    }
+}
+
+fn perp(v: Vec2) -> Vec2 {
+    Vec2::new(-v.y, v.x)
+}
+
+/// Direction of the common tangent from anchor `a` to anchor `b`: a path along it leaves
+/// `a` at `a.c - a.r * perp(t)` and meets `b` at `b.c - b.r * perp(t)`.
+fn tangent(a: &Anchor, b: &Anchor) -> Option<Vec2> {
+    let d = b.c - a.c;
+    let rho = b.r - a.r;
+    let l2 = d.length_squared();
+    let lam2 = l2 - rho * rho;
+    if lam2 <= 1e-10 {
+        return None;
+    }
+    Some((d * lam2.sqrt() - perp(d) * rho) / l2)
+}
+
+/// How far (rad) a path turns at circle `a` between tangent directions `ti` and `to`, in
+/// its own sense: negative when the path would not touch it.
+fn turning(a: &Anchor, ti: Vec2, to: Vec2) -> f32 {
+    let th = cross(ti, to).atan2(ti.dot(to)) * a.r.signum();
+    // Round the end of a thin wall a path may turn further than half round.
+    if th < 0.0 && a.turn > 2.5 {
+        th + std::f32::consts::TAU
+    } else {
+        th
+    }
+}
+
+/// The taut string from the first anchor to the last (fixed points) that keeps each circle
+/// between on its side: circles it does not touch are dropped, and each arc becomes a
+/// polygon whose sides touch the circle, so the path keeps the radius. `None` when two
+/// circles overlap so that no such string exists.
+fn taut(anchors: &[Anchor]) -> Option<Vec<Vec2>> {
+    let mut act = anchors.to_vec();
+    let dirs = loop {
+        let dirs: Vec<Vec2> = act
+            .windows(2)
+            .map(|w| tangent(&w[0], &w[1]))
+            .collect::<Option<_>>()?;
+        let worst = (1..act.len() - 1)
+            .map(|k| (k, turning(&act[k], dirs[k - 1], dirs[k])))
+            .filter(|&(_, th)| th < -1e-4)
+            .min_by(|x, y| x.1.total_cmp(&y.1));
+        match worst {
+            Some((k, _)) => {
+                act.remove(k);
+            }
+            None => break dirs,
+        }
+    };
+    const STEP: f32 = std::f32::consts::PI / 12.0;
+    let mut out = vec![act[0].c];
+    for k in 1..act.len() - 1 {
+        let a = &act[k];
+        let th = turning(a, dirs[k - 1], dirs[k]).max(0.0);
+        let parts = ((th / STEP).ceil() as usize).max(1);
+        let phi = th / parts as f32;
+        let from = -perp(dirs[k - 1]) * a.r;
+        let reach = a.r.abs() / (phi * 0.5).cos();
+        for m in 0..parts {
+            let ang = a.r.signum() * (m as f32 + 0.5) * phi;
+            out.push(a.c + Vec2::from_angle(ang).rotate(from).normalize() * reach);
+        }
+    }
+    out.push(act[act.len() - 1].c);
+    Some(out)
+}
+
 /// Search state of one node in one query.
 #[derive(Clone, Copy)]
 struct State {
@@ -963,6 +1498,42 @@ mod tests {
             assert_eq!(path.len(), 3, "{path:?}");
             assert!(path[1].distance(v(9.0, 1.0)) < 1e-5, "{path:?}");
         }
+    }
+
+    /// Length of a polyline in the plane.
+    fn length(p: &[Vec2]) -> f32 {
+        p.windows(2).map(|w| w[0].distance(w[1])).sum()
+    }
+
+    #[test]
+    fn the_taut_string_wraps_a_circle_it_meets_and_skips_one_it_misses() {
+        // From (-5, 0.5) to (5, 0.5) with the unit circle round the origin on the left:
+        // the string passes below it along two tangents and an arc of 0.6 rad.
+        let (a, b) = (Vec2::new(-5.0, 0.5), Vec2::new(5.0, 0.5));
+        let circle = Anchor {
+            c: Vec2::ZERO,
+            r: 1.0,
+            turn: 0.6,
+        };
+        let p = taut(&[Anchor::point(a), circle, Anchor::point(b)]).unwrap();
+        let exact = 2.0 * (a.length_squared() - 1.0).sqrt() + 0.6000;
+        assert!(
+            (length(&p) - exact).abs() < 0.005,
+            "{} vs {exact}: {p:?}",
+            length(&p)
+        );
+        for w in p.windows(2) {
+            let t = (-w[0]).dot(w[1] - w[0]) / w[0].distance_squared(w[1]);
+            let closest = w[0].lerp(w[1], t.clamp(0.0, 1.0));
+            assert!(closest.length() >= 1.0 - 1e-4, "{w:?} cuts the circle");
+            assert!(closest.y < 0.0 || w[0].y > 0.0, "passes above: {p:?}");
+        }
+        // Kept on the right instead, the same circle is not in the way of a string that
+        // runs above it.
+        let right = Anchor { r: -1.0, ..circle };
+        let (a, b) = (Vec2::new(-5.0, 1.5), Vec2::new(5.0, 1.5));
+        let p = taut(&[Anchor::point(a), right, Anchor::point(b)]).unwrap();
+        assert_eq!(p, vec![a, b]);
     }
 
     #[test]

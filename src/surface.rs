@@ -4,14 +4,17 @@
 //!    the class's headroom above it.
 //! 2. Neighbouring walkable spans are *linked* when the height change is within
 //!    `max(max_step, cell * tan(max_slope))` and the opening between them is high enough.
-//! 3. A walkable span missing any of its four links borders an obstacle, a wall or a drop.
-//!    An (almost exact) Euclidean distance transform over the 2.5D link graph removes every
-//!    centre closer than the clearance radius to such a border.
+//! 3. A walkable span missing any of its four links borders an obstacle, a wall or a drop:
+//!    the cell's side, or the face of a solid standing in part of the neighbouring cell.
+//!    Collinear sides in a row merge into one border edge. An (almost exact) Euclidean
+//!    distance transform over the 2.5D link graph removes every centre closer than the
+//!    clearance radius to a border edge; the edges near the surface stay with it (the
+//!    [`BorderField`]) for path checks in continuous space.
 //! 4. A flood over the remaining links from the seed gives the driving surface.
 
 use crate::vehicle::VehicleClass;
 use crate::voxel::Voxels;
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
 
 pub const NONE: u32 = u32::MAX;
@@ -31,6 +34,140 @@ pub struct DrivingSurface {
     pub links: Vec<[u32; 4]>,
     /// Number of reached cells.
     pub cells: usize,
+    /// The nearest border of each span within two cells of the clearance radius.
+    pub border: BorderField,
+}
+
+/// Where the border lies from the spans near it: what lets a path use the part of a cell
+/// beyond the lattice of centres that still keeps the clearance.
+#[derive(Debug, Clone, Default)]
+pub struct BorderField {
+    /// Per span, what a path check reads of it in one place. Empty when the class has no
+    /// radius.
+    pub cells: Vec<BorderCell>,
+    pub edges: Vec<Edge>,
+    /// Lowest and highest span top (local m) along each edge.
+    pub edge_y: Vec<[f32; 2]>,
+    /// Clearance radius (cells).
+    pub radius: f32,
+    /// Square tiles of `TILE` cells, row by row: the edges within the radius of each
+    /// (`tile_edges[tile_start[t]..tile_start[t + 1]]`) and the lowest and highest span
+    /// tops of the component's floors in it, so a path check on a flat floor reads a few tiles
+    /// instead of every cell it crosses.
+    pub tiles_x: u32,
+    pub tile_start: Vec<u32>,
+    pub tile_edges: Vec<u32>,
+    pub tile_y: Vec<[[f32; 2]; LEVELS]>,
+}
+
+/// Floors (height ranges) a border tile tells apart; spans closer than `LEVEL_GAP` (m) in
+/// height count as one floor.
+pub const LEVELS: usize = 4;
+const LEVEL_GAP: f32 = 0.5;
+const EMPTY_LEVEL: [f32; 2] = [f32::INFINITY, f32::NEG_INFINITY];
+
+impl BorderField {
+    /// Whether the tile `t` holds one flat floor at height `y` (within `slack`) and no other
+    /// span of the component within the level gap of it.
+    pub fn flat_at(&self, t: usize, y: f32, slack: f32) -> bool {
+        self.tile_y[t]
+            .iter()
+            .any(|l| l[1] - l[0] <= 1e-3 && (l[0] - y).abs() <= slack)
+    }
+}
+
+/// Side of a border tile (cells).
+pub const TILE: u32 = 8;
+
+/// One span as a path check near the border sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct BorderCell {
+    pub height: f32,
+    /// Its nearest border edge in `edges`, `NO_EDGE` for spans off the component or farther
+    /// from any border than the clearance radius plus two cells; the top bit marks a span
+    /// on the surface.
+    bits: u32,
+}
+
+const REACHED_BIT: u32 = 1 << 31;
+const NO_EDGE: u32 = REACHED_BIT - 1;
+
+impl BorderCell {
+    pub fn reached(&self) -> bool {
+        self.bits & REACHED_BIT != 0
+    }
+
+    /// Index of its nearest border edge, if it is near one.
+    pub fn edge(&self) -> Option<u32> {
+        let e = self.bits & NO_EDGE;
+        (e != NO_EDGE).then_some(e)
+    }
+
+    /// On the surface, or on its component near the border.
+    pub fn near_surface(&self) -> bool {
+        self.bits != NO_EDGE
+    }
+}
+
+impl BorderField {
+    /// Fills the tiles from the edges and the spans of the components.
+    fn build_tiles(&mut self, vox: &Voxels, comps: &[u32]) {
+        let tx = vox.nx.div_ceil(TILE);
+        let tz = vox.nz.div_ceil(TILE);
+        let nt = (tx * tz) as usize;
+        self.tiles_x = tx;
+        let mut tile_y = vec![[EMPTY_LEVEL; LEVELS]; nt];
+        for &i in comps {
+            let (x, z) = vox.span_cell(i as usize);
+            let t = ((z / TILE) * tx + x / TILE) as usize;
+            let h = vox.spans[i as usize].height;
+            let levels = &mut tile_y[t];
+            let near = |l: &[f32; 2]| h >= l[0] - LEVEL_GAP && h <= l[1] + LEVEL_GAP;
+            if let Some(l) = levels.iter_mut().find(|l| near(l)) {
+                *l = [l[0].min(h), l[1].max(h)];
+            } else if let Some(l) = levels.iter_mut().find(|l| **l == EMPTY_LEVEL) {
+                *l = [h, h];
+            } else {
+                // Too many floors in one tile: no level of it counts as flat.
+                *levels = [[f32::NEG_INFINITY, f32::INFINITY]; LEVELS];
+            }
+        }
+        self.tile_y = tile_y;
+        let reach = self.radius + 1.0;
+        let range = |e: &Edge| {
+            let (a, b) = e.ends();
+            let lo = (a.min(b) - Vec2::splat(reach)).max(Vec2::ZERO) / TILE as f32;
+            let hi = (a.max(b) + Vec2::splat(reach)) / TILE as f32;
+            let (x0, z0) = (lo.x as u32, lo.y as u32);
+            let (x1, z1) = ((hi.x as u32).min(tx - 1), (hi.y as u32).min(tz - 1));
+            (x0..=x1).flat_map(move |x| (z0..=z1).map(move |z| (z * tx + x) as usize))
+        };
+        let mut count = vec![0u32; nt + 1];
+        for e in &self.edges {
+            for t in range(e) {
+                count[t + 1] += 1;
+            }
+        }
+        for t in 0..nt {
+            count[t + 1] += count[t];
+        }
+        let mut fill = count.clone();
+        let mut tile_edges = vec![0u32; count[nt] as usize];
+        for (k, e) in self.edges.iter().enumerate() {
+            for t in range(e) {
+                tile_edges[fill[t] as usize] = k as u32;
+                fill[t] += 1;
+            }
+        }
+        self.tile_start = count;
+        self.tile_edges = tile_edges;
+    }
+
+    /// The nearest border edge of span `s`, if it is near one.
+    pub fn edge(&self, s: usize) -> Option<&Edge> {
+        let e = self.cells.get(s)?.edge()?;
+        Some(&self.edges[e as usize])
+    }
 }
 
 impl DrivingSurface {
@@ -83,10 +220,11 @@ impl Rules {
     }
 }
 
-/// A border segment in cell units: its midpoint, direction and half length. A cell edge,
-/// or the face of a solid that stands in only part of the neighbouring cell.
-#[derive(Clone, Copy)]
-struct Edge {
+/// A border segment in cell units (cell (x, z) spans x..x+1, z..z+1): its midpoint,
+/// direction and half length. A cell edge, or the face of a solid that stands in only part
+/// of the neighbouring cell.
+#[derive(Debug, Clone, Copy)]
+pub struct Edge {
     x: f32,
     z: f32,
     along_x: bool,
@@ -94,6 +232,105 @@ struct Edge {
 }
 
 impl Edge {
+    /// Grows this edge by `e` when `e` continues it on the same line; false otherwise.
+    fn extend(&mut self, e: &Edge) -> bool {
+        const EPS: f32 = 1e-4;
+        if e.along_x != self.along_x {
+            return false;
+        }
+        let (line, e_line, lo, hi, e_lo, e_hi) = if self.along_x {
+            (
+                self.z,
+                e.z,
+                self.x - self.half,
+                self.x + self.half,
+                e.x - e.half,
+                e.x + e.half,
+            )
+        } else {
+            (
+                self.x,
+                e.x,
+                self.z - self.half,
+                self.z + self.half,
+                e.z - e.half,
+                e.z + e.half,
+            )
+        };
+        if (line - e_line).abs() > EPS || e_lo > hi + EPS || e_hi < lo - EPS {
+            return false;
+        }
+        let (lo, hi) = (lo.min(e_lo), hi.max(e_hi));
+        self.half = (hi - lo) * 0.5;
+        if self.along_x {
+            self.x = (lo + hi) * 0.5;
+        } else {
+            self.z = (lo + hi) * 0.5;
+        }
+        true
+    }
+
+    /// End points (cell units, x and z).
+    pub fn ends(&self) -> (Vec2, Vec2) {
+        let c = Vec2::new(self.x, self.z);
+        let h = if self.along_x {
+            Vec2::new(self.half, 0.0)
+        } else {
+            Vec2::new(0.0, self.half)
+        };
+        (c - h, c + h)
+    }
+
+    /// The point of the edge nearest `p` (cell units).
+    pub fn nearest(&self, p: Vec2) -> Vec2 {
+        let (a, b) = self.ends();
+        closest_on_segment(p, a, b)
+    }
+
+    /// Squared distance (cells²) from segment p-q to the edge.
+    pub fn segment_dist2(&self, p: Vec2, q: Vec2) -> f32 {
+        // In the edge's frame: u along it (|u| <= half on it), v across.
+        let (pu, pv, qu, qv) = if self.along_x {
+            (p.x - self.x, p.y - self.z, q.x - self.x, q.y - self.z)
+        } else {
+            (p.y - self.z, p.x - self.x, q.y - self.z, q.x - self.x)
+        };
+        let h = self.half;
+        if pv * qv <= 0.0 {
+            // The segment meets the edge's line.
+            let u = if pv == qv {
+                // Both on the line: the gap between the two intervals.
+                let (lo, hi) = (pu.min(qu), pu.max(qu));
+                let gap = (lo - h).max(-h - hi).max(0.0);
+                return gap * gap;
+            } else {
+                pu + (qu - pu) * (pv / (pv - qv))
+            };
+            if u.abs() <= h {
+                return 0.0;
+            }
+        }
+        let end = |u: f32, v: f32| {
+            let du = (u.abs() - h).max(0.0);
+            du * du + v * v
+        };
+        let (du, dv) = (qu - pu, qv - pv);
+        let l2 = du * du + dv * dv;
+        let to_segment = |eu: f32| {
+            let t = if l2 > 0.0 {
+                (((eu - pu) * du - pv * dv) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let (cu, cv) = (pu + du * t - eu, pv + dv * t);
+            cu * cu + cv * cv
+        };
+        end(pu, pv)
+            .min(end(qu, qv))
+            .min(to_segment(-h))
+            .min(to_segment(h))
+    }
+
     fn dist2(&self, px: f32, pz: f32) -> f32 {
         let (u, v) = if self.along_x {
             (px - self.x, pz - self.z)
@@ -174,6 +411,15 @@ impl Edge {
             },
         }
     }
+}
+
+fn closest_on_segment(p: Vec2, a: Vec2, b: Vec2) -> Vec2 {
+    let d = b - a;
+    let l2 = d.length_squared();
+    if l2 <= 0.0 {
+        return a;
+    }
+    a + d * ((p - a).dot(d) / l2).clamp(0.0, 1.0)
 }
 
 fn walkable_spans(vox: &Voxels, r: &Rules) -> Vec<bool> {
@@ -273,40 +519,95 @@ fn component(root: u32, seen: &mut [bool], links: &mut LazyLinks) -> Vec<u32> {
 /// Squared distance (cells²) from each span's centre in `comp` (raster order) to the nearest
 /// border edge, by a forward and a backward raster pass of vector propagation over the link
 /// graph (8 neighbours): the nearest border edge reaches every cell within the clearance
-/// radius. Entries outside `comp` stay infinite.
-fn border_distance(vox: &Voxels, rules: &Rules, comp: &[u32], links: &[[u32; 4]]) -> Vec<f32> {
+/// radius. Entries outside `comp` stay infinite. Also returns each span's nearest edge, as
+/// an index into the border edges, which are merged along straight runs of faces: a wall
+/// is one edge, however many cells it borders.
+fn border_distance(
+    vox: &Voxels,
+    rules: &Rules,
+    comp: &[u32],
+    links: &[[u32; 4]],
+) -> (Vec<f32>, Vec<u32>, Vec<Edge>, Vec<[f32; 2]>) {
     let n = vox.spans.len();
-    let mut nearest: Vec<Option<Edge>> = vec![None; n];
+    let mut nearest: Vec<u32> = vec![NONE; n];
     let mut d2 = vec![f32::INFINITY; n];
     let pos = |i: usize| {
         let (x, z) = vox.span_cell(i);
         (x as f32 + 0.5, z as f32 + 0.5)
     };
+    let mut edges: Vec<Edge> = Vec::new();
+    let mut edge_y: Vec<[f32; 2]> = Vec::new();
+    // Per span, the edge of each side it has no link on.
+    let mut first_side = vec![NONE; n];
+    let mut side_edge: Vec<u32> = Vec::new();
+    let side_of = |first_side: &[u32], i: usize, d: usize| -> usize {
+        let before = links[i][..d].iter().filter(|&&l| l == NONE).count();
+        first_side[i] as usize + before
+    };
     for &i in comp {
         let i = i as usize;
         let (px, pz) = pos(i);
         for (d, &l) in links[i].iter().enumerate() {
+            if l != NONE {
+                continue;
+            }
+            let e = Edge::border(vox, rules, i, d);
+            // The same side of the cell before this one along the edge: -z for a face
+            // across x, -x for a face across z. It comes earlier in raster order.
+            let prev = links[i][if d % 2 == 0 { 3 } else { 0 }];
+            let mut id = NONE;
+            if prev != NONE && links[prev as usize][d] == NONE {
+                let pe = side_edge[side_of(&first_side, prev as usize, d)];
+                if edges[pe as usize].extend(&e) {
+                    id = pe;
+                }
+            }
+            let h = vox.spans[i].height;
+            if id == NONE {
+                id = edges.len() as u32;
+                edges.push(e);
+                edge_y.push([h, h]);
+            } else {
+                let y = &mut edge_y[id as usize];
+                *y = [y[0].min(h), y[1].max(h)];
+            }
+            if first_side[i] == NONE {
+                first_side[i] = side_edge.len() as u32;
+            }
+            side_edge.push(id);
+        }
+        for (d, &l) in links[i].iter().enumerate() {
             if l == NONE {
-                let e = Edge::border(vox, rules, i, d);
-                let dd = e.dist2(px, pz);
+                let id = side_edge[side_of(&first_side, i, d)];
+                let dd = edges[id as usize].dist2(px, pz);
                 if dd < d2[i] {
                     d2[i] = dd;
-                    nearest[i] = Some(e);
+                    nearest[i] = id;
                 }
             }
         }
     }
+    drop(first_side);
+    // A span that borders a wall further on may have met only its own short piece of it.
+    for &i in comp {
+        let i = i as usize;
+        if nearest[i] != NONE {
+            let (px, pz) = pos(i);
+            d2[i] = edges[nearest[i] as usize].dist2(px, pz);
+        }
+    }
     let step = |i: usize, d: usize| -> u32 { links[i][d] };
-    let relax = |i: usize, j: u32, nearest: &mut [Option<Edge>], d2: &mut [f32]| {
+    let relax = |i: usize, j: u32, nearest: &mut [u32], d2: &mut [f32]| {
         if j == NONE {
             return;
         }
-        if let Some(e) = nearest[j as usize] {
+        let e = nearest[j as usize];
+        if e != NONE {
             let (px, pz) = pos(i);
-            let dd = e.dist2(px, pz);
+            let dd = edges[e as usize].dist2(px, pz);
             if dd < d2[i] {
                 d2[i] = dd;
-                nearest[i] = Some(e);
+                nearest[i] = e;
             }
         }
     };
@@ -341,7 +642,7 @@ fn border_distance(vox: &Voxels, rules: &Rules, comp: &[u32], links: &[[u32; 4]]
         relax(i, diag(i, 2, 1), &mut nearest, &mut d2);
         relax(i, diag(i, 0, 1), &mut nearest, &mut d2);
     }
-    d2
+    (d2, nearest, edges, edge_y)
 }
 
 /// Finds the span a 3D point (local) stands on: the nearest one whose top is within 0.5 m
@@ -422,6 +723,14 @@ pub fn driving_surface(
     };
     let r2 = rules.radius_cells * rules.radius_cells;
     let mut usable = vec![false; n];
+    let mut border = BorderField {
+        radius: rules.radius_cells.max(0.0),
+        ..BorderField::default()
+    };
+    let near2 = (rules.radius_cells + 2.0) * (rules.radius_cells + 2.0);
+    let mut edge_of: Vec<u32> = Vec::new();
+    // Every component eroded, for the border tiles.
+    let mut comps: Vec<u32> = Vec::new();
     let mut start = None;
     // Grow the region of the nearest walkable span; if the vehicle fits nowhere near the seed
     // there, try the next region within reach (a floor below a mezzanine edge, say).
@@ -441,9 +750,20 @@ pub fn driving_surface(
                 usable[i as usize] = true;
             }
         } else {
-            let d2 = border_distance(vox, &rules, &comp, links);
+            let (d2, nearest, edges, edge_y) = border_distance(vox, &rules, &comp, links);
+            if edge_of.is_empty() {
+                edge_of = vec![NO_EDGE; n];
+            }
+            let offset = border.edges.len() as u32;
+            border.edges.extend(edges);
+            border.edge_y.extend(edge_y);
+            comps.extend_from_slice(&comp);
             for &i in &comp {
-                usable[i as usize] = d2[i as usize] >= r2 * (1.0 - 1e-4);
+                let i = i as usize;
+                usable[i] = d2[i] >= r2 * (1.0 - 1e-4);
+                if nearest[i] != NONE && d2[i] < near2 {
+                    edge_of[i] = offset + nearest[i];
+                }
             }
         }
         if let Ok(s) = snap_point(vox, local, |s| usable[s]) {
@@ -465,6 +785,16 @@ pub fn driving_surface(
                 stack.push(j);
             }
         }
+    }
+    if !edge_of.is_empty() {
+        border.cells = (0..n)
+            .into_par_iter()
+            .map(|i| BorderCell {
+                height: vox.spans[i].height,
+                bits: edge_of[i] | if reached[i] { REACHED_BIT } else { 0 },
+            })
+            .collect();
+        border.build_tiles(vox, &comps);
     }
     let links = links
         .into_par_iter()
@@ -488,6 +818,7 @@ pub fn driving_surface(
         reached,
         links,
         cells,
+        border,
     })
 }
 
@@ -532,4 +863,52 @@ pub fn levels(vox: &Voxels, surf: &DrivingSurface) -> Vec<f64> {
     }
     out.sort_by(f64::total_cmp);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Segment-to-edge distance against dense sampling of both, over random pairs that
+    /// cross, touch, run along and miss the edge.
+    #[test]
+    fn segment_to_edge_distance_matches_sampling() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed % 10_000) as f32 / 10_000.0
+        };
+        for k in 0..2000 {
+            let e = Edge {
+                x: rnd() * 4.0,
+                z: rnd() * 4.0,
+                along_x: k % 2 == 0,
+                half: rnd() * 0.5,
+            };
+            let (a, b) = e.ends();
+            let mut p = Vec2::new(rnd() * 4.0, rnd() * 4.0);
+            let q = if k % 7 == 0 {
+                // Along the edge's own line.
+                p = a + (b - a) * (rnd() * 3.0 - 1.0);
+                a + (b - a) * (rnd() * 3.0 - 1.0) + Vec2::splat(1e-7)
+            } else {
+                Vec2::new(rnd() * 4.0, rnd() * 4.0)
+            };
+            let mut best = f32::INFINITY;
+            for i in 0..=200 {
+                let s = p.lerp(q, i as f32 / 200.0);
+                best = best.min(s.distance_squared(closest_on_segment(s, a, b)));
+                let t = a.lerp(b, i as f32 / 200.0);
+                best = best.min(t.distance_squared(closest_on_segment(t, p, q)));
+            }
+            let got = e.segment_dist2(p, q);
+            assert!(got <= best + 1e-5, "{k}: {got} > sampled {best}");
+            assert!(
+                got.sqrt() >= best.sqrt() - 0.03,
+                "{k}: {got} well below sampled {best}"
+            );
+        }
+    }
 }

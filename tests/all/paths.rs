@@ -153,8 +153,7 @@ fn flat_floor_against_exact(cell: f32, within: f64) {
         let (a, z) = (DVec2::new(ax, az), DVec2::new(bx, bz));
         let rr = c.radius() as f64;
         let exact = reference_length(20.0, &boxes, rr, a, z).expect("reference path");
-        // The grid keeps its obstacles up to a cell larger than they are: centres sit on a
-        // lattice (a box's side within a cell is kept where it is).
+        // What the lattice of cell centres alone would give: obstacles up to a cell larger.
         let margin =
             reference_length(20.0, &boxes, rr + cell as f64, a, z).expect("reference path");
         let ours = r.length_m;
@@ -166,8 +165,8 @@ fn flat_floor_against_exact(cell: f32, within: f64) {
             "shorter than the exact shortest path: {ours:.3} vs {exact:.3}"
         );
         assert!(
-            ours <= margin * 1.01,
-            "{ours:.3} vs {margin:.3} with the grid's margin"
+            ours <= margin + 1e-3,
+            "{ours:.3} is longer than the lattice's {margin:.3}"
         );
         assert!(
             ours <= exact * (1.0 + within),
@@ -178,16 +177,22 @@ fn flat_floor_against_exact(cell: f32, within: f64) {
     }
 }
 
+/// The path bends on circles of the clearance radius round the boxes' corners, not on the
+/// lattice of cell centres, so the cell size hardly matters: within 0.3% (the issue asks
+/// for 1%) at 2.5, 5 and 10 cm cells.
 #[test]
-fn flat_floor_paths_are_within_one_percent_of_the_exact_shortest_at_25_mm_cells() {
-    flat_floor_against_exact(0.025, 0.01);
+fn flat_floor_paths_are_within_a_third_of_a_percent_of_the_exact_shortest_at_25_mm_cells() {
+    flat_floor_against_exact(0.025, 0.003);
 }
 
-/// At twice the cell size the lattice of centres costs up to 1.1% where a path squeezes
-/// between several boxes.
 #[test]
-fn flat_floor_paths_follow_the_exact_shortest_within_the_grid_margin_at_5_cm_cells() {
-    flat_floor_against_exact(0.05, 0.011);
+fn flat_floor_paths_are_within_a_third_of_a_percent_of_the_exact_shortest_at_5_cm_cells() {
+    flat_floor_against_exact(0.05, 0.003);
+}
+
+#[test]
+fn flat_floor_paths_are_within_a_third_of_a_percent_of_the_exact_shortest_at_10_cm_cells() {
+    flat_floor_against_exact(0.1, 0.003);
 }
 
 /// Random room: boxes, optionally a ramp up to a deck and a low beam.

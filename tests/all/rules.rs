@@ -286,3 +286,16 @@ fn several_classes_in_parallel_match_one_at_a_time() {
         assert_eq!(par.rects.rects, single.rects.rects);
     }
 }
+
+/// The clearance is measured to the walls and obstacle sides themselves: the border of a
+/// hall with one box is its four walls and the box's four sides, each one straight edge
+/// however many cells it borders.
+#[test]
+fn the_border_of_a_hall_with_a_box_is_eight_straight_edges() {
+    let mut b = SceneBuilder::new();
+    floor(&mut b, 10.0, 8.0);
+    b.cuboid("m", Role::Machine, d(3.13, 0.0, 2.57), d(5.91, 1.5, 6.04));
+    let (_, p) = surface(&b, &Preset::Forklift.class(), d(1.0, 0.0, 1.0));
+    let border = &p.unwrap().surface.border;
+    assert_eq!(border.edges.len(), 8, "{:?}", border.edges);
+}
