@@ -792,9 +792,8 @@ fn layer_span(vox: &Voxels, surf: &DrivingSurface, cx: i64, cz: i64, y: f32) -> 
     let mut best = None;
     let mut best_dh = LAYER;
     for s in vox.column_spans(vox.column_index(cx as u32, cz as u32)) {
-        let c = cells[s];
-        let dh = (c.height - y).abs();
-        if c.near_surface() && dh <= best_dh {
+        let dh = (vox.spans[s].height - y).abs();
+        if cells[s].near_surface() && dh <= best_dh {
             best = Some(s as u32);
             best_dh = dh;
         }
@@ -813,10 +812,10 @@ fn square(vox: &Voxels, surf: &DrivingSurface, i: i64, j: i64, y: f32) -> Option
 }
 
 /// Bilinear height over square (i, j) at lattice point `u` (cell centres on integers).
-fn bilinear(surf: &DrivingSurface, c: [u32; 4], u: Vec2, i: i64, j: i64) -> f32 {
+fn bilinear(vox: &Voxels, c: [u32; 4], u: Vec2, i: i64, j: i64) -> f32 {
     let fx = (u.x - i as f32).clamp(0.0, 1.0);
     let fz = (u.y - j as f32).clamp(0.0, 1.0);
-    let h = |s: u32| surf.border.cells[s as usize].height;
+    let h = |s: u32| vox.spans[s as usize].height;
     let lo = h(c[0]) + (h(c[1]) - h(c[0])) * fx;
     let hi = h(c[2]) + (h(c[3]) - h(c[2])) * fx;
     lo + (hi - lo) * fz
@@ -826,7 +825,7 @@ fn bilinear(surf: &DrivingSurface, c: [u32; 4], u: Vec2, i: i64, j: i64) -> f32 
 fn surface_y(vox: &Voxels, surf: &DrivingSurface, w: Vec2, y: f32) -> Option<f32> {
     let u = centre_coords(vox.cell, w);
     let (i, j) = (u.x.floor() as i64, u.y.floor() as i64);
-    Some(bilinear(surf, square(vox, surf, i, j, y)?, u, i, j))
+    Some(bilinear(vox, square(vox, surf, i, j, y)?, u, i, j))
 }
 
 /// [`NavGraph::clear`] on one flat floor, from the border tiles: whether the level segment
@@ -1035,7 +1034,7 @@ impl NavGraph {
             };
             *prev = Some((i, j, c));
             for tt in [t, t1] {
-                if (bilinear(surf, c, ua + d * tt, i, j) - y_at(tt)).abs() > HEIGHT_SLACK {
+                if (bilinear(vox, c, ua + d * tt, i, j) - y_at(tt)).abs() > HEIGHT_SLACK {
                     return false;
                 }
             }

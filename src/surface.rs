@@ -60,6 +60,19 @@ pub struct BorderField {
     pub tile_y: Vec<[[f32; 2]; LEVELS]>,
 }
 
+/// Adds a span top at height `h` to a tile's floors.
+fn add_level(levels: &mut [[f32; 2]; LEVELS], h: f32) {
+    let near = |l: &[f32; 2]| h >= l[0] - LEVEL_GAP && h <= l[1] + LEVEL_GAP;
+    if let Some(l) = levels.iter_mut().find(|l| near(l)) {
+        *l = [l[0].min(h), l[1].max(h)];
+    } else if let Some(l) = levels.iter_mut().find(|l| **l == EMPTY_LEVEL) {
+        *l = [h, h];
+    } else {
+        // Too many floors in one tile: no level of it counts as flat.
+        *levels = [[f32::NEG_INFINITY, f32::INFINITY]; LEVELS];
+    }
+}
+
 /// Floors (height ranges) a border tile tells apart; spans closer than `LEVEL_GAP` (m) in
 /// height count as one floor.
 pub const LEVELS: usize = 4;
@@ -79,59 +92,57 @@ impl BorderField {
 /// Side of a border tile (cells).
 pub const TILE: u32 = 8;
 
-/// One span as a path check near the border sees it.
+/// One span as a path check near the border sees it: its nearest border edge in `edges`
+/// (`NO_EDGE` for spans off the component or farther from any border than the clearance
+/// radius plus two cells), and in the top bit whether it is on the surface.
 #[derive(Debug, Clone, Copy)]
-pub struct BorderCell {
-    pub height: f32,
-    /// Its nearest border edge in `edges`, `NO_EDGE` for spans off the component or farther
-    /// from any border than the clearance radius plus two cells; the top bit marks a span
-    /// on the surface.
-    bits: u32,
-}
+pub struct BorderCell(u32);
 
 const REACHED_BIT: u32 = 1 << 31;
 const NO_EDGE: u32 = REACHED_BIT - 1;
 
 impl BorderCell {
     pub fn reached(&self) -> bool {
-        self.bits & REACHED_BIT != 0
+        self.0 & REACHED_BIT != 0
     }
 
     /// Index of its nearest border edge, if it is near one.
     pub fn edge(&self) -> Option<u32> {
-        let e = self.bits & NO_EDGE;
+        let e = self.0 & NO_EDGE;
         (e != NO_EDGE).then_some(e)
     }
 
     /// On the surface, or on its component near the border.
     pub fn near_surface(&self) -> bool {
-        self.bits != NO_EDGE
+        self.0 != NO_EDGE
     }
 }
 
 impl BorderField {
     /// Fills the tiles from the edges and the spans of the components.
-    fn build_tiles(&mut self, vox: &Voxels, comps: &[u32]) {
+    fn build_tiles(&mut self, vox: &Voxels, in_comp: &[bool]) {
         let tx = vox.nx.div_ceil(TILE);
         let tz = vox.nz.div_ceil(TILE);
         let nt = (tx * tz) as usize;
         self.tiles_x = tx;
-        let mut tile_y = vec![[EMPTY_LEVEL; LEVELS]; nt];
-        for &i in comps {
-            let (x, z) = vox.span_cell(i as usize);
-            let t = ((z / TILE) * tx + x / TILE) as usize;
-            let h = vox.spans[i as usize].height;
-            let levels = &mut tile_y[t];
-            let near = |l: &[f32; 2]| h >= l[0] - LEVEL_GAP && h <= l[1] + LEVEL_GAP;
-            if let Some(l) = levels.iter_mut().find(|l| near(l)) {
-                *l = [l[0].min(h), l[1].max(h)];
-            } else if let Some(l) = levels.iter_mut().find(|l| **l == EMPTY_LEVEL) {
-                *l = [h, h];
-            } else {
-                // Too many floors in one tile: no level of it counts as flat.
-                *levels = [[f32::NEG_INFINITY, f32::INFINITY]; LEVELS];
-            }
-        }
+        // The floors of each tile, a row of tiles per task.
+        let tile_y: Vec<[[f32; 2]; LEVELS]> = (0..tz)
+            .into_par_iter()
+            .flat_map_iter(|row| {
+                let mut levels = vec![[EMPTY_LEVEL; LEVELS]; tx as usize];
+                for z in row * TILE..((row + 1) * TILE).min(vox.nz) {
+                    for x in 0..vox.nx {
+                        let l = &mut levels[(x / TILE) as usize];
+                        for s in vox.column_spans(vox.column_index(x, z)) {
+                            if in_comp[s] {
+                                add_level(l, vox.spans[s].height);
+                            }
+                        }
+                    }
+                }
+                levels
+            })
+            .collect();
         self.tile_y = tile_y;
         let reach = self.radius + 1.0;
         let range = |e: &Edge| {
@@ -729,8 +740,6 @@ pub fn driving_surface(
     };
     let near2 = (rules.radius_cells + 2.0) * (rules.radius_cells + 2.0);
     let mut edge_of: Vec<u32> = Vec::new();
-    // Every component eroded, for the border tiles.
-    let mut comps: Vec<u32> = Vec::new();
     let mut start = None;
     // Grow the region of the nearest walkable span; if the vehicle fits nowhere near the seed
     // there, try the next region within reach (a floor below a mezzanine edge, say).
@@ -757,7 +766,6 @@ pub fn driving_surface(
             let offset = border.edges.len() as u32;
             border.edges.extend(edges);
             border.edge_y.extend(edge_y);
-            comps.extend_from_slice(&comp);
             for &i in &comp {
                 let i = i as usize;
                 usable[i] = d2[i] >= r2 * (1.0 - 1e-4);
@@ -787,14 +795,13 @@ pub fn driving_surface(
         }
     }
     if !edge_of.is_empty() {
-        border.cells = (0..n)
-            .into_par_iter()
-            .map(|i| BorderCell {
-                height: vox.spans[i].height,
-                bits: edge_of[i] | if reached[i] { REACHED_BIT } else { 0 },
-            })
-            .collect();
-        border.build_tiles(vox, &comps);
+        // In place: the per-span table is the largest part of the field.
+        edge_of
+            .par_iter_mut()
+            .zip(reached.par_iter())
+            .for_each(|(e, &r)| *e |= if r { REACHED_BIT } else { 0 });
+        border.cells = edge_of.into_iter().map(BorderCell).collect();
+        border.build_tiles(vox, &seen);
     }
     let links = links
         .into_par_iter()
