@@ -828,85 +828,10 @@ fn surface_y(vox: &Voxels, surf: &DrivingSurface, w: Vec2, y: f32) -> Option<f32
     Some(bilinear(vox, square(vox, surf, i, j, y)?, u, i, j))
 }
 
-/// [`NavGraph::clear`] on one flat floor, from the border tiles: whether the level segment
-/// a-b keeps the clearance radius from every border edge at its height in the tiles it
-/// crosses. `None` when it is not level or a tile it crosses is not one flat floor at its
-/// height.
-fn clear_flat(vox: &Voxels, surf: &DrivingSurface, a: Vec3, b: Vec3) -> Option<bool> {
-    let border = &surf.border;
-    if (a.y - b.y).abs() > 1e-4 || border.tile_start.is_empty() {
-        return None;
-    }
-    let y = a.y;
-    let r = border.radius;
-    let r2 = r * r * (1.0 - 1e-4);
-    let (pa, pb) = (
-        Vec2::new(a.x, a.z) / vox.cell,
-        Vec2::new(b.x, b.z) / vox.cell,
-    );
-    let (lo, hi) = (pa.min(pb) - Vec2::splat(r), pa.max(pb) + Vec2::splat(r));
-    let tile = TILE as f32;
-    let (ta, tb) = (pa / tile, pb / tile);
-    let d = tb - ta;
-    let (mut ix, mut iz) = (ta.x.floor() as i64, ta.y.floor() as i64);
-    let (ex, ez) = (tb.x.floor() as i64, tb.y.floor() as i64);
-    let step = |v: f32| if v > 0.0 { 1i64 } else { -1 };
-    let first = |u: f32, du: f32| {
-        if du.abs() < 1e-9 {
-            f32::INFINITY
-        } else {
-            let k = if du > 0.0 { u.floor() + 1.0 } else { u.floor() };
-            (k - u) / du
-        }
-    };
-    let (mut tx, mut tz) = (first(ta.x, d.x), first(ta.y, d.y));
-    let (dtx, dtz) = (1.0 / d.x.abs().max(1e-9), 1.0 / d.y.abs().max(1e-9));
-    let tiles_z = border.tile_y.len() as i64 / border.tiles_x as i64;
-    let mut tested = [NONE; 8];
-    let mut next_tested = 0usize;
-    for _ in 0..(ex - ix).abs() + (ez - iz).abs() + 2 {
-        if ix < 0 || iz < 0 || ix >= border.tiles_x as i64 || iz >= tiles_z {
-            return None;
-        }
-        let t = (iz * border.tiles_x as i64 + ix) as usize;
-        if !border.flat_at(t, y, HEIGHT_SLACK) {
-            return None;
-        }
-        let edges =
-            &border.tile_edges[border.tile_start[t] as usize..border.tile_start[t + 1] as usize];
-        for &e in edges {
-            let [elo, ehi] = border.edge_y[e as usize];
-            if y < elo - LAYER || y > ehi + LAYER || tested.contains(&e) {
-                continue;
-            }
-            let edge = &border.edges[e as usize];
-            let (ea, eb) = edge.ends();
-            if ea.max(eb).cmplt(lo).any() || ea.min(eb).cmpgt(hi).any() {
-                continue;
-            }
-            tested[next_tested % tested.len()] = e;
-            next_tested += 1;
-            if edge.segment_dist2(pa, pb) < r2 {
-                return Some(false);
-            }
-        }
-        if (ix, iz) == (ex, ez) {
-            return Some(true);
-        }
-        if tx <= tz {
-            ix += step(d.x);
-            tx += dtx;
-        } else {
-            iz += step(d.y);
-            tz += dtz;
-        }
-    }
-    None
-}
-
 impl NavGraph {
-    /// Whether the straight segment a-b keeps the clearance in continuous space. On one
-    /// flat floor the border tiles answer it (see [`clear_flat`]). Otherwise: inside a
+    /// Whether the straight segment a-b keeps the clearance in continuous space. Where it
+    /// follows one plane floor the border tiles answer it (see [`NavGraph::clear_tiles`]).
+    /// Otherwise: inside a
     /// rectangle's box of cell centres it does (the rectangle lies on the surface, and the
     /// segment must follow its plane). Elsewhere every unit square of cell centres it
     /// crosses must lie on one layer that follows its height profile, and where a corner of
@@ -918,13 +843,96 @@ impl NavGraph {
 
     /// Whether every segment of `pts` is [clear](NavGraph::clear).
     fn clear_path(&self, vox: &Voxels, surf: &DrivingSurface, pts: &[Vec3]) -> bool {
-        // The last unit square walked, with its corner spans: the next segment starts there.
-        let mut prev = None;
         pts.windows(2)
-            .all(|w| match clear_flat(vox, surf, w[0], w[1]) {
-                Some(ok) => ok,
-                None => self.clear_from(vox, surf, w[0], w[1], &mut prev),
-            })
+            .all(|w| self.clear_tiles(vox, surf, w[0], w[1]))
+    }
+
+    /// [`NavGraph::clear`] tile by tile: over a tile where the segment follows one plane
+    /// floor, it keeps the clearance radius from every border edge near the tile at its
+    /// height; elsewhere its stretch in the tile is walked square by square.
+    fn clear_tiles(&self, vox: &Voxels, surf: &DrivingSurface, a: Vec3, b: Vec3) -> bool {
+        let border = &surf.border;
+        if border.tile_start.is_empty() {
+            return self.clear_from(vox, surf, a, b, &mut None);
+        }
+        let r = border.radius;
+        let r2 = r * r * (1.0 - 1e-4);
+        let (pa, pb) = (
+            Vec2::new(a.x, a.z) / vox.cell,
+            Vec2::new(b.x, b.z) / vox.cell,
+        );
+        let (lo, hi) = (pa.min(pb) - Vec2::splat(r), pa.max(pb) + Vec2::splat(r));
+        let (ylo, yhi) = (a.y.min(b.y) - LAYER, a.y.max(b.y) + LAYER);
+        let tile = TILE as f32;
+        let (ta, tb) = (pa / tile, pb / tile);
+        let d = tb - ta;
+        let (mut ix, mut iz) = (ta.x.floor() as i64, ta.y.floor() as i64);
+        let (ex, ez) = (tb.x.floor() as i64, tb.y.floor() as i64);
+        let step = |v: f32| if v > 0.0 { 1i64 } else { -1 };
+        // Parameter where the segment leaves the first tile along one axis, and per tile.
+        let first = |u: f32, du: f32| {
+            if du.abs() < 1e-9 {
+                f32::INFINITY
+            } else {
+                let k = if du > 0.0 { u.floor() + 1.0 } else { u.floor() };
+                (k - u) / du
+            }
+        };
+        let (mut tx, mut tz) = (first(ta.x, d.x), first(ta.y, d.y));
+        let (dtx, dtz) = (1.0 / d.x.abs().max(1e-9), 1.0 / d.y.abs().max(1e-9));
+        let tiles_z = border.tile_levels.len() as i64 / border.tiles_x as i64;
+        let at = |t: f32| (pa.lerp(pb, t), a.y + (b.y - a.y) * t);
+        let mut tested = [NONE; 8];
+        let mut next_tested = 0usize;
+        let mut t0 = 0.0f32;
+        for _ in 0..(ex - ix).abs() + (ez - iz).abs() + 2 {
+            if ix < 0 || iz < 0 || ix >= border.tiles_x as i64 || iz >= tiles_z {
+                return false;
+            }
+            let t = (iz * border.tiles_x as i64 + ix) as usize;
+            let last = (ix, iz) == (ex, ez);
+            let t1 = if last { 1.0 } else { tx.min(tz).min(1.0) };
+            if !border.plane_at(t, at(t0), at(t1), HEIGHT_SLACK) {
+                let point = |t: f32| {
+                    let (p, y) = at(t);
+                    Vec3::new(p.x * vox.cell, y, p.y * vox.cell)
+                };
+                if !self.clear_from(vox, surf, point(t0), point(t1), &mut None) {
+                    return false;
+                }
+            }
+            let edges = &border.tile_edges
+                [border.tile_start[t] as usize..border.tile_start[t + 1] as usize];
+            for &e in edges {
+                let [elo, ehi] = border.edge_y[e as usize];
+                if ehi < ylo || elo > yhi || tested.contains(&e) {
+                    continue;
+                }
+                let edge = &border.edges[e as usize];
+                let (ea, eb) = edge.ends();
+                if ea.max(eb).cmplt(lo).any() || ea.min(eb).cmpgt(hi).any() {
+                    continue;
+                }
+                tested[next_tested % tested.len()] = e;
+                next_tested += 1;
+                if edge.segment_dist2(pa, pb) < r2 {
+                    return false;
+                }
+            }
+            if last {
+                return true;
+            }
+            t0 = t1;
+            if tx <= tz {
+                ix += step(d.x);
+                tx += dtx;
+            } else {
+                iz += step(d.y);
+                tz += dtz;
+            }
+        }
+        // The walk over tiles went astray (rounding at a tile corner): walk the squares.
+        self.clear_from(vox, surf, a, b, &mut None)
     }
 
     /// [`NavGraph::clear`] by walking the unit squares, from the square `prev` left off at.

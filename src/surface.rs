@@ -51,41 +51,99 @@ pub struct BorderField {
     /// Clearance radius (cells).
     pub radius: f32,
     /// Square tiles of `TILE` cells, row by row: the edges within the radius of each
-    /// (`tile_edges[tile_start[t]..tile_start[t + 1]]`) and the lowest and highest span
-    /// tops of the component's floors in it, so a path check on a flat floor reads a few tiles
-    /// instead of every cell it crosses.
+    /// (`tile_edges[tile_start[t]..tile_start[t + 1]]`) and the floors of the component in
+    /// it, so a path check on a plane floor reads a few tiles instead of every cell it
+    /// crosses.
     pub tiles_x: u32,
     pub tile_start: Vec<u32>,
     pub tile_edges: Vec<u32>,
-    pub tile_y: Vec<[[f32; 2]; LEVELS]>,
+    pub tile_levels: Vec<[Level; LEVELS]>,
 }
 
-/// Adds a span top at height `h` to a tile's floors.
-fn add_level(levels: &mut [[f32; 2]; LEVELS], h: f32) {
-    let near = |l: &[f32; 2]| h >= l[0] - LEVEL_GAP && h <= l[1] + LEVEL_GAP;
-    if let Some(l) = levels.iter_mut().find(|l| near(l)) {
-        *l = [l[0].min(h), l[1].max(h)];
-    } else if let Some(l) = levels.iter_mut().find(|l| **l == EMPTY_LEVEL) {
-        *l = [h, h];
-    } else {
-        // Too many floors in one tile: no level of it counts as flat.
-        *levels = [[f32::NEG_INFINITY, f32::INFINITY]; LEVELS];
+/// One floor of a border tile: the span tops of the component within `LEVEL_GAP` of each
+/// other in height, and whether they all lie on one plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Level {
+    pub lo: f32,
+    pub hi: f32,
+    /// The plane through the first span top (cell-centre coordinates in cells, height in
+    /// local m), with its slope (m per cell) along x and z.
+    x0: f32,
+    z0: f32,
+    h0: f32,
+    gx: f32,
+    gz: f32,
+    pub planar: bool,
+}
+
+/// Floors a border tile tells apart; span tops closer than `LEVEL_GAP` (m) in height count
+/// as one floor.
+pub const LEVELS: usize = 4;
+const LEVEL_GAP: f32 = 0.5;
+const NO_LEVEL: Level = Level {
+    lo: f32::INFINITY,
+    hi: f32::NEG_INFINITY,
+    x0: 0.0,
+    z0: 0.0,
+    h0: 0.0,
+    gx: 0.0,
+    gz: 0.0,
+    planar: false,
+};
+
+impl Level {
+    /// Height of the level's plane at (x, z) in cells.
+    pub fn height_at(&self, x: f32, z: f32) -> f32 {
+        self.h0 + self.gx * (x - self.x0) + self.gz * (z - self.z0)
     }
 }
 
-/// Floors (height ranges) a border tile tells apart; spans closer than `LEVEL_GAP` (m) in
-/// height count as one floor.
-pub const LEVELS: usize = 4;
-const LEVEL_GAP: f32 = 0.5;
-const EMPTY_LEVEL: [f32; 2] = [f32::INFINITY, f32::NEG_INFINITY];
+/// Adds the top of span `s` to a tile's floors.
+fn add_level(levels: &mut [Level; LEVELS], vox: &Voxels, s: usize) {
+    let span = &vox.spans[s];
+    let h = span.height;
+    let (x, z) = vox.span_cell(s);
+    let (x, z) = (x as f32 + 0.5, z as f32 + 0.5);
+    let near = |l: &Level| h >= l.lo - LEVEL_GAP && h <= l.hi + LEVEL_GAP;
+    if let Some(l) = levels.iter_mut().find(|l| near(l)) {
+        l.lo = l.lo.min(h);
+        l.hi = l.hi.max(h);
+        l.planar &= (l.height_at(x, z) - h).abs() <= 1e-3;
+    } else if let Some(l) = levels.iter_mut().find(|l| **l == NO_LEVEL) {
+        let n = span.normal;
+        let slope = |c: f32| if n.y > 1e-3 { -c / n.y * vox.cell } else { 0.0 };
+        *l = Level {
+            lo: h,
+            hi: h,
+            x0: x,
+            z0: z,
+            h0: h,
+            gx: slope(n.x),
+            gz: slope(n.z),
+            planar: n.y > 1e-3,
+        };
+    } else {
+        // Too many floors in one tile: none of them counts as a plane.
+        for l in levels.iter_mut() {
+            l.lo = f32::NEG_INFINITY;
+            l.hi = f32::INFINITY;
+            l.planar = false;
+        }
+    }
+}
 
 impl BorderField {
-    /// Whether the tile `t` holds one flat floor at height `y` (within `slack`) and no other
-    /// span of the component within the level gap of it.
-    pub fn flat_at(&self, t: usize, y: f32, slack: f32) -> bool {
-        self.tile_y[t]
-            .iter()
-            .any(|l| l[1] - l[0] <= 1e-3 && (l[0] - y).abs() <= slack)
+    /// Whether tile `t` has a plane floor that the straight stretch from `from` to `to`
+    /// ((x, z) in cells, height in local m) follows within `slack` (m).
+    pub fn plane_at(&self, t: usize, from: (Vec2, f32), to: (Vec2, f32), slack: f32) -> bool {
+        self.tile_levels[t].iter().any(|l| {
+            l.planar
+                && [from, to].iter().all(|&(p, y)| {
+                    y >= l.lo - slack
+                        && y <= l.hi + slack
+                        && (l.height_at(p.x, p.y) - y).abs() <= slack
+                })
+        })
     }
 }
 
@@ -126,16 +184,16 @@ impl BorderField {
         let nt = (tx * tz) as usize;
         self.tiles_x = tx;
         // The floors of each tile, a row of tiles per task.
-        let tile_y: Vec<[[f32; 2]; LEVELS]> = (0..tz)
+        let tile_levels: Vec<[Level; LEVELS]> = (0..tz)
             .into_par_iter()
             .flat_map_iter(|row| {
-                let mut levels = vec![[EMPTY_LEVEL; LEVELS]; tx as usize];
+                let mut levels = vec![[NO_LEVEL; LEVELS]; tx as usize];
                 for z in row * TILE..((row + 1) * TILE).min(vox.nz) {
                     for x in 0..vox.nx {
                         let l = &mut levels[(x / TILE) as usize];
                         for s in vox.column_spans(vox.column_index(x, z)) {
                             if in_comp[s] {
-                                add_level(l, vox.spans[s].height);
+                                add_level(l, vox, s);
                             }
                         }
                     }
@@ -143,7 +201,7 @@ impl BorderField {
                 levels
             })
             .collect();
-        self.tile_y = tile_y;
+        self.tile_levels = tile_levels;
         let reach = self.radius + 1.0;
         let range = |e: &Edge| {
             let (a, b) = e.ends();
