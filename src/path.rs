@@ -614,14 +614,7 @@ impl NavGraph {
             }
             Some([s00, s10, s01, s11])
         };
-        let height = |c: [u32; 4], u: Vec2, i: i64, j: i64| {
-            let fx = (u.x - i as f32).clamp(0.0, 1.0);
-            let fz = (u.y - j as f32).clamp(0.0, 1.0);
-            let h = |s: u32| vox.spans[s as usize].height;
-            let lo = h(c[0]) + (h(c[1]) - h(c[0])) * fx;
-            let hi = h(c[2]) + (h(c[3]) - h(c[2])) * fx;
-            lo + (hi - lo) * fz
-        };
+        let height = |c: [u32; 4], u: Vec2, i: i64, j: i64| bilinear(vox, c, u, i, j);
         let to_local =
             |u: Vec2, y: f32| Vec3::new((u.x + 0.5) * self.cell, y, (u.y + 0.5) * self.cell);
         let rect_of = |c: [u32; 4]| c.map(|s| self.span_rect[s as usize]);

@@ -301,31 +301,22 @@ pub struct Edge {
 }
 
 impl Edge {
+    /// The edge's line (its coordinate across) and its ends along it.
+    fn on_line(&self) -> (f32, f32, f32) {
+        if self.along_x {
+            (self.z, self.x - self.half, self.x + self.half)
+        } else {
+            (self.x, self.z - self.half, self.z + self.half)
+        }
+    }
+
     /// Grows this edge by `e` when `e` continues it on the same line; false otherwise.
     fn extend(&mut self, e: &Edge) -> bool {
         const EPS: f32 = 1e-4;
         if e.along_x != self.along_x {
             return false;
         }
-        let (line, e_line, lo, hi, e_lo, e_hi) = if self.along_x {
-            (
-                self.z,
-                e.z,
-                self.x - self.half,
-                self.x + self.half,
-                e.x - e.half,
-                e.x + e.half,
-            )
-        } else {
-            (
-                self.x,
-                e.x,
-                self.z - self.half,
-                self.z + self.half,
-                e.z - e.half,
-                e.z + e.half,
-            )
-        };
+        let ((line, lo, hi), (e_line, e_lo, e_hi)) = (self.on_line(), e.on_line());
         if (line - e_line).abs() > EPS || e_lo > hi + EPS || e_hi < lo - EPS {
             return false;
         }
