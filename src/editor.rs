@@ -99,12 +99,23 @@ impl Plugin for EditorPlugin {
         // Shaders compile in the background (seconds under a software renderer); a picture
         // waits until no pipeline is pending, or meshes would be missing from it.
         let ready = RendererReady::default();
+        let presented = Presented::default();
         if let Some(render) = app.get_sub_app_mut(bevy::render::RenderApp) {
             render
                 .insert_resource(ready.clone())
-                .add_systems(bevy::render::Render, report_pipelines);
+                .insert_resource(presented.clone())
+                .add_systems(bevy::render::Render, report_pipelines)
+                .add_systems(
+                    bevy::render::Render,
+                    report_presented.in_set(bevy::render::RenderSystems::Cleanup),
+                );
         }
-        app.insert_resource(ready);
+        app.insert_resource(ready)
+            .insert_resource(presented)
+            .init_resource::<FramePlan>()
+            .add_plugins(bevy::render::extract_resource::ExtractResourcePlugin::<
+                FramePlan,
+            >::default());
         app.insert_resource(View {
             cut: self.opts.cut,
             show_rects: HashMap::new(),
@@ -181,18 +192,19 @@ fn wake_on_plan(proxy: Res<bevy::winit::EventLoopProxyWrapper>, mut planning: Re
 }
 
 /// Frames on demand: continuously while the simulation plays or the camera moves by key
-/// or button, and a few more after a new plan is drawn. The first frame showing a new plan
-/// is read back from the window: when that readback arrives, the plan has been rendered,
-/// and the time since the edit is logged and shown in the panel.
+/// or button, and a couple more after a new plan is drawn. The frame that draws a new plan
+/// tells the render world which edit it shows ([`FramePlan`]); once that frame has been
+/// presented, the time since the edit is logged and shown in the panel.
 #[allow(clippy::too_many_arguments)]
 fn pace_frames(
-    mut commands: Commands,
-    view: Res<View>,
+    mut view: ResMut<View>,
     planning: Res<Planning>,
     live: Res<LiveSimulation>,
     keys: Res<ButtonInput<KeyCode>>,
     buttons: Res<ButtonInput<MouseButton>>,
     dialogs: Res<Dialogs>,
+    presented: Res<Presented>,
+    mut frame_plan: ResMut<FramePlan>,
     mut shown: Local<Option<(u64, u32)>>,
     mut redraw: MessageWriter<bevy::window::RequestRedraw>,
 ) {
@@ -215,19 +227,15 @@ fn pace_frames(
         if g == planning.generation
             && let Some(edit) = planning.last_edit()
         {
-            commands.spawn(Screenshot::primary_window()).observe(
-                move |_: On<bevy::render::view::screenshot::ScreenshotCaptured>,
-                      mut view: ResMut<View>| {
-                    let ms = crate::pipeline::ms(edit);
-                    info!("generation {g} on screen {ms:.0} ms after the edit");
-                    view.on_screen_ms = Some(ms);
-                    view.on_screen_generation = Some(g);
-                },
-            );
+            *frame_plan = FramePlan(Some((g, edit)));
         }
     }
-    // Frames until the readback is in (it arrives a frame or two after the one it
-    // captures), and a couple for any plan (the overlays are built on the first).
+    if let Some((g, ms)) = presented.take() {
+        view.on_screen_ms = Some(ms);
+        view.on_screen_generation = Some(g);
+    }
+    // A couple of frames for any new plan (the overlays are built on the first), and one
+    // more to put the presented time into the panel.
     if let Some((g, frames)) = shown.as_mut()
         && (*frames < 2
             || (*g == planning.generation && view.on_screen_generation != Some(*g) && *frames < 30))
@@ -238,6 +246,45 @@ fn pace_frames(
     if animating || (planning.busy() && !planning.running()) {
         // Also while an edit waits out the debounce: its replan starts on a later frame.
         redraw.write(bevy::window::RequestRedraw);
+    }
+}
+
+/// The edit whose plan the frame being drawn shows first, for the render world.
+#[derive(Resource, Clone, Default, bevy::render::extract_resource::ExtractResource)]
+struct FramePlan(Option<(u64, std::time::Instant)>);
+
+/// Filled by the render world once the frame that first shows a plan has been presented:
+/// the plan's generation and the time (ms) from its edit.
+#[derive(Resource, Clone, Default)]
+struct Presented(Arc<std::sync::Mutex<Option<(u64, f64)>>>);
+
+impl Presented {
+    fn take(&self) -> Option<(u64, f64)> {
+        self.0.lock().ok()?.take()
+    }
+}
+
+/// After the frame is rendered and presented (the cleanup set runs after both). The
+/// queue may still be executing it (a software renderer draws on its own threads), so
+/// this one frame is waited for.
+fn report_presented(
+    plan: Option<Res<FramePlan>>,
+    presented: Res<Presented>,
+    device: Res<bevy::render::renderer::RenderDevice>,
+    mut last: Local<Option<u64>>,
+) {
+    let Some(FramePlan(Some((g, edit)))) = plan.as_deref() else {
+        return;
+    };
+    if *last == Some(*g) {
+        return;
+    }
+    *last = Some(*g);
+    let _ = device.poll(bevy::render::render_resource::PollType::wait_indefinitely());
+    let ms = crate::pipeline::ms(*edit);
+    info!("generation {g} on screen {ms:.0} ms after the edit");
+    if let Ok(mut slot) = presented.0.lock() {
+        *slot = Some((*g, ms));
     }
 }
 
