@@ -821,33 +821,38 @@ fn surface_y(vox: &Voxels, surf: &DrivingSurface, w: Vec2, y: f32) -> Option<f32
     Some(bilinear(vox, square(vox, surf, i, j, y)?, u, i, j))
 }
 
-impl NavGraph {
-    /// Whether the straight segment a-b keeps the clearance in continuous space. Where it
-    /// follows one plane floor the border tiles answer it (see [`NavGraph::clear_tiles`]).
-    /// Otherwise: inside a
-    /// rectangle's box of cell centres it does (the rectangle lies on the surface, and the
-    /// segment must follow its plane). Elsewhere every unit square of cell centres it
-    /// crosses must lie on one layer that follows its height profile, and where a corner of
-    /// the square is off the surface, the segment must stay the clearance radius away from
-    /// the nearest borders of the square's corners.
-    fn clear(&self, vox: &Voxels, surf: &DrivingSurface, a: Vec3, b: Vec3) -> bool {
-        self.clear_path(vox, surf, &[a, b])
-    }
+/// The last few border edges tested against one segment: corners along a wall share its
+/// edge, and neighbouring tiles list it too.
+#[derive(Default)]
+struct Tested {
+    ids: [u32; 8],
+    next: usize,
+}
 
-    /// Whether every segment of `pts` is [clear](NavGraph::clear).
+impl Tested {
+    /// Whether edge `e` is new to the segment; remembers it.
+    fn first_time(&mut self, e: u32) -> bool {
+        if self.ids[..self.next.min(8)].contains(&e) {
+            return false;
+        }
+        self.ids[self.next % 8] = e;
+        self.next += 1;
+        true
+    }
+}
+
+impl NavGraph {
+    /// Whether every straight segment of `pts` keeps the clearance in continuous space,
+    /// tile by tile: over a tile where the segment follows one plane floor, it must stay the
+    /// clearance radius away from every border edge near the tile at its height; elsewhere
+    /// its stretch in the tile is walked square by square (see [`NavGraph::clear_walk`]).
     fn clear_path(&self, vox: &Voxels, surf: &DrivingSurface, pts: &[Vec3]) -> bool {
         pts.windows(2)
             .all(|w| self.clear_tiles(vox, surf, w[0], w[1]))
     }
 
-    /// [`NavGraph::clear`] tile by tile: over a tile where the segment follows one plane
-    /// floor, it keeps the clearance radius from every border edge near the tile at its
-    /// height; elsewhere its stretch in the tile is walked square by square.
     fn clear_tiles(&self, vox: &Voxels, surf: &DrivingSurface, a: Vec3, b: Vec3) -> bool {
         let border = &surf.border;
-        if border.tile_start.is_empty() {
-            return self.clear_from(vox, surf, a, b, &mut None);
-        }
         let r = border.radius;
         let r2 = r * r * (1.0 - 1e-4);
         let (pa, pb) = (
@@ -875,8 +880,7 @@ impl NavGraph {
         let (dtx, dtz) = (1.0 / d.x.abs().max(1e-9), 1.0 / d.y.abs().max(1e-9));
         let tiles_z = border.tile_levels.len() as i64 / border.tiles_x as i64;
         let at = |t: f32| (pa.lerp(pb, t), a.y + (b.y - a.y) * t);
-        let mut tested = [NONE; 8];
-        let mut next_tested = 0usize;
+        let mut tested = Tested::default();
         let mut t0 = 0.0f32;
         for _ in 0..(ex - ix).abs() + (ez - iz).abs() + 2 {
             if ix < 0 || iz < 0 || ix >= border.tiles_x as i64 || iz >= tiles_z {
@@ -890,7 +894,7 @@ impl NavGraph {
                     let (p, y) = at(t);
                     Vec3::new(p.x * vox.cell, y, p.y * vox.cell)
                 };
-                if !self.clear_from(vox, surf, point(t0), point(t1), &mut None) {
+                if !self.clear_walk(vox, surf, point(t0), point(t1)) {
                     return false;
                 }
             }
@@ -898,7 +902,7 @@ impl NavGraph {
                 [border.tile_start[t] as usize..border.tile_start[t + 1] as usize];
             for &e in edges {
                 let [elo, ehi] = border.edge_y[e as usize];
-                if ehi < ylo || elo > yhi || tested.contains(&e) {
+                if ehi < ylo || elo > yhi {
                     continue;
                 }
                 let edge = &border.edges[e as usize];
@@ -906,9 +910,7 @@ impl NavGraph {
                 if ea.max(eb).cmplt(lo).any() || ea.min(eb).cmpgt(hi).any() {
                     continue;
                 }
-                tested[next_tested % tested.len()] = e;
-                next_tested += 1;
-                if edge.segment_dist2(pa, pb) < r2 {
+                if tested.first_time(e) && edge.segment_dist2(pa, pb) < r2 {
                     return false;
                 }
             }
@@ -925,18 +927,16 @@ impl NavGraph {
             }
         }
         // The walk over tiles went astray (rounding at a tile corner): walk the squares.
-        self.clear_from(vox, surf, a, b, &mut None)
+        self.clear_walk(vox, surf, a, b)
     }
 
-    /// [`NavGraph::clear`] by walking the unit squares, from the square `prev` left off at.
-    fn clear_from(
-        &self,
-        vox: &Voxels,
-        surf: &DrivingSurface,
-        a: Vec3,
-        b: Vec3,
-        prev: &mut Option<(i64, i64, [u32; 4])>,
-    ) -> bool {
+    /// Whether segment a-b keeps the clearance, walked square by square. Inside a
+    /// rectangle's box of cell centres it does (the rectangle lies on the surface, and the
+    /// segment must follow its plane). Elsewhere every unit square of cell centres it
+    /// crosses must lie on one layer that follows its height profile, and where a corner of
+    /// the square is off the surface, the segment must stay the clearance radius away from
+    /// the nearest borders of the square's corners.
+    fn clear_walk(&self, vox: &Voxels, surf: &DrivingSurface, a: Vec3, b: Vec3) -> bool {
         let cell = vox.cell;
         let border = &surf.border;
         let r2 = border.radius * border.radius * (1.0 - 1e-4);
@@ -963,9 +963,9 @@ impl NavGraph {
         };
         let mut t = 0.0f32;
         let whole = (ua + Vec2::splat(0.5), ub + Vec2::splat(0.5));
-        // The last few edges tested against the segment.
-        let mut tested = [NONE; 8];
-        let mut next_tested = 0usize;
+        let mut tested = Tested::default();
+        // The last unit square walked, with its corner spans.
+        let mut prev: Option<(i64, i64, [u32; 4])> = None;
         while t < 1.0 - 1e-6 {
             let u = ua + d * t;
             let y = y_at(t);
@@ -975,7 +975,7 @@ impl NavGraph {
                 (h.x as i64, h.y as i64)
             };
             // The cell under the point is often a corner of the last square.
-            let span_here = match *prev {
+            let span_here = match prev {
                 Some((i, j, c)) if (0..=1).contains(&(hx - i)) && (0..=1).contains(&(hz - j)) => {
                     Some(c[((hx - i) + 2 * (hz - j)) as usize])
                 }
@@ -1002,7 +1002,7 @@ impl NavGraph {
                         return false;
                     }
                     t = exit;
-                    *prev = None;
+                    prev = None;
                     continue;
                 }
             }
@@ -1014,7 +1014,7 @@ impl NavGraph {
             let ym = y_at((t + t1) * 0.5);
             let look = |x: i64, z: i64| layer_span(vox, surf, x, z, ym);
             // Consecutive squares share two corners.
-            let c = match *prev {
+            let c = match prev {
                 Some((pi, pj, p)) if (pi, pj) == (i, j) => Some(p),
                 Some((pi, pj, p)) if (pi + 1, pj) == (i, j) => look(i + 1, j)
                     .zip(look(i + 1, j + 1))
@@ -1033,7 +1033,7 @@ impl NavGraph {
             let Some(c) = c else {
                 return false;
             };
-            *prev = Some((i, j, c));
+            prev = Some((i, j, c));
             for tt in [t, t1] {
                 if (bilinear(vox, c, ua + d * tt, i, j) - y_at(tt)).abs() > HEIGHT_SLACK {
                     return false;
@@ -1046,12 +1046,9 @@ impl NavGraph {
                     let Some(e) = border.cells[s as usize].edge() else {
                         continue;
                     };
-                    if tested.contains(&e) {
-                        continue;
-                    }
-                    tested[next_tested % tested.len()] = e;
-                    next_tested += 1;
-                    if border.edges[e as usize].segment_dist2(whole.0, whole.1) < r2 {
+                    if tested.first_time(e)
+                        && border.edges[e as usize].segment_dist2(whole.0, whole.1) < r2
+                    {
                         return false;
                     }
                 }
@@ -1067,7 +1064,7 @@ impl NavGraph {
     /// cell farther from the obstacle it wraps than the clearance needs. Each run of bends
     /// near a border becomes the taut string round circles of the clearance radius about
     /// the nearest border points (see [`taut`]); where that string is not clear (see
-    /// [`NavGraph::clear`]), each bend moves towards its border point as far as its two
+    /// [`NavGraph::clear_path`]), each bend moves towards its border point as far as its two
     /// segments stay clear.
     fn tighten(&self, vox: &Voxels, surf: &DrivingSurface, path: Vec<Vec3>) -> Vec<Vec3> {
         let border = &surf.border;
@@ -1094,24 +1091,24 @@ impl NavGraph {
             // cells around the bend know.
             let inner = (a2 - v2).normalize_or_zero() + dout.normalize_or_zero();
             let near = |q: &Vec2| (*q - v2).dot(inner) > 0.0;
+            // Nearest point to the bend of the border edge cell (dx, dz) from it knows.
+            let border_point = |dx: i64, dz: i64| {
+                layer_span(vox, surf, cx as i64 + dx, cz as i64 + dz, path[i].y)
+                    .and_then(|s| border.edge(s as usize))
+                    .map(|e| e.nearest(v2 / cell) * cell)
+            };
             // The bend's own cell knows the nearest border point; when that is on the
             // outer side, look three by three cells, one cell further into the turn.
-            let own = layer_span(vox, surf, cx as i64, cz as i64, path[i].y)
-                .and_then(|s| border.edge(s as usize))
-                .map(|e| e.nearest(v2 / cell) * cell);
-            let mut best: Option<Vec2> = own.filter(near);
+            let mut best: Option<Vec2> = border_point(0, 0).filter(near);
             let dir = inner.normalize_or_zero();
             let shift = |v: f32| (v.abs() > 0.38) as i64 * v.signum() as i64;
             let (sx, sz) = (shift(dir.x), shift(dir.y));
             let window = if best.is_some() { 0..0 } else { sz - 1..sz + 2 };
             for dz in window {
                 for dx in sx - 1..=sx + 1 {
-                    let Some(e) = layer_span(vox, surf, cx as i64 + dx, cz as i64 + dz, path[i].y)
-                        .and_then(|s| border.edge(s as usize))
-                    else {
+                    let Some(q) = border_point(dx, dz) else {
                         continue;
                     };
-                    let q = e.nearest(v2 / cell) * cell;
                     if near(&q) && best.is_none_or(|b| q.distance(v2) < b.distance(v2)) {
                         best = Some(q);
                     }
@@ -1210,7 +1207,7 @@ impl NavGraph {
         [1.0, 0.5, 0.25].into_iter().find_map(|t| {
             let w = v2.lerp(target, t);
             let w = Vec3::new(w.x, surface_y(vox, surf, w, v.y)?, w.y);
-            (self.clear(vox, surf, a, w) && self.clear(vox, surf, w, b)).then_some(w)
+            self.clear_path(vox, surf, &[a, w, b]).then_some(w)
         })
     }
 }
