@@ -482,17 +482,30 @@ fn closest_on_segment(p: Vec2, a: Vec2, b: Vec2) -> Vec2 {
     a + d * ((p - a).dot(d) / l2).clamp(0.0, 1.0)
 }
 
-fn walkable_spans(vox: &Voxels, r: &Rules) -> Vec<bool> {
+/// Height and ceiling of each span the class can stand on (faces up within the slope limit,
+/// headroom for its height); NaN for the others, so a test on height differences alone
+/// passes them over. Eight bytes a span: the link search reads little else.
+fn footholds(vox: &Voxels, r: &Rules) -> Vec<[f32; 2]> {
     vox.spans
         .par_iter()
-        .map(|s| s.normal.y >= r.min_normal_y && s.ceiling - s.height >= r.height)
+        .map(|s| {
+            if s.normal.y >= r.min_normal_y && s.ceiling - s.height >= r.height {
+                [s.height, s.ceiling]
+            } else {
+                [f32::NAN; 2]
+            }
+        })
         .collect()
+}
+
+fn stands(feet: &[[f32; 2]], s: usize) -> bool {
+    !feet[s][0].is_nan()
 }
 
 /// The walkable span next to `i` in direction `d` it can step to, if any: the one with the
 /// smallest height change within the climb limit and enough opening between the two.
-fn raw_link(vox: &Voxels, walkable: &[bool], r: &Rules, i: usize, d: usize) -> u32 {
-    let s = &vox.spans[i];
+fn raw_link(vox: &Voxels, feet: &[[f32; 2]], r: &Rules, i: usize, d: usize) -> u32 {
+    let [h, ceiling] = feet[i];
     let (x, z) = vox.span_cell(i);
     let nx = x as i32 + DX[d];
     let nz = z as i32 + DZ[d];
@@ -501,15 +514,15 @@ fn raw_link(vox: &Voxels, walkable: &[bool], r: &Rules, i: usize, d: usize) -> u
     }
     let c = vox.column_index(nx as u32, nz as u32);
     let mut best = NONE;
-    let mut best_dh = f32::INFINITY;
+    let mut best_dh = r.climb;
     for j in vox.column_spans(c) {
-        if !walkable[j] {
-            continue;
-        }
-        let t = &vox.spans[j];
-        let dh = (t.height - s.height).abs();
-        let opening = s.ceiling.min(t.ceiling) - s.height.max(t.height);
-        if dh <= r.climb && opening >= r.height && dh < best_dh {
+        let [th, tc] = feet[j];
+        // False for NaN: spans the class cannot stand on.
+        let dh = (th - h).abs();
+        if dh <= best_dh
+            && ceiling.min(tc) - h.max(th) >= r.height
+            && (best == NONE || dh < best_dh)
+        {
             best = j as u32;
             best_dh = dh;
         }
@@ -525,20 +538,70 @@ const UNSET: u32 = NONE - 1;
 /// A links B iff B links A, as the flood and the rectangles need.
 struct LazyLinks<'a> {
     vox: &'a Voxels,
-    walkable: &'a [bool],
+    feet: &'a [[f32; 2]],
     rules: &'a Rules,
     /// Raw links until a span is visited, its mutual links after; `UNSET` before either.
     links: Vec<[u32; 4]>,
+    /// Visits left before the flood counts as large: then every raw link is computed at
+    /// once, in raster order on all cores, which costs far less per span than one by one.
+    until_eager: usize,
+    all_mutual: bool,
 }
 
-impl LazyLinks<'_> {
+impl<'a> LazyLinks<'a> {
+    fn new(vox: &'a Voxels, feet: &'a [[f32; 2]], rules: &'a Rules) -> LazyLinks<'a> {
+        let n = vox.spans.len();
+        LazyLinks {
+            vox,
+            feet,
+            rules,
+            links: vec![[UNSET; 4]; n],
+            until_eager: (n / 64).max(4096),
+            all_mutual: false,
+        }
+    }
+
+    fn compute(&self, i: usize) -> [u32; 4] {
+        if stands(self.feet, i) {
+            [0, 1, 2, 3].map(|d| raw_link(self.vox, self.feet, self.rules, i, d))
+        } else {
+            [NONE; 4]
+        }
+    }
+
+    /// Computes every raw link, then keeps only the mutual ones everywhere. Filtering a mix
+    /// of raw and already mutual links gives the mutual links: a link stays iff its
+    /// partner's raw link points back, and visiting never drops such a link.
+    fn fill(&mut self) {
+        let mut links = std::mem::take(&mut self.links);
+        links
+            .par_iter_mut()
+            .with_min_len(4096)
+            .enumerate()
+            .for_each(|(i, l)| {
+                if l[0] == UNSET {
+                    *l = self.compute(i);
+                }
+            });
+        self.links = (0..links.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|i| {
+                let mut l = links[i];
+                for (d, j) in l.iter_mut().enumerate() {
+                    if *j != NONE && links[*j as usize][(d + 2) % 4] != i as u32 {
+                        *j = NONE;
+                    }
+                }
+                l
+            })
+            .collect();
+        self.all_mutual = true;
+    }
+
     fn raw(&mut self, i: usize) -> [u32; 4] {
         if self.links[i][0] == UNSET {
-            self.links[i] = if self.walkable[i] {
-                [0, 1, 2, 3].map(|d| raw_link(self.vox, self.walkable, self.rules, i, d))
-            } else {
-                [NONE; 4]
-            };
+            self.links[i] = self.compute(i);
         }
         self.links[i]
     }
@@ -546,6 +609,16 @@ impl LazyLinks<'_> {
     /// The mutual links of `i`. Keeping them in place of the raw ones changes no later
     /// check: a mutual link is a raw link whose partner links back.
     fn visit(&mut self, i: usize) -> [u32; 4] {
+        if self.all_mutual {
+            return self.links[i];
+        }
+        if self.until_eager > 0 {
+            self.until_eager -= 1;
+            if self.until_eager == 0 {
+                self.fill();
+                return self.links[i];
+            }
+        }
         let mut l = self.raw(i);
         for (d, slot) in l.iter_mut().enumerate() {
             if *slot != NONE && self.raw(*slot as usize)[(d + 2) % 4] != i as u32 {
@@ -771,16 +844,11 @@ pub fn driving_surface(
     seed: DVec3,
 ) -> Result<DrivingSurface, SeedError> {
     let rules = Rules::new(class, vox);
-    let walkable = walkable_spans(vox, &rules);
+    let feet = footholds(vox, &rules);
     let local = vox.to_local(seed);
     let n = vox.spans.len();
     let mut seen = vec![false; n];
-    let mut lazy = LazyLinks {
-        vox,
-        walkable: &walkable,
-        rules: &rules,
-        links: vec![[UNSET; 4]; n],
-    };
+    let mut lazy = LazyLinks::new(vox, &feet, &rules);
     let r2 = rules.radius_cells * rules.radius_cells;
     let mut usable = vec![false; n];
     let mut border = BorderField {
@@ -793,7 +861,7 @@ pub fn driving_surface(
     // Grow the region of the nearest walkable span; if the vehicle fits nowhere near the seed
     // there, try the next region within reach (a floor below a mezzanine edge, say).
     for _ in 0..4 {
-        let root = match snap_point(vox, local, |s| walkable[s] && !seen[s]) {
+        let root = match snap_point(vox, local, |s| stands(&feet, s) && !seen[s]) {
             Ok(r) => r,
             Err(SeedError::NoFloor) if start.is_none() && seen.iter().any(|&b| b) => {
                 return Err(SeedError::NoFit);
@@ -965,6 +1033,53 @@ mod tests {
                 got.sqrt() >= best.sqrt() - 0.03,
                 "{k}: {got} well below sampled {best}"
             );
+        }
+    }
+
+    /// Links computed one span at a time as the flood reaches them and links computed for
+    /// the whole grid at once, part way through the flood, give the same component and the
+    /// same mutual links.
+    #[test]
+    fn eager_links_equal_lazy_links() {
+        use crate::geom::SceneBuilder;
+        use crate::scene::Role;
+        use crate::vehicle::Preset;
+        use crate::voxel::{Resolution, VoxelParams, voxelize};
+        let d = DVec3::new;
+        let mut b = SceneBuilder::new();
+        b.cuboid("floor", Role::Floor, d(0.0, -0.2, 0.0), d(12.0, 0.0, 8.0))
+            .cuboid("deck", Role::Floor, d(8.0, 0.0, 0.0), d(12.0, 1.0, 4.0))
+            .ramp("ramp", (4.0, 8.0), (0.5, 2.5), (0.0, 1.0), 0.0, true)
+            .cuboid("box", Role::Machine, d(2.0, 0.0, 5.0), d(3.0, 1.0, 6.0))
+            .cuboid("beam", Role::Static, d(0.0, 1.6, 3.0), d(12.0, 1.9, 3.3))
+            .stairs("stairs", (1.0, 2.0), 6.0, 0.3, 0.2, 4, 0.0);
+        let scene = b.build();
+        let (_, hi) = scene.local_bounds();
+        let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+        let vox = voxelize(&scene, &params, false);
+        for class in [Preset::Forklift.class(), Preset::Worker.class()] {
+            let rules = Rules::new(&class, &vox);
+            let feet = footholds(&vox, &rules);
+            let root =
+                snap_point(&vox, vox.to_local(d(1.0, 0.0, 1.0)), |s| stands(&feet, s)).unwrap();
+            let run = |until_eager: usize| {
+                let mut links = LazyLinks::new(&vox, &feet, &rules);
+                links.until_eager = until_eager;
+                let mut seen = vec![false; vox.spans.len()];
+                let comp = component(root, &mut seen, &mut links);
+                let l: Vec<[u32; 4]> = comp.iter().map(|&i| links.links[i as usize]).collect();
+                (comp, l, links.all_mutual)
+            };
+            let (lazy, eager) = (run(usize::MAX), run(50));
+            assert!(!lazy.2 && eager.2);
+            assert!(
+                lazy.0.len() > 1000,
+                "{}: {} spans",
+                class.name,
+                lazy.0.len()
+            );
+            assert_eq!(lazy.0, eager.0, "{}", class.name);
+            assert_eq!(lazy.1, eager.1, "{}", class.name);
         }
     }
 }
