@@ -60,6 +60,9 @@ pub struct NavGraph {
     /// Nodes of each piece with their positions, so a wave step reads one array.
     piece_nodes: Vec<Vec<(u32, Vec3)>>,
     span_rect: Vec<u32>,
+    /// Connected part of the graph each rectangle is in: a query between two parts fails
+    /// at once instead of exploring everything the start reaches.
+    rect_part: Vec<u32>,
     landmarks: Landmarks,
 }
 
@@ -193,10 +196,39 @@ impl NavGraph {
             node_strip,
             piece_nodes,
             span_rect: rects.span_rect.clone(),
+            rect_part: Vec::new(),
             landmarks: Landmarks::default(),
         };
+        g.rect_part = g.parts();
         g.landmarks = g.choose_landmarks(LANDMARKS);
         g
+    }
+
+    /// The connected part of each rectangle, numbered from its lowest rectangle.
+    fn parts(&self) -> Vec<u32> {
+        let nr = self.rects.len();
+        let mut part = vec![NONE; nr];
+        let mut next = vec![Vec::new(); nr];
+        for st in &self.strips {
+            next[st.a as usize].push(st.b);
+            next[st.b as usize].push(st.a);
+        }
+        for r in 0..nr {
+            if part[r] != NONE {
+                continue;
+            }
+            part[r] = r as u32;
+            let mut stack = vec![r as u32];
+            while let Some(u) = stack.pop() {
+                for &v in &next[u as usize] {
+                    if part[v as usize] == NONE {
+                        part[v as usize] = r as u32;
+                        stack.push(v);
+                    }
+                }
+            }
+        }
+        part
     }
 
     /// Dijkstra over the whole graph from one node.
@@ -363,6 +395,9 @@ impl NavGraph {
         if rs == rg {
             return Some(vec![rs]);
         }
+        if self.rect_part[rs as usize] != self.rect_part[rg as usize] {
+            return None;
+        }
         let n = self.nodes.len();
         let goal = n as u32;
         SCRATCH
@@ -391,15 +426,21 @@ impl NavGraph {
                         *gd = gd.min(ld[m as usize * k + l] + e);
                     }
                 }
+                // Every node the wave meets is in the goal's part, so it reaches exactly the
+                // landmarks the goal reaches.
+                let mut valid = [0usize; LANDMARKS];
+                let mut nv = 0;
+                for (l, gd) in goal_d[..k].iter().enumerate() {
+                    if gd.is_finite() {
+                        valid[nv] = l;
+                        nv += 1;
+                    }
+                }
                 let h = |m: usize, pm: Vec3| {
+                    let dm = &ld[m * k..m * k + k];
                     let mut best = pm.distance(pg);
-                    for (&gd, &dm) in goal_d[..k].iter().zip(&ld[m * k..m * k + k]) {
-                        match (dm.is_finite(), gd.is_finite()) {
-                            (true, true) => best = best.max((gd - dm).abs()),
-                            (false, false) => {}
-                            // One side reaches the landmark, the other does not.
-                            _ => return f32::INFINITY,
-                        }
+                    for &l in &valid[..nv] {
+                        best = best.max((goal_d[l] - dm[l]).abs());
                     }
                     best
                 };
@@ -440,6 +481,9 @@ impl NavGraph {
                                 heap.push(Open(c, goal));
                             }
                         }
+                        // A node whose estimate is past the best path to the goal found so
+                        // far cannot improve it (the heuristic is consistent).
+                        let bound = state[n].g;
                         for &(m, pm) in &self.piece_nodes[piece as usize] {
                             let st = &mut state[m as usize];
                             if st.stamp != now {
@@ -453,7 +497,7 @@ impl NavGraph {
                                 if st.h.is_nan() {
                                     st.h = h(m as usize, pm);
                                 }
-                                if st.h.is_finite() {
+                                if c + st.h < bound {
                                     st.g = c;
                                     st.parent = u;
                                     st.via = piece;

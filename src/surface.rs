@@ -583,19 +583,33 @@ impl<'a> LazyLinks<'a> {
                     *l = self.compute(i);
                 }
             });
-        self.links = (0..links.len())
+        // Which links to drop, then dropped in place: no second link table.
+        let drop: Vec<u8> = (0..links.len())
             .into_par_iter()
             .with_min_len(4096)
             .map(|i| {
-                let mut l = links[i];
+                let mut m = 0;
+                for (d, &j) in links[i].iter().enumerate() {
+                    if j != NONE && links[j as usize][(d + 2) % 4] != i as u32 {
+                        m |= 1 << d;
+                    }
+                }
+                m
+            })
+            .collect();
+        links
+            .par_iter_mut()
+            .with_min_len(4096)
+            .zip(&drop)
+            .filter(|(_, m)| **m != 0)
+            .for_each(|(l, m)| {
                 for (d, j) in l.iter_mut().enumerate() {
-                    if *j != NONE && links[*j as usize][(d + 2) % 4] != i as u32 {
+                    if m & (1 << d) != 0 {
                         *j = NONE;
                     }
                 }
-                l
-            })
-            .collect();
+            });
+        self.links = links;
         self.all_mutual = true;
     }
 
@@ -798,31 +812,45 @@ pub fn snap_point(vox: &Voxels, p: Vec3, accept: impl Fn(usize) -> bool) -> Resu
     let mut best = None;
     let mut best_d = f32::INFINITY;
     let mut any_floor = false;
-    for z in (cz - r)..=(cz + r) {
-        for x in (cx - r)..=(cx + r) {
-            if x < 0 || z < 0 || x >= vox.nx as i32 || z >= vox.nz as i32 {
-                continue;
-            }
-            let (ccx, ccz) = vox.cell_center(x as u32, z as u32);
-            let dxz = ((ccx - p.x).powi(2) + (ccz - p.z).powi(2)).sqrt();
-            if dxz > HORIZ + vox.cell * 0.71 {
-                continue;
-            }
-            for s in vox.column_spans(vox.column_index(x as u32, z as u32)) {
-                let h = vox.spans[s].height;
-                if h < p.y - 1.0 || h > p.y + 0.5 {
+    // Ring by ring outwards, until no cell of the next ring can be nearer; among equally
+    // near spans the lowest index wins, as in a plain raster scan.
+    for k in 0..=r {
+        let nearest_in_ring = (k as f32 - 0.5).max(0.0) * vox.cell;
+        if best.is_some() && nearest_in_ring * nearest_in_ring > best_d {
+            break;
+        }
+        for z in (cz - k)..=(cz + k) {
+            let edge_row = z == cz - k || z == cz + k;
+            let step = if edge_row { 1 } else { 2 * k.max(1) };
+            let mut x = cx - k;
+            while x <= cx + k {
+                let here = (x, z);
+                x += step;
+                let (x, z) = here;
+                if x < 0 || z < 0 || x >= vox.nx as i32 || z >= vox.nz as i32 {
                     continue;
                 }
-                if vox.spans[s].normal.y > 0.0 {
-                    any_floor = true;
-                }
-                if !accept(s) {
+                let (ccx, ccz) = vox.cell_center(x as u32, z as u32);
+                let dxz = ((ccx - p.x).powi(2) + (ccz - p.z).powi(2)).sqrt();
+                if dxz > HORIZ + vox.cell * 0.71 {
                     continue;
                 }
-                let d = dxz * dxz + (h - p.y).powi(2) * 0.25;
-                if d < best_d {
-                    best_d = d;
-                    best = Some(s as u32);
+                for s in vox.column_spans(vox.column_index(x as u32, z as u32)) {
+                    let h = vox.spans[s].height;
+                    if h < p.y - 1.0 || h > p.y + 0.5 {
+                        continue;
+                    }
+                    if vox.spans[s].normal.y > 0.0 {
+                        any_floor = true;
+                    }
+                    if !accept(s) {
+                        continue;
+                    }
+                    let d = dxz * dxz + (h - p.y).powi(2) * 0.25;
+                    if d < best_d || (d == best_d && best.is_some_and(|b| (s as u32) < b)) {
+                        best_d = d;
+                        best = Some(s as u32);
+                    }
                 }
             }
         }
@@ -920,22 +948,18 @@ pub fn driving_surface(
         border.cells = edge_of.into_iter().map(BorderCell).collect();
         border.build_tiles(vox, &seen);
     }
-    let links = links
-        .into_par_iter()
-        .enumerate()
-        .map(|(i, l)| {
-            if !reached[i] {
-                return [NONE; 4];
-            }
-            l.map(|j| {
-                if j != NONE && reached[j as usize] {
-                    j
-                } else {
-                    NONE
+    let mut links = links;
+    links
+        .par_iter_mut()
+        .with_min_len(4096)
+        .zip(&reached)
+        .for_each(|(l, &r)| {
+            for j in l.iter_mut() {
+                if !r || (*j != NONE && !reached[*j as usize]) {
+                    *j = NONE;
                 }
-            })
-        })
-        .collect();
+            }
+        });
     Ok(DrivingSurface {
         class: class.clone(),
         seed: start,
