@@ -140,6 +140,7 @@ impl Plugin for EditorPlugin {
             exit_in: None,
             blank: false,
             then_move: self.opts.then_move.clone(),
+            settle: 3,
         })
         .insert_resource(StartCamera(self.opts.camera))
         .insert_resource(ScriptedSim(self.opts.sim_time))
@@ -340,6 +341,9 @@ struct Capture {
     countdown: Option<u32>,
     exit_in: Option<u32>,
     then_move: Option<(String, [f64; 3])>,
+    /// Frames to draw, with no pipeline left to compile, after the first plan and before
+    /// the scripted move.
+    settle: u32,
     /// The last capture came back blank (the renderer was still compiling its shaders).
     blank: bool,
 }
@@ -545,11 +549,14 @@ fn setup(
     let camera = commands
         .spawn((Camera3d::default(), orbit.transform(), orbit))
         .id();
-    // A software rasterizer (no GPU, as under Xvfb) takes about twice as long per frame
-    // with 4x MSAA, and every frame it draws is time the replanning task does not get.
+    // A software rasterizer (no GPU, as under Xvfb) spends its frames shading pixels, and
+    // every frame it draws is time the replanning task does not get: 4x MSAA doubles a
+    // frame, and a depth prepass (shade only what is in front) takes about a third off.
     if adapter.is_some_and(|a| format!("{:?}", a.device_type) == "Cpu") {
-        info!("software renderer: multisampling off");
-        commands.entity(camera).insert(Msaa::Off);
+        info!("software renderer: multisampling off, depth prepass on");
+        commands
+            .entity(camera)
+            .insert((Msaa::Off, bevy::core_pipeline::prepass::DepthPrepass));
     }
 }
 
@@ -1369,6 +1376,16 @@ fn capture(
     ready: Res<RendererReady>,
 ) {
     let planned = !planning.busy() && view.drawn_generation == Some(planning.generation);
+    // The scripted move waits, as a user's drag would, until the first plan is drawn and
+    // the renderer has compiled every pipeline: until then meshes whose shaders are still
+    // compiling are left out of frames, which makes frames cheap and the timing flattering.
+    if planned && cap.then_move.is_some() && (cap.settle > 0 || !ready.get()) {
+        if ready.get() {
+            cap.settle -= 1;
+        }
+        redraw.write(bevy::window::RequestRedraw);
+        return;
+    }
     if planned && let Some((object, position)) = cap.then_move.take() {
         let rotation_y_deg = doc.object(&object).map_or(0.0, |o| o.rotation_y_deg);
         info!("moving {object} to {position:?}");
