@@ -533,9 +533,10 @@ fn raw_link(vox: &Voxels, feet: &[[f32; 2]], r: &Rules, i: usize, d: usize) -> u
 /// Marks a span whose links are not computed yet.
 const UNSET: u32 = NONE - 1;
 
-/// Links between walkable spans, computed only for the spans a flood reaches (a class
-/// confined to belts or one floor never pays for the rest of the grid) and made mutual:
-/// A links B iff B links A, as the flood and the rectangles need.
+/// Links between walkable spans, made mutual (A links B iff B links A, as the flood and the
+/// rectangles need). Computed one by one for the spans a flood reaches while the flood is
+/// small (a class confined to its belts never pays for the rest of the grid), for the whole
+/// grid at once when it grows large.
 struct LazyLinks<'a> {
     vox: &'a Voxels,
     feet: &'a [[f32; 2]],
