@@ -448,11 +448,9 @@ impl NavGraph {
                     let st = &mut state[m as usize];
                     *st = fresh;
                     st.h = h(m as usize, pm);
-                    if st.h.is_finite() {
-                        st.g = ps.distance(pm);
-                        st.via = rs;
-                        heap.push(Open(st.g + st.h, m));
-                    }
+                    st.g = ps.distance(pm);
+                    st.via = rs;
+                    heap.push(Open(st.g + st.h, m));
                 }
                 state[n] = fresh;
                 while let Some(Open(_, u)) = heap.pop() {

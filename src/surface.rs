@@ -514,15 +514,12 @@ fn raw_link(vox: &Voxels, feet: &[[f32; 2]], r: &Rules, i: usize, d: usize) -> u
     }
     let c = vox.column_index(nx as u32, nz as u32);
     let mut best = NONE;
-    let mut best_dh = r.climb;
+    let mut best_dh = f32::INFINITY;
     for j in vox.column_spans(c) {
         let [th, tc] = feet[j];
-        // False for NaN: spans the class cannot stand on.
+        // NaN, so false, for spans the class cannot stand on.
         let dh = (th - h).abs();
-        if dh <= best_dh
-            && ceiling.min(tc) - h.max(th) >= r.height
-            && (best == NONE || dh < best_dh)
-        {
+        if dh <= r.climb && dh < best_dh && ceiling.min(tc) - h.max(th) >= r.height {
             best = j as u32;
             best_dh = dh;
         }
@@ -546,7 +543,6 @@ struct LazyLinks<'a> {
     /// Visits left before the flood counts as large: then every raw link is computed at
     /// once, in raster order on all cores, which costs far less per span than one by one.
     until_eager: usize,
-    all_mutual: bool,
 }
 
 impl<'a> LazyLinks<'a> {
@@ -558,8 +554,12 @@ impl<'a> LazyLinks<'a> {
             rules,
             links: vec![[UNSET; 4]; n],
             until_eager: (n / 64).max(4096),
-            all_mutual: false,
         }
+    }
+
+    /// Whether every link is computed and mutual.
+    fn filled(&self) -> bool {
+        self.until_eager == 0
     }
 
     fn compute(&self, i: usize) -> [u32; 4] {
@@ -611,7 +611,7 @@ impl<'a> LazyLinks<'a> {
                 }
             });
         self.links = links;
-        self.all_mutual = true;
+        self.until_eager = 0;
     }
 
     fn raw(&mut self, i: usize) -> [u32; 4] {
@@ -624,15 +624,14 @@ impl<'a> LazyLinks<'a> {
     /// The mutual links of `i`. Keeping them in place of the raw ones changes no later
     /// check: a mutual link is a raw link whose partner links back.
     fn visit(&mut self, i: usize) -> [u32; 4] {
-        if self.all_mutual {
-            return self.links[i];
-        }
-        if self.until_eager > 0 {
+        if !self.filled() {
             self.until_eager -= 1;
             if self.until_eager == 0 {
                 self.fill();
-                return self.links[i];
             }
+        }
+        if self.filled() {
+            return self.links[i];
         }
         let mut l = self.raw(i);
         for (d, slot) in l.iter_mut().enumerate() {
@@ -822,12 +821,9 @@ pub fn snap_point(vox: &Voxels, p: Vec3, accept: impl Fn(usize) -> bool) -> Resu
         }
         for z in (cz - k)..=(cz + k) {
             let edge_row = z == cz - k || z == cz + k;
-            let step = if edge_row { 1 } else { 2 * k.max(1) };
-            let mut x = cx - k;
-            while x <= cx + k {
-                let here = (x, z);
-                x += step;
-                let (x, z) = here;
+            // The ring's top and bottom rows whole, its other rows at both ends only.
+            let step = if edge_row { 1 } else { 2 * k as usize };
+            for x in ((cx - k)..=(cx + k)).step_by(step) {
                 if x < 0 || z < 0 || x >= vox.nx as i32 || z >= vox.nz as i32 {
                     continue;
                 }
@@ -926,7 +922,7 @@ pub fn driving_surface(
         }
     }
     let start = start.ok_or(SeedError::NoFit)?;
-    let links = lazy.links;
+    let mut links = lazy.links;
     let mut reached = vec![false; n];
     let mut stack = vec![start];
     reached[start as usize] = true;
@@ -949,7 +945,6 @@ pub fn driving_surface(
         border.cells = edge_of.into_iter().map(BorderCell).collect();
         border.build_tiles(vox, &seen);
     }
-    let mut links = links;
     links
         .par_iter_mut()
         .with_min_len(4096)
@@ -1093,7 +1088,7 @@ mod tests {
                 let mut seen = vec![false; vox.spans.len()];
                 let comp = component(root, &mut seen, &mut links);
                 let l: Vec<[u32; 4]> = comp.iter().map(|&i| links.links[i as usize]).collect();
-                (comp, l, links.all_mutual)
+                (comp, l, links.filled())
             };
             let (lazy, eager) = (run(usize::MAX), run(50));
             assert!(!lazy.2 && eager.2);
