@@ -64,7 +64,11 @@ pub fn run(layout: Layout, opts: EditorOptions) {
                     ..default()
                 }),
         )
-        .add_plugins((MeshPickingPlugin, EguiPlugin::default()))
+        .add_plugins((
+            MeshPickingPlugin,
+            EguiPlugin::default(),
+            crate::flat::FlatMaterialPlugin,
+        ))
         // Draw on input, not continuously: the replanning task gets the cores, and a
         // software renderer does not burn them while nothing moves. `pace_frames` asks for
         // frames while something animates; a finished replan wakes the loop itself.
@@ -110,6 +114,10 @@ impl Plugin for EditorPlugin {
                     report_presented.in_set(bevy::render::RenderSystems::Cleanup),
                 );
         }
+        // The panels' camera is spawned in `setup`.
+        if let Some(mut egui) = app.world_mut().get_resource_mut::<EguiGlobalSettings>() {
+            egui.auto_create_primary_context = false;
+        }
         app.insert_resource(ready)
             .insert_resource(presented)
             .init_resource::<FramePlan>()
@@ -127,6 +135,7 @@ impl Plugin for EditorPlugin {
             message: None,
             confirm_quit: false,
             drawn_generation: None,
+            panel_width: 0.0,
             on_screen_ms: None,
             on_screen_generation: None,
             levels: Vec::new(),
@@ -177,9 +186,10 @@ impl Plugin for EditorPlugin {
                 capture,
                 scripted_simulation,
                 sync_vehicle_models.after(crate::ecs::LiveSimulationSet),
-                pace_frames.after(rebuild_overlays),
             ),
         )
+        // After egui has asked for its frames (PostUpdate).
+        .add_systems(Last, (pace_frames, fit_viewport))
         .add_systems(EguiPrimaryContextPass, panels);
     }
 }
@@ -207,7 +217,7 @@ fn pace_frames(
     presented: Res<Presented>,
     mut frame_plan: ResMut<FramePlan>,
     mut shown: Local<Option<(u64, u32)>>,
-    mut redraw: MessageWriter<bevy::window::RequestRedraw>,
+    mut redraw: ResMut<Messages<bevy::window::RequestRedraw>>,
 ) {
     let camera_keys = [
         KeyCode::KeyW,
@@ -234,6 +244,12 @@ fn pace_frames(
     if let Some((g, ms)) = presented.take() {
         view.on_screen_ms = Some(ms);
         view.on_screen_generation = Some(g);
+    }
+    // egui asks for a follow-up frame after its panel changed ("replanning…"); on a
+    // software renderer that frame would take the cores from the replan and show nothing
+    // new. The finished replan wakes the window itself.
+    if planning.running() && !animating {
+        redraw.clear();
     }
     // A couple of frames for any new plan (the overlays are built on the first), and one
     // more to put the presented time into the panel.
@@ -324,6 +340,8 @@ struct View {
     message: Option<String>,
     confirm_quit: bool,
     drawn_generation: Option<u64>,
+    /// Right edge of the side panel in physical pixels.
+    panel_width: f32,
     /// Edit-to-screen time of the last replan (ms), and the plan it was measured for.
     on_screen_ms: Option<f64>,
     on_screen_generation: Option<u64>,
@@ -539,7 +557,7 @@ fn setup(
             shadow_maps_enabled: false,
             ..default()
         },
-        Transform::from_xyz(-30.0, 60.0, 20.0).looking_at(Vec3::ZERO, Vec3::Y),
+        Transform::from_translation(SUN).looking_at(Vec3::ZERO, Vec3::Y),
     ));
     let (lo, hi) = layout_bounds(&doc);
     let orbit = match start.0 {
@@ -549,14 +567,31 @@ fn setup(
     let camera = commands
         .spawn((Camera3d::default(), orbit.transform(), orbit))
         .id();
+    // The panels get a camera of their own over the whole window, drawn over the 3D view,
+    // which draws only beside the side panel ([`fit_viewport`]).
+    commands.spawn((
+        bevy_egui::PrimaryEguiContext,
+        Camera2d,
+        bevy::camera::visibility::RenderLayers::none(),
+        Msaa::Off,
+        Camera {
+            order: 1,
+            output_mode: bevy::camera::CameraOutputMode::Write {
+                blend_state: Some(bevy::render::render_resource::BlendState::ALPHA_BLENDING),
+                clear_color: ClearColorConfig::None,
+            },
+            clear_color: ClearColorConfig::Custom(Color::NONE),
+            ..default()
+        },
+    ));
     // A software rasterizer (no GPU, as under Xvfb) spends its frames shading pixels, and
-    // every frame it draws is time the replanning task does not get: 4x MSAA doubles a
-    // frame, and a depth prepass (shade only what is in front) takes about a third off.
+    // every frame it draws is time the replanning task does not get. 4x MSAA doubles a
+    // frame, and the PBR material's per-pixel setup costs more than its lighting: with
+    // diffuse-only flat shading a frame of the demo factory takes 35-45 ms, not 140-150.
     if adapter.is_some_and(|a| format!("{:?}", a.device_type) == "Cpu") {
-        info!("software renderer: multisampling off, depth prepass on");
-        commands
-            .entity(camera)
-            .insert((Msaa::Off, bevy::core_pipeline::prepass::DepthPrepass));
+        info!("software renderer: multisampling off, flat shading");
+        commands.entity(camera).insert(Msaa::Off);
+        commands.insert_resource(FlatShading);
     }
 }
 
@@ -598,6 +633,19 @@ fn layout_bounds(doc: &Document) -> (Vec3, Vec3) {
 
 type MeshKey = (PathBuf, i32);
 
+/// Where the sun stands (its light falls towards the origin).
+const SUN: Vec3 = Vec3::new(-30.0, 60.0, 20.0);
+
+/// Present when the adapter is a software rasterizer: meshes get [`crate::flat::FlatMaterial`].
+#[derive(Resource)]
+struct FlatShading;
+
+#[derive(Clone)]
+enum RoleMaterial {
+    Lit(Handle<StandardMaterial>),
+    Flat(Handle<crate::flat::FlatMaterial>),
+}
+
 /// Keeps one entity per object (per height band for static geometry) in step with the
 /// document: spawns new ones, moves moved ones, removes deleted ones.
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
@@ -607,7 +655,9 @@ fn sync_objects(
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
     mut cache: Local<HashMap<MeshKey, Handle<Mesh>>>,
-    mut materials_by_role: Local<HashMap<Role, Handle<StandardMaterial>>>,
+    mut flat_materials: ResMut<Assets<crate::flat::FlatMaterial>>,
+    flat: Option<Res<FlatShading>>,
+    mut materials_by_role: Local<HashMap<Role, RoleMaterial>>,
     mut views: Query<
         (Entity, &ObjectView, &mut Transform),
         (Without<HomeMarker>, Without<StationMarker>),
@@ -656,23 +706,33 @@ fn sync_objects(
         let material = materials_by_role
             .entry(o.role)
             .or_insert_with(|| {
-                materials.add(StandardMaterial {
-                    base_color: role_color(o.role),
-                    perceptual_roughness: 0.8,
-                    ..default()
-                })
+                if flat.is_some() {
+                    RoleMaterial::Flat(flat_materials.add(crate::flat::FlatMaterial {
+                        color: role_color(o.role).to_linear(),
+                        sun: SUN.normalize().extend(0.0),
+                    }))
+                } else {
+                    RoleMaterial::Lit(materials.add(StandardMaterial {
+                        base_color: role_color(o.role),
+                        perceptual_roughness: 0.8,
+                        ..default()
+                    }))
+                }
             })
             .clone();
         for (band, handle) in bands(&mesh, o, &dir, &mut cache, &mut meshes) {
             let mut entity = commands.spawn((
                 Mesh3d(handle),
-                MeshMaterial3d(material.clone()),
                 object_transform(o),
                 ObjectView {
                     name: o.name.clone(),
                     band_min: band,
                 },
             ));
+            match &material {
+                RoleMaterial::Lit(m) => entity.insert(MeshMaterial3d(m.clone())),
+                RoleMaterial::Flat(m) => entity.insert(MeshMaterial3d(m.clone())),
+            };
             if o.role.is_movable() {
                 entity
                     .observe(start_drag)
@@ -808,7 +868,7 @@ fn bands(
 
 /// Where a pointer ray meets the horizontal plane at height `y`.
 fn pointer_on_plane(
-    cameras: &Query<(&Camera, &GlobalTransform)>,
+    cameras: &Query<(&Camera, &GlobalTransform), With<OrbitCamera>>,
     screen: Vec2,
     y: f32,
 ) -> Option<Vec3> {
@@ -851,7 +911,7 @@ fn start_drag(
 fn drag_object(
     ev: On<Pointer<Drag>>,
     objects: Query<(&ObjectView, Option<&Grab>)>,
-    cameras: Query<(&Camera, &GlobalTransform)>,
+    cameras: Query<(&Camera, &GlobalTransform), With<OrbitCamera>>,
     doc: Res<Document>,
     view: Res<View>,
     mut edits: MessageWriter<Edit>,
@@ -885,7 +945,7 @@ fn end_drag(ev: On<Pointer<DragEnd>>, mut commands: Commands) {
 fn drag_home(
     ev: On<Pointer<Drag>>,
     homes: Query<&HomeMarker>,
-    cameras: Query<(&Camera, &GlobalTransform)>,
+    cameras: Query<(&Camera, &GlobalTransform), With<OrbitCamera>>,
     doc: Res<Document>,
     mut edits: MessageWriter<Edit>,
 ) {
@@ -905,7 +965,7 @@ fn drag_home(
 fn drag_station(
     ev: On<Pointer<Drag>>,
     markers: Query<&StationMarker>,
-    cameras: Query<(&Camera, &GlobalTransform)>,
+    cameras: Query<(&Camera, &GlobalTransform), With<OrbitCamera>>,
     doc: Res<Document>,
     mut edits: MessageWriter<Edit>,
 ) {
@@ -1498,7 +1558,7 @@ fn panels(
             .layer_id(egui::LayerId::background())
             .max_rect(ctx.viewport_rect()),
     );
-    egui::Panel::left("driveway").default_size(340.0).show(&mut root, |ui| {
+    let side = egui::Panel::left("driveway").default_size(340.0).show(&mut root, |ui| {
         ui.heading("Driveway");
         ui.horizontal(|ui| {
             if ui.button("Open…").clicked() {
@@ -1779,7 +1839,37 @@ fn panels(
                 });
             });
     }
+    view.panel_width = side.response.rect.right() * ctx.pixels_per_point();
     Ok(())
+}
+
+/// The 3D view draws only beside the side panel, so the camera frames the scene (and
+/// "frame all" / "frame selection" centre it) in the part the planner sees.
+fn fit_viewport(
+    view: Res<View>,
+    windows: Query<&Window, With<bevy::window::PrimaryWindow>>,
+    mut cameras: Query<&mut Camera, With<OrbitCamera>>,
+) {
+    let (Ok(window), Ok(mut camera)) = (windows.single(), cameras.single_mut()) else {
+        return;
+    };
+    let size = window.physical_size();
+    let left = (view.panel_width.round().max(0.0) as u32).min(size.x.saturating_sub(1));
+    let viewport = (size.x > 1 && size.y > 0).then(|| bevy::camera::Viewport {
+        physical_position: UVec2::new(left, 0),
+        physical_size: UVec2::new(size.x - left, size.y),
+        ..default()
+    });
+    let same = match (&camera.viewport, &viewport) {
+        (Some(a), Some(b)) => {
+            a.physical_position == b.physical_position && a.physical_size == b.physical_size
+        }
+        (None, None) => true,
+        _ => false,
+    };
+    if !same {
+        camera.viewport = viewport;
+    }
 }
 
 /// The controls, shown in the help window and the README.

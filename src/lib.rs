@@ -10,6 +10,7 @@ pub mod ecs;
 pub mod editor;
 pub mod error;
 pub mod factory;
+pub mod flat;
 pub mod geom;
 pub mod io;
 pub mod path;
