@@ -4,14 +4,15 @@
 //! `MinimalPlugins` (no window, no rendering).
 
 use crate::path::PathResult;
-use crate::pipeline::ms;
 pub use crate::pipeline::{PlanOutput, StageTimings, class_requests, replan};
+use crate::pipeline::{ms, replan_until};
 use crate::scene::{Layout, LayoutObject, MeshCache};
 use crate::vehicle::VehicleClass;
 use crate::voxel::Resolution;
 use bevy::prelude::*;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
 use glam::DVec3;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -72,12 +73,18 @@ pub enum Edit {
     Redo,
 }
 
+/// The pointer let go of what it dragged: the edits of the drag are complete, so the
+/// replan starts at once instead of waiting out the debounce, and the latency counts from
+/// here.
+#[derive(Message, Debug, Clone, Copy)]
+pub struct DragEnded;
+
 /// How replanning runs.
 #[derive(Resource, Debug, Clone)]
 pub struct PlanConfig {
     pub resolution: Resolution,
-    /// While edits stream in (a drag), wait this long after the last one before replanning;
-    /// a single edit replans at once.
+    /// While edits stream in (a drag), wait this long after the last one before replanning
+    /// (the pointer rests); a single edit, or the end of a drag, replans at once.
     pub debounce: Duration,
 }
 
@@ -85,7 +92,9 @@ impl Default for PlanConfig {
     fn default() -> Self {
         PlanConfig {
             resolution: Resolution::Cell(0.1),
-            debounce: Duration::from_millis(50),
+            // Longer than the gap between a drag's moves, so a moving drag leaves the cores
+            // to drawing it; a replan that starts anyway is cancelled by the next move.
+            debounce: Duration::from_millis(200),
         }
     }
 }
@@ -98,6 +107,10 @@ pub struct Planning {
     pub result: Option<Arc<PlanOutput>>,
     task: Option<Replan>,
     last_edit: Option<Instant>,
+    /// When the drag that made the last edits ended, if it ended after them.
+    released: Option<Instant>,
+    /// Edits came in since the last drag ended.
+    unreleased: bool,
     /// The last edit came shortly after the one before (a drag): wait out the debounce.
     streaming: bool,
     /// Edit-to-result time of the last swapped-in result (ms).
@@ -113,14 +126,16 @@ pub struct Planning {
 struct Replan {
     generation: u64,
     since: Instant,
+    /// Set when a newer edit comes in: the task stops at its next check.
+    cancel: Arc<AtomicBool>,
     done: Arc<Mutex<Option<PlanOutput>>>,
     _task: Task<()>,
 }
 
 impl Planning {
-    /// When the last edit was made (for a drag, its release).
+    /// When the last edit was complete: for a drag, its release. Latencies count from here.
     pub fn last_edit(&self) -> Option<Instant> {
-        self.last_edit
+        self.released.or(self.last_edit)
     }
 
     /// A replan task is in flight.
@@ -192,6 +207,7 @@ impl Plugin for PlanningPlugin {
             .init_resource::<Routes>()
             .init_resource::<LiveSimulation>()
             .add_message::<Edit>()
+            .add_message::<DragEnded>()
             .add_message::<SimControl>()
             .add_systems(
                 Update,
@@ -208,6 +224,7 @@ impl Plugin for PlanningPlugin {
 
 fn apply_edits(
     mut edits: MessageReader<Edit>,
+    mut released: MessageReader<DragEnded>,
     mut doc: ResMut<Document>,
     mut planning: ResMut<Planning>,
     mut config: ResMut<PlanConfig>,
@@ -253,11 +270,32 @@ fn apply_edits(
         if changed {
             doc.modified = true;
             planning.generation += 1;
+            // Its result would be dropped: free the cores for the newer layout sooner.
+            if let Some(task) = &planning.task {
+                task.cancel.store(true, Ordering::Relaxed);
+            }
             let now = Instant::now();
             planning.streaming = planning
                 .last_edit
                 .is_some_and(|t| now - t < Duration::from_millis(250));
             planning.last_edit = Some(now);
+            planning.released = None;
+            planning.unreleased = true;
+        }
+    }
+    if released.read().count() > 0 && std::mem::take(&mut planning.unreleased) {
+        let now = Instant::now();
+        planning.streaming = false;
+        planning.released = Some(now);
+        // A replan of the final layout may be under way already: the wait the planner
+        // sees starts now.
+        let generation = planning.generation;
+        if let Some(task) = planning
+            .task
+            .as_mut()
+            .filter(|t| t.generation == generation)
+        {
+            task.since = task.since.max(now);
         }
     }
 }
@@ -370,11 +408,29 @@ fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMu
     let wake = planning.wake.clone();
     let done = Arc::new(Mutex::new(None));
     let slot = done.clone();
+    let cancel = Arc::new(AtomicBool::new(false));
+    let cancelled = cancel.clone();
     let task = AsyncComputeTaskPool::get().spawn(async move {
         // A panic in the planning core is reported as this plan's error, not a replan that
         // never ends.
         let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            replan(&layout, &meshes, res, generation, previous.as_deref())
+            replan_until(
+                &layout,
+                &meshes,
+                res,
+                generation,
+                previous.as_deref(),
+                &cancelled,
+            )
+            .unwrap_or_else(|| PlanOutput {
+                generation,
+                planned: None,
+                graphs: Vec::new(),
+                triangles: 0,
+                timings: Default::default(),
+                error: Some("cancelled by a newer edit".into()),
+                scene: None,
+            })
         }))
         .unwrap_or_else(|panic| {
             let why = panic
@@ -397,11 +453,11 @@ fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMu
             wake();
         }
     });
-    // Measured from the last edit: for a drag, its release.
-    let since = planning.last_edit.unwrap_or_else(Instant::now);
+    let since = planning.last_edit().unwrap_or_else(Instant::now);
     planning.task = Some(Replan {
         generation,
         since,
+        cancel,
         done,
         _task: task,
     });

@@ -805,7 +805,8 @@ fn sync_objects(
                         station: s.name.clone(),
                     },
                 ))
-                .observe(drag_station);
+                .observe(drag_station)
+                .observe(release_drag);
         }
     }
     for v in &doc.layout.vehicles {
@@ -819,7 +820,8 @@ fn sync_objects(
                         vehicle: v.name.clone(),
                     },
                 ))
-                .observe(drag_home);
+                .observe(drag_home)
+                .observe(release_drag);
         }
     }
 }
@@ -938,8 +940,17 @@ fn drag_object(
     });
 }
 
-fn end_drag(ev: On<Pointer<DragEnd>>, mut commands: Commands) {
+fn end_drag(
+    ev: On<Pointer<DragEnd>>,
+    mut commands: Commands,
+    mut ended: MessageWriter<crate::ecs::DragEnded>,
+) {
     commands.entity(ev.entity).remove::<Grab>();
+    ended.write(crate::ecs::DragEnded);
+}
+
+fn release_drag(_: On<Pointer<DragEnd>>, mut ended: MessageWriter<crate::ecs::DragEnded>) {
+    ended.write(crate::ecs::DragEnded);
 }
 
 fn drag_home(

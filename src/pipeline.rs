@@ -9,6 +9,7 @@ use crate::voxel::{Resolution, VoxelParams, Voxels, revoxelize, voxelize};
 use glam::{DVec3, Vec2};
 use rayon::prelude::*;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 #[derive(Debug, Clone)]
@@ -73,7 +74,7 @@ pub fn ms(t: Instant) -> f64 {
 /// Voxelizes once per needed orientation, then grows every class's surface and its
 /// rectangles in parallel.
 pub fn plan(scene: &Scene, params: &VoxelParams, requests: &[ClassRequest]) -> Planned {
-    plan_reusing(scene, params, requests, None)
+    plan_reusing(scene, params, requests, None, &AtomicBool::new(false)).expect("never cancelled")
 }
 
 /// Where two scenes differ, as a local (x, z) box over the old and new places of every
@@ -112,12 +113,16 @@ pub fn changed_region(old: &Scene, new: &Scene) -> Option<Option<(Vec2, Vec2)>> 
 
 /// [`plan`], re-rasterizing only where the scene changed since `previous` (its scene and
 /// plan): dragging one machine costs the columns under its old and new place.
+///
+/// `None` once `cancel` is set: checked before each class's surface is grown.
 pub fn plan_reusing(
     scene: &Scene,
     params: &VoxelParams,
     requests: &[ClassRequest],
     previous: Option<(&Scene, &Planned)>,
-) -> Planned {
+    cancel: &AtomicBool,
+) -> Option<Planned> {
+    let cancelled = || cancel.load(Ordering::Relaxed);
     let t = Instant::now();
     let need_up = requests.iter().any(|r| r.class.up == Up::PosY);
     let need_down = requests.iter().any(|r| r.class.up == Up::NegY);
@@ -176,6 +181,7 @@ pub fn plan_reusing(
     let plan_all = |which: &[usize], plans: &mut [Option<Result<ClassPlan, SeedError>>]| {
         let done: Vec<_> = which
             .par_iter()
+            .filter(|_| !cancelled())
             .map(|&i| {
                 let r = &requests[i];
                 (i, plan_class(voxels_of(&r.class), &r.class, r.seed))
@@ -185,8 +191,14 @@ pub fn plan_reusing(
             plans[i] = Some(p);
         }
     };
+    if cancelled() {
+        return None;
+    }
     let mut plans: Vec<Option<Result<ClassPlan, SeedError>>> = vec![None; requests.len()];
     plan_all(&firsts, &mut plans);
+    if cancelled() {
+        return None;
+    }
     // The others share their first's surface when their seed is on it, else grow their own.
     let own: Vec<usize> = (0..requests.len())
         .filter(|&i| plans[i].is_none())
@@ -205,6 +217,9 @@ pub fn plan_reusing(
         })
         .collect();
     plan_all(&own, &mut plans);
+    if cancelled() {
+        return None;
+    }
     for i in 0..requests.len() {
         if plans[i].is_none() {
             let mut p = plans[first_of(i)].clone().expect("first planned");
@@ -222,12 +237,12 @@ pub fn plan_reusing(
             plan: plan.expect("every request planned"),
         })
         .collect();
-    Planned {
+    Some(Planned {
         up,
         down,
         classes,
         voxelize_ms,
-    }
+    })
 }
 
 /// Surface + rectangles for one class over existing voxels.
@@ -329,15 +344,38 @@ pub fn replan(
     generation: u64,
     previous: Option<&PlanOutput>,
 ) -> PlanOutput {
-    let t0 = Instant::now();
-    let fail = |e: String, triangles: usize| PlanOutput {
+    replan_until(
+        layout,
+        meshes,
+        res,
         generation,
-        planned: None,
-        graphs: Vec::new(),
-        triangles,
-        timings: StageTimings::default(),
-        error: Some(e),
-        scene: None,
+        previous,
+        &AtomicBool::new(false),
+    )
+    .expect("never cancelled")
+}
+
+/// [`replan`] that gives up, returning `None`, once `cancel` is set (a newer edit made
+/// it outdated); checked between stages and before each class's surface.
+pub fn replan_until(
+    layout: &Layout,
+    meshes: &MeshCache,
+    res: Resolution,
+    generation: u64,
+    previous: Option<&PlanOutput>,
+    cancel: &AtomicBool,
+) -> Option<PlanOutput> {
+    let t0 = Instant::now();
+    let fail = |e: String, triangles: usize| {
+        Some(PlanOutput {
+            generation,
+            planned: None,
+            graphs: Vec::new(),
+            triangles,
+            timings: StageTimings::default(),
+            error: Some(e),
+            scene: None,
+        })
     };
     let scene = match layout.to_scene_from(meshes) {
         Ok(s) => s,
@@ -350,7 +388,7 @@ pub fn replan(
         Err(e) => return fail(e.to_string(), scene.triangles.len()),
     };
     let reuse = previous.and_then(|p| Some((p.scene.as_deref()?, p.planned.as_ref()?)));
-    let planned = plan_reusing(&scene, &params, &class_requests(layout), reuse);
+    let planned = plan_reusing(&scene, &params, &class_requests(layout), reuse, cancel)?;
     let t = Instant::now();
     let graphs = planned.search_graphs();
     let surfaces = planned
@@ -360,7 +398,7 @@ pub fn replan(
         .map(|p| p.surface_ms + p.rects_ms)
         .fold(0.0, f64::max)
         + ms(t);
-    PlanOutput {
+    Some(PlanOutput {
         generation,
         timings: StageTimings {
             scene: scene_ms,
@@ -373,5 +411,5 @@ pub fn replan(
         triangles: scene.triangles.len(),
         error: None,
         scene: Some(Arc::new(scene)),
-    }
+    })
 }

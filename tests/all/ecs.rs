@@ -315,3 +315,62 @@ fn a_single_edit_replans_at_once_and_the_finished_task_wakes_the_host() {
     );
     assert!(planning.result.as_ref().unwrap().generation < planning.generation);
 }
+
+#[test]
+fn the_end_of_a_drag_replans_at_once() {
+    let mut app = app_with_truck_away("ecs-release");
+    // A long debounce: a drag whose pointer never rests would never replan.
+    app.world_mut()
+        .resource_mut::<driveway::ecs::PlanConfig>()
+        .debounce = Duration::from_secs(3600);
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    let mut p = TRUCK_DOCKED;
+    p.x += 1.0;
+    move_truck(&mut app, p);
+    app.update();
+    move_truck(&mut app, TRUCK_DOCKED);
+    // The first move's task (if it started) is cancelled by the second and dropped.
+    let t = std::time::Instant::now();
+    while app.world().resource::<Planning>().running() && t.elapsed() < Duration::from_secs(120) {
+        app.update();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    app.update();
+    assert!(
+        !app.world().resource::<Planning>().running(),
+        "the drag's last move waits for the pointer to rest"
+    );
+    app.world_mut().write_message(driveway::ecs::DragEnded);
+    app.update();
+    assert!(
+        app.world().resource::<Planning>().running(),
+        "the release starts the replan on the frame it arrives"
+    );
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    assert!(
+        truck_bed_route(&mut app).found,
+        "the released layout is planned"
+    );
+}
+
+#[test]
+fn a_cancelled_replan_gives_up_and_an_uncancelled_one_matches_replan() {
+    use std::sync::atomic::AtomicBool;
+    let app = app_with_truck_away("ecs-cancel");
+    let doc = app.world().resource::<driveway::ecs::Document>();
+    let res = driveway::voxel::Resolution::Cell(0.1);
+    let cancelled = AtomicBool::new(true);
+    assert!(
+        driveway::pipeline::replan_until(&doc.layout, &doc.meshes, res, 1, None, &cancelled)
+            .is_none()
+    );
+    let go_on = AtomicBool::new(false);
+    let a = driveway::pipeline::replan_until(&doc.layout, &doc.meshes, res, 1, None, &go_on)
+        .expect("not cancelled");
+    let b = driveway::pipeline::replan(&doc.layout, &doc.meshes, res, 1, None);
+    let (a, b) = (a.planned.unwrap(), b.planned.unwrap());
+    for (a, b) in a.classes.iter().zip(&b.classes) {
+        let (a, b) = (a.plan.as_ref().unwrap(), b.plan.as_ref().unwrap());
+        assert_eq!(a.surface.reached, b.surface.reached);
+    }
+}
