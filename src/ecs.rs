@@ -425,7 +425,6 @@ fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMu
             .unwrap_or_else(|| PlanOutput {
                 generation,
                 planned: None,
-                graphs: Vec::new(),
                 triangles: 0,
                 timings: Default::default(),
                 error: Some("cancelled by a newer edit".into()),
@@ -441,7 +440,6 @@ fn start_replan(doc: Res<Document>, config: Res<PlanConfig>, mut planning: ResMu
             PlanOutput {
                 generation,
                 planned: None,
-                graphs: Vec::new(),
                 triangles: 0,
                 timings: Default::default(),
                 error: Some(format!("internal error in the planner: {why}")),

@@ -7,9 +7,9 @@ use crate::surface::{DrivingSurface, SeedError, driving_surface};
 use crate::vehicle::{Up, VehicleClass};
 use crate::voxel::{Resolution, VoxelParams, Voxels, revoxelize, voxelize};
 use glam::{DVec3, Vec2};
-use rayon::prelude::*;
-use std::sync::Arc;
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
 #[derive(Debug, Clone)]
@@ -40,6 +40,9 @@ pub struct Planned {
     /// Mirrored voxels for `up = -Y` classes.
     pub down: Option<Voxels>,
     pub classes: Vec<ClassResult>,
+    /// Search graph per class (same order as `classes`) where a surface exists; empty
+    /// when not asked for.
+    pub graphs: Vec<Option<Arc<NavGraph>>>,
     pub voxelize_ms: f64,
 }
 
@@ -53,18 +56,9 @@ impl Planned {
     }
 }
 
-impl Planned {
-    /// A path search graph per class (same order as `classes`), where a surface exists.
-    pub fn search_graphs(&self) -> Vec<Option<crate::path::NavGraph>> {
-        self.classes
-            .par_iter()
-            .map(|c| {
-                c.plan.as_ref().ok().map(|p| {
-                    crate::path::NavGraph::build(self.voxels_for(&c.request.class), &p.rects)
-                })
-            })
-            .collect()
-    }
+/// A poisoned lock still holds data no panic left half-written here.
+fn unlock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 pub fn ms(t: Instant) -> f64 {
@@ -74,7 +68,15 @@ pub fn ms(t: Instant) -> f64 {
 /// Voxelizes once per needed orientation, then grows every class's surface and its
 /// rectangles in parallel.
 pub fn plan(scene: &Scene, params: &VoxelParams, requests: &[ClassRequest]) -> Planned {
-    plan_reusing(scene, params, requests, None, &AtomicBool::new(false)).expect("never cancelled")
+    plan_reusing(
+        scene,
+        params,
+        requests,
+        None,
+        false,
+        &AtomicBool::new(false),
+    )
+    .expect("never cancelled")
 }
 
 /// Where two scenes differ, as a local (x, z) box over the old and new places of every
@@ -114,12 +116,14 @@ pub fn changed_region(old: &Scene, new: &Scene) -> Option<Option<(Vec2, Vec2)>> 
 /// [`plan`], re-rasterizing only where the scene changed since `previous` (its scene and
 /// plan): dragging one machine costs the columns under its old and new place.
 ///
-/// `None` once `cancel` is set: checked before each class's surface is grown.
+/// With `with_graphs`, each class's path search graph is built too. `None` once `cancel`
+/// is set: checked before each class's surface is grown.
 pub fn plan_reusing(
     scene: &Scene,
     params: &VoxelParams,
     requests: &[ClassRequest],
     previous: Option<(&Scene, &Planned)>,
+    with_graphs: bool,
     cancel: &AtomicBool,
 ) -> Option<Planned> {
     let cancelled = || cancel.load(Ordering::Relaxed);
@@ -178,23 +182,78 @@ pub fn plan_reusing(
             .find(|&f| key(&requests[f].class) == key(&requests[i].class))
             .expect("every class has a first request")
     };
-    let plan_all = |which: &[usize], plans: &mut [Option<Result<ClassPlan, SeedError>>]| {
-        let done: Vec<_> = which
-            .par_iter()
-            .filter(|_| !cancelled())
-            .map(|&i| {
-                let r = &requests[i];
-                (i, plan_class(voxels_of(&r.class), &r.class, r.seed))
+    // Each class's surface with its rectangles is one job, its search graph (when asked)
+    // another, queued once the surface is done. The longest surfaces go first (the
+    // previous plan's times say which those are) and the graphs fill in after them, so
+    // the cores finish together.
+    let cost = |i: usize| {
+        previous
+            .and_then(|(_, p)| {
+                p.classes
+                    .iter()
+                    .find(|c| c.request.class.name == requests[i].class.name)
             })
-            .collect();
-        for (i, p) in done {
-            plans[i] = Some(p);
+            .and_then(|c| c.plan.as_ref().ok())
+            .map_or(0.0, |p| p.surface_ms + p.rects_ms)
+    };
+    type Job = (Result<ClassPlan, SeedError>, Option<Arc<NavGraph>>);
+    enum Work {
+        Surface(usize),
+        Graph(usize),
+    }
+    let plan_all = |which: &[usize], plans: &mut [Option<Job>]| {
+        let mut order = which.to_vec();
+        order.sort_by(|&a, &b| cost(b).total_cmp(&cost(a)));
+        let queue = Mutex::new(
+            order
+                .into_iter()
+                .map(Work::Surface)
+                .collect::<VecDeque<_>>(),
+        );
+        let slots: Vec<Mutex<Option<Job>>> = (0..plans.len()).map(|_| Mutex::new(None)).collect();
+        let drive = || {
+            loop {
+                // Not in a `while let`: the guard would be held through the job.
+                let next = unlock(&queue).pop_front();
+                let Some(work) = next else { return };
+                if cancelled() {
+                    return;
+                }
+                match work {
+                    Work::Surface(i) => {
+                        let r = &requests[i];
+                        let plan = plan_class(voxels_of(&r.class), &r.class, r.seed);
+                        let graph = with_graphs && plan.is_ok();
+                        *unlock(&slots[i]) = Some((plan, None));
+                        if graph {
+                            unlock(&queue).push_back(Work::Graph(i));
+                        }
+                    }
+                    Work::Graph(i) => {
+                        let vox = voxels_of(&requests[i].class);
+                        // Only this job touches the slot now.
+                        if let Some((Ok(p), g)) = &mut *unlock(&slots[i]) {
+                            *g = Some(Arc::new(NavGraph::build(vox, &p.rects)));
+                        }
+                    }
+                }
+            }
+        };
+        rayon::scope(|s| {
+            for _ in 0..rayon::current_num_threads() {
+                s.spawn(|_| drive());
+            }
+        });
+        for (plan, slot) in plans.iter_mut().zip(slots) {
+            if let Some(job) = slot.into_inner().unwrap_or_else(|e| e.into_inner()) {
+                *plan = Some(job);
+            }
         }
     };
     if cancelled() {
         return None;
     }
-    let mut plans: Vec<Option<Result<ClassPlan, SeedError>>> = vec![None; requests.len()];
+    let mut plans: Vec<Option<Job>> = vec![None; requests.len()];
     plan_all(&firsts, &mut plans);
     if cancelled() {
         return None;
@@ -206,7 +265,7 @@ pub fn plan_reusing(
             let vox = voxels_of(&requests[i].class);
             let on_first = plans[first_of(i)]
                 .as_ref()
-                .and_then(|p| p.as_ref().ok())
+                .and_then(|(p, _)| p.as_ref().ok())
                 .is_some_and(|p| {
                     crate::surface::snap_point(vox, vox.to_local(requests[i].seed), |s| {
                         p.surface.reached[s]
@@ -222,25 +281,32 @@ pub fn plan_reusing(
     }
     for i in 0..requests.len() {
         if plans[i].is_none() {
-            let mut p = plans[first_of(i)].clone().expect("first planned");
+            let (mut p, graph) = plans[first_of(i)].clone().expect("first planned");
             if let Ok(p) = &mut p {
                 p.surface.class = requests[i].class.clone();
             }
-            plans[i] = Some(p);
+            plans[i] = Some((p, graph));
         }
     }
-    let classes = requests
+    let (classes, graphs) = requests
         .iter()
         .zip(plans)
-        .map(|(req, plan)| ClassResult {
-            request: req.clone(),
-            plan: plan.expect("every request planned"),
+        .map(|(req, job)| {
+            let (plan, graph) = job.expect("every request planned");
+            (
+                ClassResult {
+                    request: req.clone(),
+                    plan,
+                },
+                graph,
+            )
         })
-        .collect();
+        .unzip();
     Some(Planned {
         up,
         down,
         classes,
+        graphs: if with_graphs { graphs } else { Vec::new() },
         voxelize_ms,
     })
 }
@@ -274,8 +340,6 @@ pub struct StageTimings {
 pub struct PlanOutput {
     pub generation: u64,
     pub planned: Option<Planned>,
-    /// Search graph per class (same order as `planned.classes`), where a surface exists.
-    pub graphs: Vec<Option<NavGraph>>,
     pub triangles: usize,
     pub timings: StageTimings,
     pub error: Option<String>,
@@ -314,7 +378,7 @@ impl PlanOutput {
         Some((
             plan,
             planned.voxels_for(&c.request.class),
-            self.graphs[i].as_ref()?,
+            planned.graphs.get(i)?.as_deref()?,
         ))
     }
 }
@@ -370,7 +434,6 @@ pub fn replan_until(
         Some(PlanOutput {
             generation,
             planned: None,
-            graphs: Vec::new(),
             triangles,
             timings: StageTimings::default(),
             error: Some(e),
@@ -388,16 +451,16 @@ pub fn replan_until(
         Err(e) => return fail(e.to_string(), scene.triangles.len()),
     };
     let reuse = previous.and_then(|p| Some((p.scene.as_deref()?, p.planned.as_ref()?)));
-    let planned = plan_reusing(&scene, &params, &class_requests(layout), reuse, cancel)?;
     let t = Instant::now();
-    let graphs = planned.search_graphs();
-    let surfaces = planned
-        .classes
-        .iter()
-        .filter_map(|c| c.plan.as_ref().ok())
-        .map(|p| p.surface_ms + p.rects_ms)
-        .fold(0.0, f64::max)
-        + ms(t);
+    let planned = plan_reusing(
+        &scene,
+        &params,
+        &class_requests(layout),
+        reuse,
+        true,
+        cancel,
+    )?;
+    let surfaces = ms(t) - planned.voxelize_ms;
     Some(PlanOutput {
         generation,
         timings: StageTimings {
@@ -407,7 +470,6 @@ pub fn replan_until(
             total: ms(t0),
         },
         planned: Some(planned),
-        graphs,
         triangles: scene.triangles.len(),
         error: None,
         scene: Some(Arc::new(scene)),
