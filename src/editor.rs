@@ -737,7 +737,8 @@ fn sync_objects(
                 entity
                     .observe(start_drag)
                     .observe(drag_object)
-                    .observe(end_drag);
+                    .observe(end_drag)
+                    .observe(release_drag);
             }
             entity.observe(click_object);
         }
@@ -940,15 +941,11 @@ fn drag_object(
     });
 }
 
-fn end_drag(
-    ev: On<Pointer<DragEnd>>,
-    mut commands: Commands,
-    mut ended: MessageWriter<crate::ecs::DragEnded>,
-) {
+fn end_drag(ev: On<Pointer<DragEnd>>, mut commands: Commands) {
     commands.entity(ev.entity).remove::<Grab>();
-    ended.write(crate::ecs::DragEnded);
 }
 
+/// Letting go of anything draggable ends the drag's stream of edits: replan now.
 fn release_drag(_: On<Pointer<DragEnd>>, mut ended: MessageWriter<crate::ecs::DragEnded>) {
     ended.write(crate::ecs::DragEnded);
 }
