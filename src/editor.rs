@@ -568,22 +568,25 @@ fn setup(
         .spawn((Camera3d::default(), orbit.transform(), orbit))
         .id();
     // The panels get a camera of their own over the whole window, drawn over the 3D view,
-    // which draws only beside the side panel ([`fit_viewport`]).
-    commands.spawn((
-        bevy_egui::PrimaryEguiContext,
-        Camera2d,
-        bevy::camera::visibility::RenderLayers::none(),
-        Msaa::Off,
-        Camera {
-            order: 1,
-            output_mode: bevy::camera::CameraOutputMode::Write {
-                blend_state: Some(bevy::render::render_resource::BlendState::ALPHA_BLENDING),
-                clear_color: ClearColorConfig::None,
+    // which draws only beside the side panel ([`fit_viewport`]). Both cameras keep the same
+    // multisampling: cameras on one window that differ in it are a known crash in Bevy
+    // 0.19 (bevy#25501).
+    let panels = commands
+        .spawn((
+            bevy_egui::PrimaryEguiContext,
+            Camera2d,
+            bevy::camera::visibility::RenderLayers::none(),
+            Camera {
+                order: 1,
+                output_mode: bevy::camera::CameraOutputMode::Write {
+                    blend_state: Some(bevy::render::render_resource::BlendState::ALPHA_BLENDING),
+                    clear_color: ClearColorConfig::None,
+                },
+                clear_color: ClearColorConfig::Custom(Color::NONE),
+                ..default()
             },
-            clear_color: ClearColorConfig::Custom(Color::NONE),
-            ..default()
-        },
-    ));
+        ))
+        .id();
     // A software rasterizer (no GPU, as under Xvfb) spends its frames shading pixels, and
     // every frame it draws is time the replanning task does not get. 4x MSAA doubles a
     // frame, and the PBR material's per-pixel setup costs more than its lighting: with
@@ -591,6 +594,7 @@ fn setup(
     if adapter.is_some_and(|a| format!("{:?}", a.device_type) == "Cpu") {
         info!("software renderer: multisampling off, flat shading");
         commands.entity(camera).insert(Msaa::Off);
+        commands.entity(panels).insert(Msaa::Off);
         commands.insert_resource(FlatShading);
     }
 }
