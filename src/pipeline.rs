@@ -131,20 +131,26 @@ pub fn plan_reusing(
     let need_up = requests.iter().any(|r| r.class.up == Up::PosY);
     let need_down = requests.iter().any(|r| r.class.up == Up::NegY);
     let region = previous.and_then(|(old, _)| changed_region(old, scene));
-    let voxels = |mirror: bool| {
-        let old = previous.and_then(|(_, p)| {
+    let old_voxels = |mirror: bool| {
+        previous.and_then(|(_, p)| {
             if mirror {
                 p.down.as_ref()
             } else {
                 p.up.as_ref()
             }
-        });
-        match (old, region) {
-            (Some(old), Some(None))
-                if old.cell == params.cell && old.cell_height == params.cell_height =>
-            {
-                old.clone()
-            }
+        })
+    };
+    // The previous voxels of one orientation, when they still hold: nothing moved.
+    let unchanged = |mirror: bool| {
+        old_voxels(mirror).filter(|old| {
+            region == Some(None) && old.cell == params.cell && old.cell_height == params.cell_height
+        })
+    };
+    let voxels = |mirror: bool| {
+        if let Some(old) = unchanged(mirror) {
+            return old.clone();
+        }
+        match (old_voxels(mirror), region) {
             (Some(old), Some(Some(r))) => revoxelize(old, scene, params, mirror, r)
                 .unwrap_or_else(|| voxelize(scene, params, mirror)),
             _ => voxelize(scene, params, mirror),
@@ -253,8 +259,41 @@ pub fn plan_reusing(
     if cancelled() {
         return None;
     }
+    // A class the edit cannot have touched (the same voxels, limits and seed: another
+    // vehicle's parameters changed, say) keeps its plan and graph.
+    let kept = |i: usize| -> Option<Job> {
+        let r = &requests[i];
+        unchanged(r.class.up == Up::NegY)?;
+        let (_, p) = previous?;
+        // The first class of its limits grew its surface from its own seed (the others may
+        // have shared it): only that one's plan is known to be this request's.
+        let j = p
+            .classes
+            .iter()
+            .position(|c| key(&c.request.class) == key(&r.class))
+            .filter(|&j| p.classes[j].request.seed == r.seed)?;
+        let graph = p.graphs.get(j).cloned().flatten();
+        let mut plan = p.classes[j].plan.clone();
+        if with_graphs && plan.is_ok() && graph.is_none() {
+            return None;
+        }
+        if let Ok(plan) = &mut plan {
+            plan.surface.class = r.class.clone();
+        }
+        Some((plan, graph.filter(|_| with_graphs)))
+    };
     let mut plans: Vec<Option<Job>> = vec![None; requests.len()];
-    plan_all(&firsts, &mut plans);
+    let keep_or_plan = |which: &[usize], plans: &mut [Option<Job>]| {
+        let mut fresh = Vec::new();
+        for &i in which {
+            plans[i] = kept(i);
+            if plans[i].is_none() {
+                fresh.push(i);
+            }
+        }
+        plan_all(&fresh, plans);
+    };
+    keep_or_plan(&firsts, &mut plans);
     if cancelled() {
         return None;
     }
@@ -275,7 +314,7 @@ pub fn plan_reusing(
             !on_first
         })
         .collect();
-    plan_all(&own, &mut plans);
+    keep_or_plan(&own, &mut plans);
     if cancelled() {
         return None;
     }

@@ -374,3 +374,73 @@ fn a_cancelled_replan_gives_up_and_an_uncancelled_one_matches_replan() {
         assert_eq!(a.surface.reached, b.surface.reached);
     }
 }
+
+#[test]
+fn changing_one_vehicle_replans_only_its_surface() {
+    let mut app = app_with_truck_away("ecs-keep");
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    let graph_of = |app: &App, name: &str| {
+        let result = app.world().resource::<Planning>().result.clone().unwrap();
+        let planned = result.planned.as_ref().unwrap();
+        let i = planned
+            .classes
+            .iter()
+            .position(|c| c.request.class.name == name)
+            .unwrap();
+        planned.graphs[i].clone().expect("a graph")
+    };
+    let (forklift, worker) = (graph_of(&app, "forklift_1"), graph_of(&app, "worker_1"));
+    // The worker grows 10 cm: nothing else moved, so the forklifts keep their plan.
+    let mut v = app
+        .world()
+        .resource::<driveway::ecs::Document>()
+        .layout
+        .vehicles
+        .iter()
+        .find(|v| v.name == "worker_1")
+        .unwrap()
+        .clone();
+    v.height = Some(
+        driveway::ecs::vehicle_class(app.world().resource(), "worker_1")
+            .unwrap()
+            .height
+            + 0.1,
+    );
+    app.world_mut().write_message(Edit::SetVehicle(v));
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    assert!(std::sync::Arc::ptr_eq(
+        &forklift,
+        &graph_of(&app, "forklift_1")
+    ));
+    assert!(!std::sync::Arc::ptr_eq(
+        &worker,
+        &graph_of(&app, "worker_1")
+    ));
+    // What was kept and what was grown again equal planning from scratch.
+    let doc = app.world().resource::<driveway::ecs::Document>();
+    let res = app
+        .world()
+        .resource::<driveway::ecs::PlanConfig>()
+        .resolution;
+    let fresh = driveway::pipeline::replan(&doc.layout, &doc.meshes, res, 0, None);
+    let fresh = fresh.planned.unwrap();
+    let result = app.world().resource::<Planning>().result.clone().unwrap();
+    for (a, b) in result
+        .planned
+        .as_ref()
+        .unwrap()
+        .classes
+        .iter()
+        .zip(&fresh.classes)
+    {
+        assert_eq!(a.request.class, b.request.class);
+        let (a, b) = (a.plan.as_ref().unwrap(), b.plan.as_ref().unwrap());
+        assert_eq!(
+            a.surface.reached, b.surface.reached,
+            "{}",
+            b.surface.class.name
+        );
+        assert_eq!(a.surface.class, b.surface.class);
+        assert_eq!(a.rects.rects.len(), b.rects.rects.len());
+    }
+}
