@@ -53,6 +53,29 @@ fn move_truck(app: &mut App, p: glam::DVec3) {
     });
 }
 
+/// The app's latest plan equals planning its layout from scratch: the same voxels, and per
+/// class the same vehicle, surface and number of rectangles.
+fn assert_plan_matches_fresh(app: &App) {
+    let doc = app.world().resource::<driveway::ecs::Document>();
+    let res = app
+        .world()
+        .resource::<driveway::ecs::PlanConfig>()
+        .resolution;
+    let fresh = driveway::pipeline::replan(&doc.layout, &doc.meshes, res, 0, None);
+    let fresh = fresh.planned.unwrap();
+    let result = app.world().resource::<Planning>().result.clone().unwrap();
+    let live = result.planned.as_ref().unwrap();
+    assert!(live.up.as_ref().unwrap().spans == fresh.up.as_ref().unwrap().spans);
+    for (a, b) in live.classes.iter().zip(&fresh.classes) {
+        assert_eq!(a.request.class, b.request.class);
+        let (a, b) = (a.plan.as_ref().unwrap(), b.plan.as_ref().unwrap());
+        let name = &b.surface.class.name;
+        assert_eq!(a.surface.reached, b.surface.reached, "{name}");
+        assert_eq!(a.surface.class, b.surface.class);
+        assert_eq!(a.rects.rects.len(), b.rects.rects.len(), "{name}");
+    }
+}
+
 #[test]
 fn moving_the_truck_to_the_dock_puts_its_load_bed_on_the_forklift_surface() {
     let mut app = app_with_truck_away("ecs-dock");
@@ -68,23 +91,7 @@ fn moving_the_truck_to_the_dock_puts_its_load_bed_on_the_forklift_surface() {
     assert!((r.points.last().unwrap().y - 1.2).abs() < 0.01);
     assert!(app.world().resource::<Planning>().last_latency_ms.is_some());
     // That replan redid only the truck's columns; it matches planning from scratch.
-    {
-        let doc = app.world().resource::<driveway::ecs::Document>();
-        let res = app
-            .world()
-            .resource::<driveway::ecs::PlanConfig>()
-            .resolution;
-        let fresh = driveway::pipeline::replan(&doc.layout, &doc.meshes, res, 0, None);
-        let fresh = fresh.planned.unwrap();
-        let result = app.world().resource::<Planning>().result.clone().unwrap();
-        let live = result.planned.as_ref().unwrap();
-        assert!(live.up.as_ref().unwrap().spans == fresh.up.as_ref().unwrap().spans);
-        for (a, b) in live.classes.iter().zip(&fresh.classes) {
-            let (a, b) = (a.plan.as_ref().unwrap(), b.plan.as_ref().unwrap());
-            assert_eq!(a.surface.reached, b.surface.reached);
-            assert_eq!(a.rects.rects.len(), b.rects.rects.len());
-        }
-    }
+    assert_plan_matches_fresh(&app);
     // Undo: the truck goes back, and so does the surface.
     app.world_mut().write_message(Edit::Undo);
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));
@@ -417,30 +424,5 @@ fn changing_one_vehicle_replans_only_its_surface() {
         &graph_of(&app, "worker_1")
     ));
     // What was kept and what was grown again equal planning from scratch.
-    let doc = app.world().resource::<driveway::ecs::Document>();
-    let res = app
-        .world()
-        .resource::<driveway::ecs::PlanConfig>()
-        .resolution;
-    let fresh = driveway::pipeline::replan(&doc.layout, &doc.meshes, res, 0, None);
-    let fresh = fresh.planned.unwrap();
-    let result = app.world().resource::<Planning>().result.clone().unwrap();
-    for (a, b) in result
-        .planned
-        .as_ref()
-        .unwrap()
-        .classes
-        .iter()
-        .zip(&fresh.classes)
-    {
-        assert_eq!(a.request.class, b.request.class);
-        let (a, b) = (a.plan.as_ref().unwrap(), b.plan.as_ref().unwrap());
-        assert_eq!(
-            a.surface.reached, b.surface.reached,
-            "{}",
-            b.surface.class.name
-        );
-        assert_eq!(a.surface.class, b.surface.class);
-        assert_eq!(a.rects.rects.len(), b.rects.rects.len());
-    }
+    assert_plan_matches_fresh(&app);
 }
