@@ -1,70 +1,8 @@
-use driveway::geom::SceneBuilder;
-use driveway::pipeline::{ClassPlan, plan_class};
-use driveway::scene::Scene;
-use driveway::surface::SeedError;
-use driveway::vehicle::VehicleClass;
-use driveway::voxel::{Resolution, VoxelParams, Voxels, voxelize};
-use glam::DVec3;
 use std::path::{Path, PathBuf};
-
-pub fn d(x: f64, y: f64, z: f64) -> DVec3 {
-    DVec3::new(x, y, z)
-}
-
-pub fn voxels(scene: &Scene, cell: f32, mirror: bool) -> Voxels {
-    let (_, hi) = scene.local_bounds();
-    let p = VoxelParams::resolve(Resolution::Cell(cell), None, hi).unwrap();
-    voxelize(scene, &p, mirror)
-}
-
-/// Surface + rectangles for a class grown from a world seed, at 0.1 m cells.
-pub fn surface(
-    b: &SceneBuilder,
-    c: &VehicleClass,
-    seed: DVec3,
-) -> (Voxels, Result<ClassPlan, SeedError>) {
-    surface_at(b, c, seed, 0.1)
-}
-
-pub fn surface_at(
-    b: &SceneBuilder,
-    c: &VehicleClass,
-    seed: DVec3,
-    cell: f32,
-) -> (Voxels, Result<ClassPlan, SeedError>) {
-    let scene = b.build();
-    let vox = voxels(&scene, cell, c.up == driveway::vehicle::Up::NegY);
-    let p = plan_class(&vox, c, seed);
-    (vox, p)
-}
-
-/// World points of every reached cell centre.
-pub fn reached_points(vox: &Voxels, p: &ClassPlan) -> Vec<DVec3> {
-    (0..vox.spans.len())
-        .filter(|&s| p.surface.reached[s])
-        .map(|s| vox.to_world(vox.span_point(s)))
-        .collect()
-}
-
-/// Whether some reached cell lies within `r` (horizontally) of (x, z) at about height y.
-pub fn reaches(vox: &Voxels, p: &ClassPlan, at: DVec3, r: f64) -> bool {
-    reached_points(vox, p).iter().any(|q| {
-        ((q.x - at.x).powi(2) + (q.z - at.z).powi(2)).sqrt() <= r && (q.y - at.y).abs() < 0.3
-    })
-}
-
-pub fn floor(b: &mut SceneBuilder, x: f64, z: f64) {
-    b.cuboid(
-        "floor",
-        driveway::scene::Role::Floor,
-        d(0.0, -0.2, 0.0),
-        d(x, 0.0, z),
-    );
-}
 
 /// A unique scratch folder for one test.
 pub fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("driveway-test-{}-{name}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("driveway-app-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -82,6 +20,7 @@ pub struct Output {
     pub stderr: String,
 }
 
+/// Runs the `driveway` binary as a user would.
 pub fn cli(args: &[&str]) -> Output {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_driveway"))
         .args(args)
@@ -91,17 +30,5 @@ pub fn cli(args: &[&str]) -> Output {
         code: out.status.code().unwrap_or(-1),
         stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
         stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
-
-pub fn shared_mesh(name: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/meshes")
-        .join(name);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipping: {} not found", p.display());
-        None
     }
 }

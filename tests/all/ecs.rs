@@ -2,11 +2,13 @@
 
 use bevy::prelude::*;
 use driveway::ecs::{
-    Edit, LiveSimulation, Planning, PlanningPlugin, RouteRequest, Routes, SimControl,
+    DocumentEdit, Edit, LiveSimulation, Planning, PlanningPlugin, RouteRequest, Routes, SimControl,
     update_until_planned,
 };
-use driveway::factory::{FactoryParams, TRUCK_AWAY_OFFSET, TRUCK_DOCKED, landmarks, write_assets};
-use driveway::scene::Layout;
+use driveway_core::factory::{
+    FactoryParams, TRUCK_AWAY_OFFSET, TRUCK_DOCKED, named_points, write_assets,
+};
+use driveway_core::scene::Layout;
 use std::time::Duration;
 
 /// The demo factory written to a scratch folder, replanning without debounce.
@@ -34,8 +36,8 @@ fn app_with_truck_away(name: &str) -> App {
     factory_app(name, false)
 }
 
-fn truck_bed_route(app: &mut App) -> driveway::path::PathResult {
-    let lm = landmarks(&FactoryParams::default());
+fn truck_bed_route(app: &mut App) -> driveway_core::path::PathResult {
+    let lm = named_points(&FactoryParams::default());
     app.world_mut().resource_mut::<Routes>().requests = vec![RouteRequest {
         vehicle: "forklift_1".into(),
         from: lm.floor3_forklift_start,
@@ -46,11 +48,11 @@ fn truck_bed_route(app: &mut App) -> driveway::path::PathResult {
 }
 
 fn move_truck(app: &mut App, p: glam::DVec3) {
-    app.world_mut().write_message(Edit::Move {
+    app.world_mut().write_message(DocumentEdit(Edit::Move {
         object: "truck".into(),
         position: p.to_array(),
         rotation_y_deg: 0.0,
-    });
+    }));
 }
 
 /// The app's latest plan equals planning its layout from scratch: the same voxels, and per
@@ -61,7 +63,7 @@ fn assert_plan_matches_fresh(app: &App) {
         .world()
         .resource::<driveway::ecs::PlanConfig>()
         .resolution;
-    let fresh = driveway::pipeline::replan(&doc.layout, &doc.meshes, res, 0, None);
+    let fresh = driveway_core::pipeline::replan(&doc.layout, &doc.meshes, res, 0, None);
     let fresh = fresh.planned.unwrap();
     let result = app.world().resource::<Planning>().result.clone().unwrap();
     let live = result.planned.as_ref().unwrap();
@@ -93,10 +95,10 @@ fn moving_the_truck_to_the_dock_puts_its_load_bed_on_the_forklift_surface() {
     // That replan redid only the truck's columns; it matches planning from scratch.
     assert_plan_matches_fresh(&app);
     // Undo: the truck goes back, and so does the surface.
-    app.world_mut().write_message(Edit::Undo);
+    app.world_mut().write_message(DocumentEdit(Edit::Undo));
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));
     assert!(!truck_bed_route(&mut app).found);
-    app.world_mut().write_message(Edit::Redo);
+    app.world_mut().write_message(DocumentEdit(Edit::Redo));
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));
     assert!(truck_bed_route(&mut app).found);
 }
@@ -129,7 +131,7 @@ fn app_simulating(name: &str) -> App {
     app
 }
 
-fn live_report(app: &App) -> driveway::sim::Report {
+fn live_report(app: &App) -> driveway_core::sim::Report {
     let live = app.world().resource::<LiveSimulation>();
     live.sim.as_ref().expect("started").report()
 }
@@ -365,16 +367,16 @@ fn a_cancelled_replan_gives_up_and_an_uncancelled_one_matches_replan() {
     use std::sync::atomic::AtomicBool;
     let app = app_with_truck_away("ecs-cancel");
     let doc = app.world().resource::<driveway::ecs::Document>();
-    let res = driveway::voxel::Resolution::Cell(0.1);
+    let res = driveway_core::voxel::Resolution::Cell(0.1);
     let cancelled = AtomicBool::new(true);
     assert!(
-        driveway::pipeline::replan_until(&doc.layout, &doc.meshes, res, 1, None, &cancelled)
+        driveway_core::pipeline::replan_until(&doc.layout, &doc.meshes, res, 1, None, &cancelled)
             .is_none()
     );
     let go_on = AtomicBool::new(false);
-    let a = driveway::pipeline::replan_until(&doc.layout, &doc.meshes, res, 1, None, &go_on)
+    let a = driveway_core::pipeline::replan_until(&doc.layout, &doc.meshes, res, 1, None, &go_on)
         .expect("not cancelled");
-    let b = driveway::pipeline::replan(&doc.layout, &doc.meshes, res, 1, None);
+    let b = driveway_core::pipeline::replan(&doc.layout, &doc.meshes, res, 1, None);
     let (a, b) = (a.planned.unwrap(), b.planned.unwrap());
     for (a, b) in a.classes.iter().zip(&b.classes) {
         let (a, b) = (a.plan.as_ref().unwrap(), b.plan.as_ref().unwrap());
@@ -408,12 +410,15 @@ fn changing_one_vehicle_replans_only_its_surface() {
         .unwrap()
         .clone();
     v.height = Some(
-        driveway::ecs::vehicle_class(app.world().resource(), "worker_1")
+        app.world()
+            .resource::<driveway::ecs::Document>()
+            .vehicle_class("worker_1")
             .unwrap()
             .height
             + 0.1,
     );
-    app.world_mut().write_message(Edit::SetVehicle(v));
+    app.world_mut()
+        .write_message(DocumentEdit(Edit::SetVehicle(v)));
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));
     assert!(std::sync::Arc::ptr_eq(
         &forklift,

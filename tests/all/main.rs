@@ -1,13 +1,6 @@
-//! All integration tests in one binary so Bevy and friends link once.
+//! The application's integration tests (ECS layer, CLI) in one binary so Bevy links once; the
+//! planning core's tests live in `crates/driveway-core/tests`.
 
-mod check;
+mod cli;
 mod common;
 mod ecs;
-mod factory;
-mod input;
-mod meshes;
-mod paths;
-mod properties;
-mod rects;
-mod rules;
-mod sim;

@@ -1,0 +1,209 @@
+//! Building the search graph: rectangles and portal strips as convex pieces, gate nodes,
+//! connected parts, and the ALT landmark tables.
+
+use super::*;
+
+impl NavGraph {
+    pub fn build(vox: &Voxels, rects: &FramedRects) -> NavGraph {
+        let cell = vox.cell;
+        let nr = rects.rects.len();
+        let mut strips = Vec::new();
+        for p in &rects.portals {
+            if p.from > p.to {
+                continue;
+            }
+            let ra = &rects.rects[p.from as usize];
+            let s = p.side as usize;
+            let (lo, hi) = (p.lo as f32 + 0.5, p.hi as f32 - 0.5);
+            // Border-cell centre lines on either side of the shared edge.
+            let (ea, eb) = match s {
+                0 => (ra.x0 as f32 + 0.5, ra.x0 as f32 - 0.5),
+                2 => (ra.x1 as f32 - 0.5, ra.x1 as f32 + 0.5),
+                1 => (ra.z1 as f32 - 0.5, ra.z1 as f32 + 0.5),
+                _ => (ra.z0 as f32 + 0.5, ra.z0 as f32 - 0.5),
+            };
+            let gate = |e: f32, rect: u32| {
+                if s == 0 || s == 2 {
+                    Gate {
+                        a: at(cell, e, lo),
+                        b: at(cell, e, hi),
+                        rect,
+                    }
+                } else {
+                    Gate {
+                        a: at(cell, lo, e),
+                        b: at(cell, hi, e),
+                        rect,
+                    }
+                }
+            };
+            strips.push(Strip {
+                a: p.from,
+                b: p.to,
+                dir: Vec2::new(DX[s] as f32, DZ[s] as f32),
+                gate_a: gate(ea, p.from),
+                gate_b: gate(eb, p.to),
+            });
+        }
+        // One node row per portal, on the edge the two rectangles share: the wave runs over
+        // rectangles only (a step across a portal is free), the funnel then threads the
+        // exact gates of each strip.
+        let mut nodes = Vec::new();
+        let mut node_pieces = Vec::new();
+        let mut node_strip = Vec::new();
+        let mut piece_nodes = vec![Vec::new(); nr];
+        let height = |r: u32, p: Vec2| rects.rects[r as usize].height_at(p.x / cell, p.y / cell);
+        for (i, st) in strips.iter().enumerate() {
+            let (ga, gb) = (st.gate_a, st.gate_b);
+            // End points, plus points along long gates so the wave's straight-line
+            // costs stay close to the true ones and it picks the right corridor.
+            let len = ga.a.distance(ga.b);
+            let parts = if len < 1e-6 {
+                0
+            } else {
+                (len / GATE_SPACING).ceil().max(1.0) as usize
+            };
+            for k in 0..=parts {
+                let t = if parts == 0 {
+                    0.0
+                } else {
+                    k as f32 / parts as f32
+                };
+                let (ea, eb) = (ga.a.lerp(ga.b, t), gb.a.lerp(gb.b, t));
+                let e = (ea + eb) * 0.5;
+                let y = (height(ga.rect, ea) + height(gb.rect, eb)) * 0.5;
+                let id = nodes.len() as u32;
+                let pos = Vec3::new(e.x, y, e.y);
+                nodes.push(pos);
+                node_pieces.push([st.a, st.b]);
+                node_strip.push((nr + i) as u32);
+                piece_nodes[st.a as usize].push((id, pos));
+                piece_nodes[st.b as usize].push((id, pos));
+            }
+        }
+        let mut g = NavGraph {
+            cell,
+            rects: rects.rects.clone(),
+            strips,
+            nodes,
+            node_pieces,
+            node_strip,
+            piece_nodes,
+            span_rect: rects.span_rect.clone(),
+            rect_part: Vec::new(),
+            landmarks: Landmarks::default(),
+        };
+        g.rect_part = g.parts();
+        g.landmarks = g.choose_landmarks(LANDMARKS);
+        g
+    }
+
+    /// The connected part of each rectangle, numbered from its lowest rectangle.
+    pub(super) fn parts(&self) -> Vec<u32> {
+        let nr = self.rects.len();
+        let mut part = vec![NONE; nr];
+        let mut next = vec![Vec::new(); nr];
+        for st in &self.strips {
+            next[st.a as usize].push(st.b);
+            next[st.b as usize].push(st.a);
+        }
+        for r in 0..nr {
+            if part[r] != NONE {
+                continue;
+            }
+            part[r] = r as u32;
+            let mut stack = vec![r as u32];
+            while let Some(u) = stack.pop() {
+                for &v in &next[u as usize] {
+                    if part[v as usize] == NONE {
+                        part[v as usize] = r as u32;
+                        stack.push(v);
+                    }
+                }
+            }
+        }
+        part
+    }
+
+    /// Dijkstra over the whole graph from one node.
+    pub(super) fn distances_from(&self, src: u32) -> Vec<f32> {
+        let n = self.nodes.len();
+        let mut d = vec![f32::INFINITY; n];
+        let mut via = vec![NONE; n];
+        let mut done = vec![false; n];
+        let mut heap = BinaryHeap::new();
+        d[src as usize] = 0.0;
+        heap.push(Reverse((TotalOrd(0.0), src)));
+        while let Some(Reverse((TotalOrd(du), u))) = heap.pop() {
+            let ui = u as usize;
+            if done[ui] {
+                continue;
+            }
+            done[ui] = true;
+            let pu = self.nodes[ui];
+            for piece in self.node_pieces[ui] {
+                if piece == via[ui] {
+                    continue;
+                }
+                for &(m, pm) in &self.piece_nodes[piece as usize] {
+                    let mi = m as usize;
+                    if done[mi] {
+                        continue;
+                    }
+                    let c = du + pu.distance(pm);
+                    if c < d[mi] {
+                        d[mi] = c;
+                        via[mi] = piece;
+                        heap.push(Reverse((TotalOrd(c), m)));
+                    }
+                }
+            }
+        }
+        d
+    }
+
+    /// Farthest-point landmarks: each next one is the node farthest (by graph distance)
+    /// from those chosen so far, so they sit at the ends of floors and dead ends.
+    pub(super) fn choose_landmarks(&self, k: usize) -> Landmarks {
+        let n = self.nodes.len();
+        if n == 0 {
+            return Landmarks::default();
+        }
+        let farthest = |d: &[f32]| {
+            (0..n)
+                .filter(|&i| d[i].is_finite())
+                .max_by(|&a, &b| d[a].total_cmp(&d[b]))
+                .unwrap_or(0) as u32
+        };
+        let mut first = farthest(&self.distances_from(0));
+        let mut tables: Vec<Vec<f32>> = Vec::new();
+        let mut nearest = vec![f32::INFINITY; n];
+        for _ in 0..k.min(n) {
+            let d = self.distances_from(first);
+            for (m, &x) in nearest.iter_mut().zip(&d) {
+                // Unreached nodes (other components) count as farthest.
+                *m = m.min(if x.is_finite() { x } else { f32::MAX });
+            }
+            tables.push(d);
+            let next = (0..n)
+                .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]))
+                .unwrap() as u32;
+            if nearest[next as usize] <= 0.0 {
+                break;
+            }
+            first = next;
+        }
+        let k = tables.len();
+        let mut dist = vec![0.0; n * k];
+        for (l, t) in tables.iter().enumerate() {
+            for v in 0..n {
+                dist[v * k + l] = t[v];
+            }
+        }
+        Landmarks { k, dist }
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+}

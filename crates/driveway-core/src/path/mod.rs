@@ -1,0 +1,217 @@
+//! Path queries over framed rectangles (paper 4.3): near-Euclidean-shortest 3D polylines.
+//!
+//! The free space for the vehicle's centre is cut into convex pieces: each rectangle's box
+//! of cell centres, and between two neighbouring rectangles the strip joining their border
+//! cell centres along a portal. A straight segment inside one piece stays on the surface.
+//! Like Chen et al.'s framed quadtrees, a wave (A*) runs over points on the rectangles'
+//! frames (rows of points along each portal) with straight-line costs across each rectangle,
+//! guided by landmark distances (ALT); the corridor of pieces it finds is then straightened
+//! exactly by a funnel (string pulling) through the gates between pieces.
+//!
+//! The pieces only hold cell centres, so each bend still sits up to a cell farther from the
+//! obstacle it wraps than the clearance needs. Last, each run of bends near a border is
+//! replaced by the taut string round circles of the clearance radius about the nearest
+//! border points, checked in continuous space against the surface's border edges.
+
+use crate::order::TotalOrd;
+use crate::rects::{FramedRect, FramedRects};
+use crate::surface::{DX, DZ, DrivingSurface, NONE, TILE, snap_point};
+use crate::voxel::Voxels;
+use glam::{DVec3, Vec2, Vec3};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+mod clearance;
+mod funnel;
+mod graph;
+mod search;
+mod taut;
+
+use clearance::*;
+
+/// Longest stretch of a gate without a search node (m).
+const GATE_SPACING: f32 = 0.6;
+/// How many bends ahead string pulling tries to see.
+const PULL_AHEAD: usize = 32;
+
+/// A gate: the segment shared by two consecutive pieces, in local metres (x, z).
+#[derive(Debug, Clone, Copy)]
+struct Gate {
+    a: Vec2,
+    b: Vec2,
+    /// Rectangle whose plane gives the gate's heights.
+    rect: u32,
+}
+
+/// The strip between rectangles `a` and `b` across one portal.
+#[derive(Debug, Clone, Copy)]
+struct Strip {
+    a: u32,
+    b: u32,
+    /// Crossing direction from `a` to `b`.
+    dir: Vec2,
+    gate_a: Gate,
+    gate_b: Gate,
+}
+
+/// The search graph of one driving surface: gate end points joined inside each piece.
+#[derive(Debug, Clone)]
+pub struct NavGraph {
+    cell: f32,
+    rects: Vec<FramedRect>,
+    strips: Vec<Strip>,
+    /// Node positions (local metres, y on the surface).
+    nodes: Vec<Vec3>,
+    /// The two rectangles each node joins.
+    node_pieces: Vec<[u32; 2]>,
+    /// The strip (piece number) each node crosses.
+    node_strip: Vec<u32>,
+    /// Nodes of each piece with their positions, so a wave step reads one array.
+    piece_nodes: Vec<Vec<(u32, Vec3)>>,
+    span_rect: Vec<u32>,
+    /// Connected part of the graph each rectangle is in: a query between two parts fails
+    /// at once instead of exploring everything the start reaches.
+    rect_part: Vec<u32>,
+    landmarks: Landmarks,
+}
+
+/// Graph distances from a few far-apart nodes (ALT): by the triangle inequality
+/// |d(L, goal) - d(L, v)| never overestimates d(v, goal), and across floors it is far
+/// tighter than the straight line, which ignores where the ramps are.
+#[derive(Debug, Clone, Default)]
+struct Landmarks {
+    k: usize,
+    /// `dist[v * k + l]`: from landmark `l` to node `v`, infinite when unreachable.
+    dist: Vec<f32>,
+}
+
+/// How many landmarks the heuristic uses.
+const LANDMARKS: usize = 8;
+
+/// Outcome of a path query.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathResult {
+    pub found: bool,
+    /// World points from the snapped start to the snapped goal.
+    pub points: Vec<DVec3>,
+    pub length_m: f64,
+    pub reason: Option<PathError>,
+}
+
+/// Why a path query has no path.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PathError {
+    #[error("the {end} {:.2},{:.2},{:.2} is not on the '{class}' driving surface", .point.x, .point.y, .point.z)]
+    OffSurface {
+        /// "start" or "goal".
+        end: &'static str,
+        point: DVec3,
+        class: String,
+    },
+    #[error("the goal is not reachable from the start for '{class}'")]
+    Unreachable { class: String },
+    /// No surface grows from the start (the CLI grows one per start).
+    #[error("the start {:.2},{:.2},{:.2} is not on a '{class}' surface: {cause}", .point.x, .point.y, .point.z)]
+    StartNotPlaced {
+        point: DVec3,
+        class: String,
+        cause: crate::surface::SeedError,
+    },
+    #[error("no driving surface for '{vehicle}'")]
+    NoSurface { vehicle: String },
+}
+
+impl PathResult {
+    pub fn not_found(reason: PathError) -> PathResult {
+        PathResult {
+            found: false,
+            points: Vec::new(),
+            length_m: 0.0,
+            reason: Some(reason),
+        }
+    }
+}
+
+fn cross(a: Vec2, b: Vec2) -> f32 {
+    a.x * b.y - a.y * b.x
+}
+
+/// Local (x, z) of a cell-centre coordinate pair in cell units.
+fn at(cell: f32, cx: f32, cz: f32) -> Vec2 {
+    Vec2::new(cx * cell, cz * cell)
+}
+
+/// Cell-centre grid coordinates of a local point: centres sit on integers.
+pub(super) fn centre_coords(cell: f32, p: Vec2) -> Vec2 {
+    p / cell - Vec2::splat(0.5)
+}
+
+/// Where segment p-q meets gate a-b (inclusive, with a little slack), if it does.
+pub(super) fn segment_cross(p: Vec2, q: Vec2, a: Vec2, b: Vec2) -> Option<Vec2> {
+    let eps = 1e-4;
+    let d = q - p;
+    let e = b - a;
+    let den = cross(d, e);
+    if den.abs() < 1e-12 {
+        // Parallel (or a point gate): accept when the gate touches the segment.
+        for c in [a, b] {
+            let t = if d.length_squared() > 0.0 {
+                ((c - p).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            if (p + d * t).distance(c) < eps * 10.0 {
+                return Some(p + d * t);
+            }
+        }
+        return None;
+    }
+    let t = cross(a - p, e) / den;
+    let u = cross(a - p, d) / den;
+    if t >= -eps && t <= 1.0 + eps && u >= -eps && u <= 1.0 + eps {
+        Some(p + d * t.clamp(0.0, 1.0))
+    } else {
+        None
+    }
+}
+
+/// Drops points that lie on the straight 3D line between their neighbours.
+pub(super) fn simplify(pts: Vec<Vec3>) -> Vec<Vec3> {
+    let mut out: Vec<Vec3> = Vec::with_capacity(pts.len());
+    for p in pts {
+        if let Some(&last) = out.last()
+            && last.distance(p) < 1e-5
+        {
+            continue;
+        }
+        if out.len() >= 2 {
+            let a = out[out.len() - 2];
+            let b = out[out.len() - 1];
+            let ab = b - a;
+            let ap = p - a;
+            if ab.cross(ap).length() <= 1e-5 * ap.length().max(1e-6) && ab.dot(ap) > 0.0 {
+                out.pop();
+            }
+        }
+        out.push(p);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn segments_cross_at_the_gate_and_not_beside_it() {
+        let (a, b) = (Vec2::new(1.0, -1.0), Vec2::new(1.0, 1.0));
+        let p = segment_cross(Vec2::ZERO, Vec2::new(2.0, 1.0), a, b).unwrap();
+        assert!(p.distance(Vec2::new(1.0, 0.5)) < 1e-6, "{p:?}");
+        // Ends short of the gate, or passes beyond its end: no crossing.
+        assert!(segment_cross(Vec2::ZERO, Vec2::new(0.9, 0.0), a, b).is_none());
+        assert!(segment_cross(Vec2::ZERO, Vec2::new(2.0, 3.0), a, b).is_none());
+        // Touching the gate's end point counts (the slack keeps corners on the path).
+        let p = segment_cross(Vec2::new(0.0, 1.0), Vec2::new(2.0, 1.0), a, b).unwrap();
+        assert!(p.distance(b) < 1e-6, "{p:?}");
+    }
+}

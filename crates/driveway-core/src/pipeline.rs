@@ -1,0 +1,530 @@
+//! The whole planning pipeline for several vehicle classes over one scene, timed per stage.
+
+use crate::error::InputError;
+use crate::path::NavGraph;
+use crate::rects::{FramedRects, framed_rects};
+use crate::scene::{Layout, MeshCache, Scene};
+use crate::surface::{DrivingSurface, SeedError, driving_surface};
+use crate::vehicle::{Up, VehicleClass};
+use crate::voxel::{Resolution, VoxelParams, Voxels, revoxelize, voxelize};
+use glam::{DVec3, Vec2};
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Instant;
+
+#[derive(Debug, Clone)]
+pub struct ClassRequest {
+    pub class: VehicleClass,
+    /// World point the surface is grown from.
+    pub seed: DVec3,
+}
+
+#[derive(Debug, Clone)]
+pub struct ClassPlan {
+    pub surface: DrivingSurface,
+    pub rects: FramedRects,
+    pub surface_ms: f64,
+    pub rects_ms: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct ClassResult {
+    pub request: ClassRequest,
+    pub plan: Result<ClassPlan, SeedError>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Planned {
+    /// Voxels seen with +Y up; `None` when no class needed them.
+    pub up: Option<Voxels>,
+    /// Mirrored voxels for `up = -Y` classes.
+    pub down: Option<Voxels>,
+    pub classes: Vec<ClassResult>,
+    /// Search graph per class (same order as `classes`) where a surface exists; empty
+    /// when not asked for.
+    pub graphs: Vec<Option<Arc<NavGraph>>>,
+    pub voxelize_ms: f64,
+}
+
+impl Planned {
+    pub fn voxels_for(&self, class: &VehicleClass) -> &Voxels {
+        match class.up {
+            Up::PosY => self.up.as_ref(),
+            Up::NegY => self.down.as_ref(),
+        }
+        .expect("voxels exist for every requested orientation")
+    }
+}
+
+/// A poisoned lock still holds data no panic left half-written here.
+fn unlock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+pub fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1000.0
+}
+
+/// Voxelizes once per needed orientation, then grows every class's surface and its
+/// rectangles in parallel.
+pub fn plan(scene: &Scene, params: &VoxelParams, requests: &[ClassRequest]) -> Planned {
+    plan_reusing(
+        scene,
+        params,
+        requests,
+        None,
+        false,
+        &AtomicBool::new(false),
+    )
+    .expect("never cancelled")
+}
+
+/// Where two scenes differ, as a local (x, z) box over the old and new places of every
+/// changed object; `Some(None)` when nothing moved, `None` when they cannot be compared
+/// object by object (added or removed objects, other meshes, another origin).
+pub fn changed_region(old: &Scene, new: &Scene) -> Option<Option<(Vec2, Vec2)>> {
+    if old.origin != new.origin
+        || old.objects.len() != new.objects.len()
+        || old
+            .objects
+            .iter()
+            .zip(&new.objects)
+            .any(|(a, b)| a.triangles != b.triangles)
+    {
+        return None;
+    }
+    let mut region: Option<(Vec2, Vec2)> = None;
+    for o in &new.objects {
+        let (a, b) = (
+            &old.triangles[o.triangles.clone()],
+            &new.triangles[o.triangles.clone()],
+        );
+        if a == b {
+            continue;
+        }
+        for p in a.iter().chain(b).flatten() {
+            let q = Vec2::new(p.x, p.z);
+            region = Some(match region {
+                Some((lo, hi)) => (lo.min(q), hi.max(q)),
+                None => (q, q),
+            });
+        }
+    }
+    Some(region)
+}
+
+/// [`plan`], re-rasterizing only where the scene changed since `previous` (its scene and
+/// plan): dragging one machine costs the columns under its old and new place.
+///
+/// With `with_graphs`, each class's path search graph is built too. `None` once `cancel`
+/// is set: checked before each class's surface is grown.
+pub fn plan_reusing(
+    scene: &Scene,
+    params: &VoxelParams,
+    requests: &[ClassRequest],
+    previous: Option<(&Scene, &Planned)>,
+    with_graphs: bool,
+    cancel: &AtomicBool,
+) -> Option<Planned> {
+    let cancelled = || cancel.load(Ordering::Relaxed);
+    let t = Instant::now();
+    let need_up = requests.iter().any(|r| r.class.up == Up::PosY);
+    let need_down = requests.iter().any(|r| r.class.up == Up::NegY);
+    let region = previous.and_then(|(old, _)| changed_region(old, scene));
+    let old_voxels = |mirror: bool| {
+        previous.and_then(|(_, p)| {
+            if mirror {
+                p.down.as_ref()
+            } else {
+                p.up.as_ref()
+            }
+        })
+    };
+    // The previous voxels of one orientation, when they still hold: nothing moved.
+    let unchanged = |mirror: bool| {
+        old_voxels(mirror).filter(|old| {
+            region == Some(None) && old.cell == params.cell && old.cell_height == params.cell_height
+        })
+    };
+    let voxels = |mirror: bool| {
+        if let Some(old) = unchanged(mirror) {
+            return old.clone();
+        }
+        match (old_voxels(mirror), region) {
+            (Some(old), Some(Some(r))) => revoxelize(old, scene, params, mirror, r)
+                .unwrap_or_else(|| voxelize(scene, params, mirror)),
+            _ => voxelize(scene, params, mirror),
+        }
+    };
+    let (up, down) = rayon::join(
+        || need_up.then(|| voxels(false)),
+        || need_down.then(|| voxels(true)),
+    );
+    let voxelize_ms = ms(t);
+    // Classes that see the same surface (same limits) grow it once when their seeds share it.
+    let key = |c: &VehicleClass| {
+        (
+            c.height.to_bits(),
+            c.width.to_bits(),
+            c.max_slope_deg.to_bits(),
+            c.max_step.to_bits(),
+            c.up,
+        )
+    };
+    let firsts: Vec<usize> = (0..requests.len())
+        .filter(|&i| (0..i).all(|j| key(&requests[j].class) != key(&requests[i].class)))
+        .collect();
+    let voxels_of = |c: &VehicleClass| {
+        match c.up {
+            Up::PosY => up.as_ref(),
+            Up::NegY => down.as_ref(),
+        }
+        .expect("voxelized above")
+    };
+    let first_of = |i: usize| {
+        firsts
+            .iter()
+            .copied()
+            .find(|&f| key(&requests[f].class) == key(&requests[i].class))
+            .expect("every class has a first request")
+    };
+    // Each class's surface with its rectangles is one job, its search graph (when asked)
+    // another, queued once the surface is done. The longest surfaces go first (the
+    // previous plan's times say which those are) and the graphs fill in after them, so
+    // the cores finish together.
+    let cost = |i: usize| {
+        previous
+            .and_then(|(_, p)| {
+                p.classes
+                    .iter()
+                    .find(|c| c.request.class.name == requests[i].class.name)
+            })
+            .and_then(|c| c.plan.as_ref().ok())
+            .map_or(0.0, |p| p.surface_ms + p.rects_ms)
+    };
+    type Job = (Result<ClassPlan, SeedError>, Option<Arc<NavGraph>>);
+    enum Work {
+        Surface(usize),
+        Graph(usize),
+    }
+    let plan_all = |which: &[usize], plans: &mut [Option<Job>]| {
+        let mut order = which.to_vec();
+        order.sort_by(|&a, &b| cost(b).total_cmp(&cost(a)));
+        let queue = Mutex::new(
+            order
+                .into_iter()
+                .map(Work::Surface)
+                .collect::<VecDeque<_>>(),
+        );
+        let slots: Vec<Mutex<Option<Job>>> = (0..plans.len()).map(|_| Mutex::new(None)).collect();
+        let drive = || {
+            loop {
+                // Not in a `while let`: the guard would be held through the job.
+                let next = unlock(&queue).pop_front();
+                let Some(work) = next else { return };
+                if cancelled() {
+                    return;
+                }
+                match work {
+                    Work::Surface(i) => {
+                        let r = &requests[i];
+                        let plan = plan_class(voxels_of(&r.class), &r.class, r.seed);
+                        let graph = with_graphs && plan.is_ok();
+                        *unlock(&slots[i]) = Some((plan, None));
+                        if graph {
+                            unlock(&queue).push_back(Work::Graph(i));
+                        }
+                    }
+                    Work::Graph(i) => {
+                        let vox = voxels_of(&requests[i].class);
+                        // Only this job touches the slot now.
+                        if let Some((Ok(p), g)) = &mut *unlock(&slots[i]) {
+                            *g = Some(Arc::new(NavGraph::build(vox, &p.rects)));
+                        }
+                    }
+                }
+            }
+        };
+        rayon::scope(|s| {
+            for _ in 0..rayon::current_num_threads() {
+                s.spawn(|_| drive());
+            }
+        });
+        for (plan, slot) in plans.iter_mut().zip(slots) {
+            if let Some(job) = slot.into_inner().unwrap_or_else(|e| e.into_inner()) {
+                *plan = Some(job);
+            }
+        }
+    };
+    if cancelled() {
+        return None;
+    }
+    // A class the edit cannot have touched (the same voxels, limits and seed: another
+    // vehicle's parameters changed, say) keeps its plan and graph.
+    let kept = |i: usize| -> Option<Job> {
+        let r = &requests[i];
+        unchanged(r.class.up == Up::NegY)?;
+        let (_, p) = previous?;
+        // The first class of its limits grew its surface from its own seed (the others may
+        // have shared it): only that one's plan is known to be this request's.
+        let j = p
+            .classes
+            .iter()
+            .position(|c| key(&c.request.class) == key(&r.class))
+            .filter(|&j| p.classes[j].request.seed == r.seed)?;
+        let graph = p.graphs.get(j).cloned().flatten();
+        let mut plan = p.classes[j].plan.clone();
+        if with_graphs && plan.is_ok() && graph.is_none() {
+            return None;
+        }
+        if let Ok(plan) = &mut plan {
+            plan.surface.class = r.class.clone();
+        }
+        Some((plan, graph.filter(|_| with_graphs)))
+    };
+    let mut plans: Vec<Option<Job>> = vec![None; requests.len()];
+    let keep_or_plan = |which: &[usize], plans: &mut [Option<Job>]| {
+        let mut fresh = Vec::new();
+        for &i in which {
+            plans[i] = kept(i);
+            if plans[i].is_none() {
+                fresh.push(i);
+            }
+        }
+        plan_all(&fresh, plans);
+    };
+    keep_or_plan(&firsts, &mut plans);
+    if cancelled() {
+        return None;
+    }
+    // The others share their first's surface when their seed is on it, else grow their own.
+    let own: Vec<usize> = (0..requests.len())
+        .filter(|&i| plans[i].is_none())
+        .filter(|&i| {
+            let vox = voxels_of(&requests[i].class);
+            let on_first = plans[first_of(i)]
+                .as_ref()
+                .and_then(|(p, _)| p.as_ref().ok())
+                .is_some_and(|p| {
+                    crate::surface::snap_point(vox, vox.to_local(requests[i].seed), |s| {
+                        p.surface.reached[s]
+                    })
+                    .is_ok()
+                });
+            !on_first
+        })
+        .collect();
+    keep_or_plan(&own, &mut plans);
+    if cancelled() {
+        return None;
+    }
+    for i in 0..requests.len() {
+        if plans[i].is_none() {
+            let (mut p, graph) = plans[first_of(i)].clone().expect("first planned");
+            if let Ok(p) = &mut p {
+                p.surface.class = requests[i].class.clone();
+            }
+            plans[i] = Some((p, graph));
+        }
+    }
+    let (classes, graphs) = requests
+        .iter()
+        .zip(plans)
+        .map(|(req, job)| {
+            let (plan, graph) = job.expect("every request planned");
+            (
+                ClassResult {
+                    request: req.clone(),
+                    plan,
+                },
+                graph,
+            )
+        })
+        .unzip();
+    Some(Planned {
+        up,
+        down,
+        classes,
+        graphs: if with_graphs { graphs } else { Vec::new() },
+        voxelize_ms,
+    })
+}
+
+/// Surface + rectangles for one class over existing voxels.
+pub fn plan_class(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Result<ClassPlan, SeedError> {
+    let t = Instant::now();
+    let surface = driving_surface(vox, class, seed)?;
+    let surface_ms = ms(t);
+    let t = Instant::now();
+    let rects = framed_rects(vox, &surface);
+    Ok(ClassPlan {
+        surface,
+        rects,
+        surface_ms,
+        rects_ms: ms(t),
+    })
+}
+
+/// Per-stage wall time of one replan (ms).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StageTimings {
+    pub scene: f64,
+    pub voxelize: f64,
+    pub surfaces: f64,
+    pub total: f64,
+}
+
+/// Why a snapshot of the layout has no plan.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// The layout, a mesh or the grid cannot be used.
+    #[error(transparent)]
+    Input(#[from] InputError),
+    #[error("cancelled by a newer edit")]
+    Cancelled,
+    /// The planner panicked: reported as this plan's error, never a replan that never ends.
+    #[error("internal error in the planner: {0}")]
+    Internal(String),
+}
+
+/// The planning core's answer for one snapshot of the layout.
+#[derive(Debug)]
+pub struct PlanOutput {
+    pub generation: u64,
+    pub planned: Option<Planned>,
+    pub triangles: usize,
+    pub timings: StageTimings,
+    pub error: Option<PlanError>,
+    /// The scene it was planned on (the next replan re-rasterizes only what changed).
+    pub scene: Option<Arc<Scene>>,
+}
+
+impl PlanOutput {
+    /// Why the vehicle called `name` has no surface, if it was planned and failed.
+    pub fn class_error(&self, name: &str) -> Option<SeedError> {
+        let c = self
+            .planned
+            .as_ref()?
+            .classes
+            .iter()
+            .find(|c| c.request.class.name == name)?;
+        c.plan.as_ref().err().cloned()
+    }
+
+    /// The class result, voxels and graph of the vehicle called `name`.
+    pub fn vehicle(
+        &self,
+        name: &str,
+    ) -> Option<(
+        &crate::pipeline::ClassPlan,
+        &crate::voxel::Voxels,
+        &NavGraph,
+    )> {
+        let planned = self.planned.as_ref()?;
+        let i = planned
+            .classes
+            .iter()
+            .position(|c| c.request.class.name == name)?;
+        let c = &planned.classes[i];
+        let plan = c.plan.as_ref().ok()?;
+        Some((
+            plan,
+            planned.voxels_for(&c.request.class),
+            planned.graphs.get(i)?.as_deref()?,
+        ))
+    }
+}
+
+/// The vehicles to plan for: every layout vehicle with a home.
+pub fn class_requests(layout: &Layout) -> Vec<ClassRequest> {
+    layout
+        .vehicles
+        .iter()
+        .filter_map(|v| {
+            Some(ClassRequest {
+                class: v.vehicle_class(),
+                seed: DVec3::from(v.home?),
+            })
+        })
+        .collect()
+}
+
+/// The whole replan on a snapshot: scene, voxels, surfaces, rectangles, search graphs.
+///
+/// With `previous` (the plan of an earlier snapshot), only the columns where objects moved
+/// are rasterized again.
+pub fn replan(
+    layout: &Layout,
+    meshes: &MeshCache,
+    res: Resolution,
+    generation: u64,
+    previous: Option<&PlanOutput>,
+) -> PlanOutput {
+    replan_until(
+        layout,
+        meshes,
+        res,
+        generation,
+        previous,
+        &AtomicBool::new(false),
+    )
+    .expect("never cancelled")
+}
+
+/// [`replan`] that gives up, returning `None`, once `cancel` is set (a newer edit made
+/// it outdated); checked between stages and before each class's surface.
+pub fn replan_until(
+    layout: &Layout,
+    meshes: &MeshCache,
+    res: Resolution,
+    generation: u64,
+    previous: Option<&PlanOutput>,
+    cancel: &AtomicBool,
+) -> Option<PlanOutput> {
+    let t0 = Instant::now();
+    let fail = |e: InputError, triangles: usize| {
+        Some(PlanOutput {
+            generation,
+            planned: None,
+            triangles,
+            timings: StageTimings::default(),
+            error: Some(PlanError::Input(e)),
+            scene: None,
+        })
+    };
+    let scene = match layout.to_scene_from(meshes) {
+        Ok(s) => s,
+        Err(e) => return fail(e, 0),
+    };
+    let scene_ms = ms(t0);
+    let (_, hi) = scene.local_bounds();
+    let params = match VoxelParams::resolve(res, None, hi) {
+        Ok(p) => p,
+        Err(e) => return fail(e, scene.triangles.len()),
+    };
+    let reuse = previous.and_then(|p| Some((p.scene.as_deref()?, p.planned.as_ref()?)));
+    let t = Instant::now();
+    let planned = plan_reusing(
+        &scene,
+        &params,
+        &class_requests(layout),
+        reuse,
+        true,
+        cancel,
+    )?;
+    let surfaces = ms(t) - planned.voxelize_ms;
+    Some(PlanOutput {
+        generation,
+        timings: StageTimings {
+            scene: scene_ms,
+            voxelize: planned.voxelize_ms,
+            surfaces,
+            total: ms(t0),
+        },
+        planned: Some(planned),
+        triangles: scene.triangles.len(),
+        error: None,
+        scene: Some(Arc::new(scene)),
+    })
+}

@@ -1,0 +1,586 @@
+//! Scene input: Wavefront OBJ meshes and layout files that place them and define vehicles.
+//!
+//! Triangles are kept relative to the scene's bounds minimum (`origin`, f64), so a site 5 km
+//! from the world origin keeps full f32 precision in everything downstream.
+
+pub mod builder;
+
+use crate::error::{InputError, Result};
+use crate::vehicle::{Preset, Up, VehicleClass, VehicleOverrides};
+use glam::{DVec3, Vec3};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::io::{BufRead, Read};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+pub type Triangle = [Vec3; 3];
+
+/// Meshes loaded once per file, shared between replans.
+pub type MeshCache = HashMap<PathBuf, Arc<ObjMesh>>;
+
+/// What an object is in the factory; everything but `Static` may be moved by the planner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    #[default]
+    Static,
+    Floor,
+    Wall,
+    Machine,
+    Truck,
+    Conveyor,
+    Shelf,
+    Robot,
+    Pallet,
+}
+
+impl Role {
+    pub fn is_movable(self) -> bool {
+        !matches!(self, Role::Static | Role::Floor | Role::Wall)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneObject {
+    pub name: String,
+    pub role: Role,
+    /// This object's triangles in `Scene::triangles`.
+    pub triangles: Range<usize>,
+}
+
+/// Triangles ready for voxelization, plus what the layout said about vehicles.
+#[derive(Debug, Clone, Default)]
+pub struct Scene {
+    /// World position of local (0, 0, 0): the bounds minimum.
+    pub origin: DVec3,
+    pub triangles: Vec<Triangle>,
+    pub objects: Vec<SceneObject>,
+    pub vehicles: Vec<LayoutVehicle>,
+    /// Skipped input (non-finite or degenerate triangles), for the user to see.
+    pub warnings: Vec<String>,
+}
+
+impl Scene {
+    /// Local bounds (min is zero up to rounding).
+    pub fn local_bounds(&self) -> (Vec3, Vec3) {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for t in &self.triangles {
+            for p in t {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+        }
+        (lo, hi)
+    }
+
+    pub fn to_world(&self, local: Vec3) -> DVec3 {
+        self.origin + local.as_dvec3()
+    }
+
+    pub fn to_local(&self, world: DVec3) -> Vec3 {
+        (world - self.origin).as_vec3()
+    }
+
+    /// Builds a scene from world-space objects; drops non-finite and degenerate triangles
+    /// (counted in `warnings`). Fails when nothing usable is left.
+    pub fn from_world_objects(
+        objects: Vec<WorldObject>,
+        vehicles: Vec<LayoutVehicle>,
+        source: &Path,
+    ) -> Result<Scene> {
+        let mut non_finite = 0usize;
+        let mut degenerate = 0usize;
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut kept: Vec<(String, Role, Vec<[DVec3; 3]>)> = Vec::with_capacity(objects.len());
+        for obj in objects {
+            let mut tris = Vec::with_capacity(obj.triangles.len());
+            for t in obj.triangles {
+                if !t.iter().all(|p| p.is_finite()) {
+                    non_finite += 1;
+                    continue;
+                }
+                let area2 = (t[1] - t[0]).cross(t[2] - t[0]).length();
+                if area2 <= 1e-10 {
+                    degenerate += 1;
+                    continue;
+                }
+                for p in &t {
+                    lo = lo.min(*p);
+                }
+                tris.push(t);
+            }
+            kept.push((obj.name, obj.role, tris));
+        }
+        let total: usize = kept.iter().map(|k| k.2.len()).sum();
+        let mut warnings = Vec::new();
+        if non_finite > 0 {
+            warnings.push(format!(
+                "{}: skipped {non_finite} triangle(s) with NaN or infinite coordinates",
+                source.display()
+            ));
+        }
+        if degenerate > 0 {
+            warnings.push(format!(
+                "{}: skipped {degenerate} degenerate (zero-area) triangle(s)",
+                source.display()
+            ));
+        }
+        if total == 0 {
+            return Err(InputError::file(
+                source,
+                None,
+                format!(
+                    "no usable triangles ({non_finite} with NaN/infinite coordinates, {degenerate} degenerate)"
+                ),
+            ));
+        }
+        let origin = lo;
+        let mut triangles = Vec::with_capacity(total);
+        let mut objs = Vec::with_capacity(kept.len());
+        for (name, role, tris) in kept {
+            let start = triangles.len();
+            triangles.extend(
+                tris.iter()
+                    .map(|t| [0, 1, 2].map(|i| (t[i] - origin).as_vec3())),
+            );
+            objs.push(SceneObject {
+                name,
+                role,
+                triangles: start..triangles.len(),
+            });
+        }
+        Ok(Scene {
+            origin,
+            triangles,
+            objects: objs,
+            vehicles,
+            warnings,
+        })
+    }
+
+    /// Loads an `.obj` or a layout `.toml`, chosen by extension.
+    pub fn load(path: &Path) -> Result<Scene> {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+        {
+            Some(e) if e == "toml" => Layout::load(path)?.to_scene(),
+            Some(e) if e == "obj" => {
+                let mesh = ObjMesh::load(path)?;
+                let objects = mesh
+                    .objects
+                    .into_iter()
+                    .map(|(name, tris)| WorldObject {
+                        name,
+                        role: Role::Static,
+                        triangles: tris.into_iter().map(|t| t.map(|p| p.as_dvec3())).collect(),
+                    })
+                    .collect();
+                Scene::from_world_objects(objects, Vec::new(), path)
+            }
+            _ => Err(InputError::file(
+                path,
+                None,
+                "unknown scene type: expected a .obj mesh or a .toml layout",
+            )),
+        }
+    }
+}
+
+/// An object's triangles in world coordinates (f64, before the origin shift).
+#[derive(Debug, Clone)]
+pub struct WorldObject {
+    pub name: String,
+    pub role: Role,
+    pub triangles: Vec<[DVec3; 3]>,
+}
+
+/// The named objects (`o`/`g`) of one OBJ file, in the file's own coordinates.
+#[derive(Debug, Clone, Default)]
+pub struct ObjMesh {
+    pub objects: Vec<(String, Vec<Triangle>)>,
+}
+
+/// Counts the newlines a BufRead has handed out, so a parse error can name its line.
+struct LineCounter<R> {
+    inner: R,
+    newlines: usize,
+}
+
+impl<R: BufRead> Read for LineCounter<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.newlines += buf[..n].iter().filter(|&&b| b == b'\n').count();
+        Ok(n)
+    }
+}
+
+impl<R: BufRead> BufRead for LineCounter<R> {
+    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
+        self.inner.fill_buf()
+    }
+    fn consume(&mut self, amt: usize) {
+        if let Ok(buf) = self.inner.fill_buf() {
+            let amt_ok = amt.min(buf.len());
+            self.newlines += buf[..amt_ok].iter().filter(|&&b| b == b'\n').count();
+        }
+        self.inner.consume(amt);
+    }
+}
+
+/// Largest OBJ we read (bytes): far above any factory, far below a runaway.
+pub const MAX_OBJ_BYTES: u64 = 4 << 30;
+
+impl ObjMesh {
+    pub fn load(path: &Path) -> Result<ObjMesh> {
+        let meta = std::fs::metadata(path)
+            .map_err(|e| InputError::file(path, None, format!("cannot open: {e}")))?;
+        if meta.is_dir() {
+            return Err(InputError::file(
+                path,
+                None,
+                "is a directory, not an OBJ file",
+            ));
+        }
+        if meta.len() > MAX_OBJ_BYTES {
+            return Err(InputError::file(path, None, "file is larger than 4 GiB"));
+        }
+        let bytes = std::fs::read(path)
+            .map_err(|e| InputError::file(path, None, format!("cannot read: {e}")))?;
+        Self::parse(&bytes, path)
+    }
+
+    /// Parses OBJ text; `path` is only used in messages.
+    pub fn parse(bytes: &[u8], path: &Path) -> Result<ObjMesh> {
+        if bytes.is_empty() {
+            return Err(InputError::file(path, None, "empty file: no triangles"));
+        }
+        if let Some(pos) = bytes.iter().position(|&b| b == 0) {
+            let line = 1 + bytes[..pos].iter().filter(|&&b| b == b'\n').count();
+            return Err(InputError::file(
+                path,
+                Some(line),
+                "binary data (NUL byte): not a Wavefront OBJ text file",
+            ));
+        }
+        if let Err(e) = std::str::from_utf8(bytes) {
+            let line = 1 + bytes[..e.valid_up_to()]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count();
+            return Err(InputError::file(
+                path,
+                Some(line),
+                "invalid UTF-8 (binary data?): not a Wavefront OBJ text file",
+            ));
+        }
+        let opts = tobj::LoadOptions {
+            triangulate: true,
+            single_index: false,
+            ignore_points: true,
+            ignore_lines: true,
+        };
+        let mut reader = LineCounter {
+            inner: std::io::BufReader::new(bytes),
+            newlines: 0,
+        };
+        // Materials play no part in planning: a missing or broken .mtl is not an error.
+        let result =
+            tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed));
+        let models = match result {
+            Ok((models, _materials)) => models,
+            Err(e) => {
+                let line = reader.newlines.max(1);
+                let what = match e {
+                    tobj::LoadError::FaceVertexOutOfBounds => {
+                        "face refers to a vertex that does not exist".to_string()
+                    }
+                    tobj::LoadError::PositionParseError => {
+                        "malformed vertex position (expected 'v x y z')".to_string()
+                    }
+                    tobj::LoadError::FaceParseError | tobj::LoadError::InvalidPolygon => {
+                        "malformed face".to_string()
+                    }
+                    other => other.to_string(),
+                };
+                return Err(InputError::file(path, Some(line), what));
+            }
+        };
+        let mut objects = Vec::with_capacity(models.len());
+        for (i, m) in models.into_iter().enumerate() {
+            let pos = &m.mesh.positions;
+            let nverts = pos.len() / 3;
+            let mut tris = Vec::with_capacity(m.mesh.indices.len() / 3);
+            for f in m.mesh.indices.chunks_exact(3) {
+                if f.iter().any(|&i| i as usize >= nverts) {
+                    return Err(InputError::file(
+                        path,
+                        None,
+                        format!("object '{}': face index out of range", m.name),
+                    ));
+                }
+                tris.push([f[0], f[1], f[2]].map(|i| {
+                    let i = i as usize * 3;
+                    Vec3::new(pos[i], pos[i + 1], pos[i + 2])
+                }));
+            }
+            let name = if m.name.is_empty() || m.name == "unnamed_object" {
+                format!("object_{i}")
+            } else {
+                m.name
+            };
+            objects.push((name, tris));
+        }
+        if objects.iter().all(|o| o.1.is_empty()) {
+            return Err(InputError::file(
+                path,
+                None,
+                "no faces found: not a Wavefront OBJ mesh, or it holds no triangles",
+            ));
+        }
+        Ok(ObjMesh { objects })
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.objects.iter().map(|o| o.1.len()).sum()
+    }
+}
+
+/// A layout file: objects placed from meshes, and the vehicles that serve the factory.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Layout {
+    #[serde(default, rename = "object", skip_serializing_if = "Vec::is_empty")]
+    pub objects: Vec<LayoutObject>,
+    #[serde(default, rename = "vehicle", skip_serializing_if = "Vec::is_empty")]
+    pub vehicles: Vec<LayoutVehicle>,
+    /// Material-flow stations (sources, machines, sinks) for `driveway simulate`.
+    #[serde(default, rename = "station", skip_serializing_if = "Vec::is_empty")]
+    pub stations: Vec<crate::sim::Station>,
+    /// Transport connections between stations, served by vehicles.
+    #[serde(default, rename = "connection", skip_serializing_if = "Vec::is_empty")]
+    pub connections: Vec<crate::sim::Connection>,
+    /// Where the layout was read from; mesh paths are relative to its folder.
+    #[serde(skip)]
+    pub path: PathBuf,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LayoutObject {
+    pub name: String,
+    pub mesh: PathBuf,
+    #[serde(default)]
+    pub role: Role,
+    #[serde(default)]
+    pub position: [f64; 3],
+    #[serde(default)]
+    pub rotation_y_deg: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LayoutVehicle {
+    pub name: String,
+    pub class: Preset,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_slope_deg: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_step: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub up: Option<Up>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub home: Option<[f64; 3]>,
+    /// Seconds to pick up / set down a load (simulation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load_time: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unload_time: Option<f64>,
+}
+
+impl LayoutVehicle {
+    pub fn overrides(&self) -> VehicleOverrides {
+        VehicleOverrides {
+            height: self.height,
+            width: self.width,
+            length: self.length,
+            max_slope_deg: self.max_slope_deg,
+            max_step: self.max_step,
+            speed: self.speed,
+            up: self.up,
+        }
+    }
+
+    pub fn vehicle_class(&self) -> VehicleClass {
+        let mut c = self.class.class().apply(&self.overrides());
+        c.name = self.name.clone();
+        c
+    }
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    1 + text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+}
+
+/// Finds the line of the n-th `[[table]]` header for messages about a whole entry.
+fn table_line(text: &str, table: &str, index: usize) -> Option<usize> {
+    let header = format!("[[{table}]]");
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| l.trim_start().starts_with(&header))
+        .nth(index)
+        .map(|(i, _)| i + 1)
+}
+
+impl Layout {
+    pub fn load(path: &Path) -> Result<Layout> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| InputError::file(path, None, format!("cannot read: {e}")))?;
+        let text = String::from_utf8(bytes).map_err(|e| {
+            InputError::file(
+                path,
+                Some(line_of(
+                    &String::from_utf8_lossy(e.as_bytes()),
+                    e.utf8_error().valid_up_to(),
+                )),
+                "invalid UTF-8 (binary data?): not a TOML layout",
+            )
+        })?;
+        Self::parse(&text, path)
+    }
+
+    pub fn parse(text: &str, path: &Path) -> Result<Layout> {
+        if text.trim().is_empty() {
+            return Err(InputError::file(
+                path,
+                None,
+                "empty layout: no [[object]] entries",
+            ));
+        }
+        let mut layout: Layout = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start));
+            InputError::file(path, line, e.message().trim().to_string())
+        })?;
+        layout.path = path.to_path_buf();
+        if layout.objects.is_empty() {
+            return Err(InputError::file(
+                path,
+                None,
+                "layout has no [[object]] entries",
+            ));
+        }
+        for (i, o) in layout.objects.iter().enumerate() {
+            let line = table_line(text, "object", i);
+            if !o.position.iter().all(|v| v.is_finite()) || !o.rotation_y_deg.is_finite() {
+                return Err(InputError::file(
+                    path,
+                    line,
+                    format!(
+                        "object '{}': position and rotation must be finite numbers",
+                        o.name
+                    ),
+                ));
+            }
+        }
+        for (i, v) in layout.vehicles.iter().enumerate() {
+            let line = table_line(text, "vehicle", i);
+            v.vehicle_class().validate().map_err(|(field, msg)| {
+                InputError::file(path, line, format!("vehicle '{}': {field} {msg}", v.name))
+            })?;
+            if let Some(h) = v.home
+                && !h.iter().all(|x| x.is_finite())
+            {
+                return Err(InputError::file(
+                    path,
+                    line,
+                    format!("vehicle '{}': home must be finite", v.name),
+                ));
+            }
+        }
+        Ok(layout)
+    }
+
+    pub fn base_dir(&self) -> PathBuf {
+        self.path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."))
+    }
+
+    /// Loads every referenced mesh not yet in `cache`.
+    pub fn load_meshes(&self, cache: &mut MeshCache) -> Result<()> {
+        let dir = self.base_dir();
+        for o in &self.objects {
+            let mesh_path = dir.join(&o.mesh);
+            if let std::collections::hash_map::Entry::Vacant(slot) = cache.entry(mesh_path) {
+                let m = ObjMesh::load(slot.key())?;
+                slot.insert(Arc::new(m));
+            }
+        }
+        Ok(())
+    }
+
+    /// Loads every referenced mesh once and places its objects.
+    pub fn to_scene(&self) -> Result<Scene> {
+        let mut cache = MeshCache::new();
+        self.load_meshes(&mut cache)?;
+        self.to_scene_from(&cache)
+    }
+
+    /// Places the objects from already loaded meshes (see [`Layout::load_meshes`]).
+    pub fn to_scene_from(&self, cache: &MeshCache) -> Result<Scene> {
+        let dir = self.base_dir();
+        let mut objects = Vec::with_capacity(self.objects.len());
+        for o in &self.objects {
+            let mesh_path = dir.join(&o.mesh);
+            let mesh = cache.get(&mesh_path).ok_or_else(|| {
+                InputError::file(
+                    &mesh_path,
+                    None,
+                    format!("mesh of '{}' is not loaded", o.name),
+                )
+            })?;
+            let (s, c) = o.rotation_y_deg.to_radians().sin_cos();
+            let pos = DVec3::from(o.position);
+            // Rotation about +Y by the given angle (counter-clockwise seen from above).
+            let place = |p: Vec3| {
+                let p = p.as_dvec3();
+                DVec3::new(c * p.x + s * p.z, p.y, -s * p.x + c * p.z) + pos
+            };
+            let tris: Vec<[DVec3; 3]> = mesh
+                .objects
+                .iter()
+                .flat_map(|(_, t)| t.iter())
+                .map(|t| t.map(place))
+                .collect();
+            objects.push(WorldObject {
+                name: o.name.clone(),
+                role: o.role,
+                triangles: tris,
+            });
+        }
+        Scene::from_world_objects(objects, self.vehicles.clone(), &self.path)
+    }
+
+    /// Serializes to TOML and writes atomically (temporary file, then rename).
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        let text = toml::to_string_pretty(self)
+            .map_err(|e| std::io::Error::other(format!("cannot serialize layout: {e}")))?;
+        crate::io::write_atomic(path, text.as_bytes())
+    }
+}

@@ -1,0 +1,746 @@
+//! The discrete-event engine: the event queue, stations, jobs and vehicles in simulation time.
+
+use super::*;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Ev {
+    Create(usize),
+    ProcessDone(usize, usize),
+    /// Vehicle reached the pick-up, finished loading, reached the drop-off, finished unloading.
+    /// Arrivals carry the number of the leg they end: a rerouted vehicle's old arrival
+    /// is ignored.
+    AtPickup(usize, u64),
+    Loaded(usize),
+    AtDropoff(usize, u64),
+    Unloaded(usize),
+}
+
+#[derive(Debug, Clone, Default)]
+pub(super) struct StationState {
+    pub(super) input: VecDeque<usize>,
+    pub(super) busy: u32,
+    /// Finished tokens waiting for space in the output buffer.
+    pub(super) held: VecDeque<usize>,
+    pub(super) output: VecDeque<usize>,
+    /// Output tokens already promised to a job.
+    pub(super) claimed: usize,
+    pub(super) next_conn: usize,
+    pub(super) blocked_since: Option<f64>,
+    pub(super) blocked: f64,
+    pub(super) queue_area: f64,
+    pub(super) queue_max: usize,
+    pub(super) last_change: f64,
+    pub(super) created: u64,
+    pub(super) consumed: u64,
+}
+
+#[derive(Debug, Clone)]
+pub(super) struct Job {
+    pub(super) conn: usize,
+    pub(super) token: usize,
+    pub(super) created: f64,
+    pub(super) assigned: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Phase {
+    Idle,
+    Empty,
+    Loading,
+    Loaded,
+    Unloading,
+    /// Waiting at the drop-off for space in the input buffer.
+    Waiting,
+}
+
+impl Phase {
+    pub(super) fn name(self) -> &'static str {
+        match self {
+            Phase::Idle => "idle",
+            Phase::Empty => "driving empty",
+            Phase::Loading => "loading",
+            Phase::Loaded => "driving loaded",
+            Phase::Unloading => "unloading",
+            Phase::Waiting => "waiting for space",
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub(super) struct VehicleState {
+    pub(super) pos: DVec3,
+    pub(super) phase: Phase,
+    pub(super) job: Option<usize>,
+    pub(super) since: f64,
+    pub(super) time: [f64; 6],
+    pub(super) jobs: u64,
+    pub(super) leg: Option<Leg>,
+    pub(super) leg_no: u64,
+    pub(super) heading: DVec3,
+}
+
+/// Runs the model from t = 0 until `until` seconds.
+pub fn simulate(
+    model: &Model,
+    travel: &mut dyn Travel,
+    policy: &mut dyn Policy,
+    until: f64,
+    seed: u64,
+    keep_log: bool,
+) -> Report {
+    let mut sim = Simulation::new(Arc::new(model.clone()), seed, keep_log);
+    sim.advance(travel, policy, until);
+    sim.report()
+}
+
+/// One drive of a vehicle: along `points` from `t0` to `t1` at constant speed.
+#[derive(Debug, Clone)]
+pub struct Leg {
+    pub t0: f64,
+    pub t1: f64,
+    pub points: Arc<Vec<DVec3>>,
+    pub loaded: bool,
+}
+
+impl Leg {
+    /// Position and horizontal direction of travel at time `t`.
+    pub fn at(&self, t: f64) -> (DVec3, DVec3) {
+        let (p, h, _) = self.pose(t);
+        (p, h)
+    }
+
+    /// Position, horizontal direction and climb (rise per horizontal metre) at time `t`.
+    pub fn pose(&self, t: f64) -> (DVec3, DVec3, f64) {
+        let p = &self.points;
+        let total: f64 = p.windows(2).map(|w| w[0].distance(w[1])).sum();
+        let f = if self.t1 > self.t0 {
+            ((t - self.t0) / (self.t1 - self.t0)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let mut left = total * f;
+        let heading = |a: DVec3, b: DVec3| {
+            let d = DVec3::new(b.x - a.x, 0.0, b.z - a.z);
+            if d.length() > 1e-9 {
+                d.normalize()
+            } else {
+                DVec3::X
+            }
+        };
+        let climb = |a: DVec3, b: DVec3| {
+            let run = DVec3::new(b.x - a.x, 0.0, b.z - a.z).length();
+            if run > 1e-6 { (b.y - a.y) / run } else { 0.0 }
+        };
+        for w in p.windows(2) {
+            let l = w[0].distance(w[1]);
+            if left <= l && l > 0.0 {
+                return (
+                    w[0].lerp(w[1], left / l),
+                    heading(w[0], w[1]),
+                    climb(w[0], w[1]),
+                );
+            }
+            left -= l;
+        }
+        let n = p.len();
+        let dir = if n >= 2 {
+            heading(p[n - 2], p[n - 1])
+        } else {
+            DVec3::X
+        };
+        (p[n - 1], dir, 0.0)
+    }
+}
+
+/// What a vehicle is doing at the simulation's current time (for animation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleView {
+    pub name: String,
+    pub position: DVec3,
+    /// Horizontal unit direction it faces.
+    pub heading: DVec3,
+    /// Rise per horizontal metre of the stretch it is on (ramps, stairs).
+    pub climb: f64,
+    pub activity: &'static str,
+    pub loaded: bool,
+}
+
+/// A running simulation: advance it step by step (the editor) or in one go ([`simulate`]).
+#[derive(Clone)]
+pub struct Simulation {
+    pub(super) m: Arc<Model>,
+    pub(super) now: f64,
+    pub(super) seq: u64,
+    pub(super) queue: BinaryHeap<Reverse<(TotalOrd<f64>, u64, usize)>>,
+    pub(super) events: Vec<Ev>,
+    pub(super) rngs: Vec<Rng>,
+    pub(super) st: Vec<StationState>,
+    pub(super) veh: Vec<VehicleState>,
+    pub(super) jobs: Vec<Job>,
+    pub(super) waiting: Vec<usize>,
+    pub(super) done: Vec<Vec<(f64, f64)>>,
+    pub(super) failed: Vec<u64>,
+    pub(super) failures: Vec<Failure>,
+    pub(super) log: Vec<LogEntry>,
+    pub(super) keep_log: bool,
+    pub(super) count: u64,
+    pub(super) seed: u64,
+    pub(super) tokens: usize,
+}
+
+impl Simulation {
+    pub fn new(m: Arc<Model>, seed: u64, keep_log: bool) -> Simulation {
+        let mut sim = Simulation {
+            now: 0.0,
+            seq: 0,
+            queue: BinaryHeap::new(),
+            events: Vec::new(),
+            rngs: (0..m.stations.len() as u64)
+                .map(|i| Rng::new(seed, i + 1))
+                .collect(),
+            st: vec![StationState::default(); m.stations.len()],
+            veh: m
+                .vehicles
+                .iter()
+                .map(|v| VehicleState {
+                    pos: v.home,
+                    phase: Phase::Idle,
+                    job: None,
+                    since: 0.0,
+                    time: [0.0; 6],
+                    jobs: 0,
+                    leg: None,
+                    leg_no: 0,
+                    heading: DVec3::X,
+                })
+                .collect(),
+            jobs: Vec::new(),
+            waiting: Vec::new(),
+            done: vec![Vec::new(); m.connections.len()],
+            failed: vec![0; m.connections.len()],
+            failures: Vec::new(),
+            log: Vec::new(),
+            keep_log,
+            count: 0,
+            seed,
+            tokens: 0,
+            m,
+        };
+        let m = Arc::clone(&sim.m);
+        for (s, def) in m.stations.iter().enumerate() {
+            if def.kind == StationKind::Source {
+                if def.times.is_empty() {
+                    let t = def.interval.expect("checked").sample(&mut sim.rngs[s]);
+                    sim.at(t, Ev::Create(s));
+                } else {
+                    for &t in &def.times {
+                        sim.at(t, Ev::Create(s));
+                    }
+                }
+            }
+        }
+        sim
+    }
+
+    /// Simulation time reached so far (s).
+    pub fn now(&self) -> f64 {
+        self.now
+    }
+
+    /// Time of the next event, if any.
+    pub fn next_event(&self) -> Option<f64> {
+        self.queue.peek().map(|Reverse((t, _, _))| t.0)
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.m
+    }
+
+    /// Every vehicle's position, heading and activity now.
+    pub fn vehicles(&self) -> Vec<VehicleView> {
+        self.m
+            .vehicles
+            .iter()
+            .zip(&self.veh)
+            .map(|(def, v)| {
+                let (position, heading, climb) = match &v.leg {
+                    Some(l) if matches!(v.phase, Phase::Empty | Phase::Loaded) => l.pose(self.now),
+                    _ => (v.pos, v.heading, 0.0),
+                };
+                VehicleView {
+                    name: def.name.clone(),
+                    position,
+                    heading,
+                    climb,
+                    activity: v.phase.name(),
+                    loaded: matches!(v.phase, Phase::Loaded | Phase::Unloading | Phase::Waiting),
+                }
+            })
+            .collect()
+    }
+
+    /// The leg vehicle `v` is driving now, if it is driving.
+    pub fn leg(&self, v: usize) -> Option<&Leg> {
+        let s = &self.veh[v];
+        s.leg
+            .as_ref()
+            .filter(|_| matches!(s.phase, Phase::Empty | Phase::Loaded))
+    }
+
+    /// Starts a drive of vehicle `v` to `to`; on arrival `arrive` (numbered with the leg) runs.
+    pub(super) fn drive(
+        &mut self,
+        travel: &mut dyn Travel,
+        v: usize,
+        from: DVec3,
+        to: DVec3,
+        dt: f64,
+    ) {
+        let loaded = self.veh[v].phase == Phase::Loaded;
+        let points = travel
+            .path(v, from, to)
+            .unwrap_or_else(|| Arc::new(vec![from, to]));
+        let vs = &mut self.veh[v];
+        vs.leg_no += 1;
+        vs.leg = Some(Leg {
+            t0: self.now,
+            t1: self.now + dt,
+            points,
+            loaded,
+        });
+        let n = vs.leg_no;
+        let ev = if loaded {
+            Ev::AtDropoff(v, n)
+        } else {
+            Ev::AtPickup(v, n)
+        };
+        self.at(self.now + dt, ev);
+    }
+
+    /// Stations moved in the layout: later drives go to their new places (stations are
+    /// matched by name; others are kept).
+    pub fn move_stations(&mut self, stations: &[Station]) {
+        if stations.iter().all(|n| {
+            self.m
+                .stations
+                .iter()
+                .all(|s| s.name != n.name || (s.position == n.position && s.pickup == n.pickup))
+        }) {
+            return;
+        }
+        let m = Arc::make_mut(&mut self.m);
+        for s in &mut m.stations {
+            if let Some(n) = stations.iter().find(|n| n.name == s.name) {
+                s.position = n.position;
+                s.pickup = n.pickup;
+            }
+        }
+    }
+
+    /// The layout changed: every driving vehicle replans from where it is with `travel`
+    /// (the new paths); one that can no longer reach its goal stops there and its job is
+    /// reported as failed. Jobs not yet started use `travel` anyway.
+    pub fn reroute(&mut self, travel: &mut dyn Travel) {
+        let m = Arc::clone(&self.m);
+        for v in 0..self.veh.len() {
+            let Some(leg) = self.leg(v).cloned() else {
+                continue;
+            };
+            let (here, heading) = leg.at(self.now);
+            let j = self.veh[v].job.expect("driving vehicles have a job");
+            let conn = self.jobs[j].conn;
+            // Where the job goes now (its stations may have moved).
+            let to = if leg.loaded {
+                DVec3::from(m.stations[m.conn_to[conn]].position)
+            } else {
+                m.stations[m.conn_from[conn]].pickup_point()
+            };
+            self.veh[v].pos = here;
+            self.veh[v].heading = heading;
+            match travel.time(v, here, to) {
+                Ok(dt) => self.drive(travel, v, here, to, dt),
+                Err(e) => {
+                    self.veh[v].leg = None;
+                    self.veh[v].leg_no += 1;
+                    let c = &m.connections[conn];
+                    self.fail(
+                        v,
+                        j,
+                        format!(
+                            "blocked at {:.1},{:.1},{:.1} on the way {} -> {}: {e}",
+                            here.x, here.y, here.z, c.from, c.to
+                        ),
+                    );
+                }
+            }
+        }
+    }
+
+    pub(super) fn at(&mut self, t: f64, ev: Ev) {
+        self.events.push(ev);
+        // Ties run in the order they were scheduled: deterministic.
+        self.queue
+            .push(Reverse((TotalOrd(t), self.seq, self.events.len() - 1)));
+        self.seq += 1;
+    }
+
+    pub(super) fn note(
+        &mut self,
+        event: &str,
+        station: Option<usize>,
+        vehicle: Option<usize>,
+        token: Option<usize>,
+    ) {
+        let m = Arc::clone(&self.m);
+        if self.keep_log {
+            self.log.push(LogEntry {
+                time: self.now,
+                event: event.into(),
+                station: station
+                    .map(|s| m.stations[s].name.clone())
+                    .unwrap_or_default(),
+                vehicle: vehicle
+                    .map(|v| m.vehicles[v].name.clone())
+                    .unwrap_or_default(),
+                token,
+            });
+        }
+    }
+
+    pub(super) fn queue_changed(&mut self, s: usize) {
+        let st = &mut self.st[s];
+        let len = st.input.len() + st.output.len();
+        st.queue_area += len as f64 * (self.now - st.last_change);
+        st.last_change = self.now;
+        st.queue_max = st.queue_max.max(len);
+    }
+
+    pub(super) fn set_phase(&mut self, v: usize, p: Phase) {
+        let idx = |p: Phase| match p {
+            Phase::Idle => 0,
+            Phase::Empty => 1,
+            Phase::Loading => 2,
+            Phase::Loaded => 3,
+            Phase::Unloading => 4,
+            Phase::Waiting => 5,
+        };
+        let vs = &mut self.veh[v];
+        vs.time[idx(vs.phase)] += self.now - vs.since;
+        vs.phase = p;
+        vs.since = self.now;
+    }
+
+    /// Runs every event up to `until` (s) and moves the clock there.
+    pub fn advance(&mut self, travel: &mut dyn Travel, policy: &mut dyn Policy, until: f64) {
+        while self.step_before(travel, policy, until) {}
+        self.now = self.now.max(until);
+    }
+
+    /// Runs the next event if it is due by `until`; false when there is none.
+    pub fn step_before(
+        &mut self,
+        travel: &mut dyn Travel,
+        policy: &mut dyn Policy,
+        until: f64,
+    ) -> bool {
+        let m = Arc::clone(&self.m);
+        let Some(&Reverse((TotalOrd(t), _, e))) = self.queue.peek() else {
+            return false;
+        };
+        if t > until {
+            return false;
+        }
+        self.queue.pop();
+        self.now = t;
+        match self.events[e] {
+            Ev::Create(s) => {
+                let def = &m.stations[s];
+                if def.times.is_empty() {
+                    let dt = def.interval.expect("checked").sample(&mut self.rngs[s]);
+                    self.at(t + dt, Ev::Create(s));
+                }
+                let tok = self.tokens;
+                self.tokens += 1;
+                self.st[s].created += 1;
+                self.note("create", Some(s), None, Some(tok));
+                self.finish_token(s, tok);
+            }
+            Ev::ProcessDone(s, tok) => {
+                self.note("processed", Some(s), None, Some(tok));
+                if self.finish_token(s, tok) {
+                    self.st[s].busy -= 1;
+                    self.start_processing(s);
+                }
+            }
+            // An arrival planned before the vehicle was rerouted.
+            Ev::AtPickup(v, n) | Ev::AtDropoff(v, n) if n != self.veh[v].leg_no => return true,
+            Ev::AtPickup(v, _) => {
+                self.arrive(v);
+                self.set_phase(v, Phase::Loading);
+                let j = self.veh[v].job.expect("busy");
+                let s = m.conn_from[self.jobs[j].conn];
+                self.veh[v].pos = m.stations[s].pickup_point();
+                self.note("load", Some(s), Some(v), Some(self.jobs[j].token));
+                let lt = m.vehicles[v].load_time;
+                self.at(t + lt, Ev::Loaded(v));
+            }
+            Ev::Loaded(v) => {
+                let j = self.veh[v].job.expect("busy");
+                let conn = self.jobs[j].conn;
+                let (a, b) = (m.conn_from[conn], m.conn_to[conn]);
+                // The token leaves the pick-up's output buffer: space for held tokens.
+                self.take_from_output(a, self.jobs[j].token);
+                let from = m.stations[a].pickup_point();
+                let to = DVec3::from(m.stations[b].position);
+                match travel.time(v, from, to) {
+                    Ok(dt) => {
+                        self.set_phase(v, Phase::Loaded);
+                        self.drive(travel, v, from, to, dt);
+                    }
+                    Err(reason) => self.fail(v, j, reason),
+                }
+            }
+            Ev::AtDropoff(v, _) => {
+                self.arrive(v);
+                let j = self.veh[v].job.expect("busy");
+                let b = m.conn_to[self.jobs[j].conn];
+                self.veh[v].pos = DVec3::from(m.stations[b].position);
+                self.try_unload(v);
+            }
+            Ev::Unloaded(v) => {
+                let j = self.veh[v].job.take().expect("busy");
+                let job = self.jobs[j].clone();
+                let b = m.conn_to[job.conn];
+                self.done[job.conn].push((job.assigned - job.created, t - job.assigned));
+                self.note("unload", Some(b), Some(v), Some(job.token));
+                self.veh[v].jobs += 1;
+                self.set_phase(v, Phase::Idle);
+                self.deliver(b, job.token);
+            }
+        }
+        self.count += 1;
+        self.dispatch(travel, policy);
+        true
+    }
+
+    /// End of a drive: the vehicle keeps facing the way it came.
+    pub(super) fn arrive(&mut self, v: usize) {
+        if let Some(leg) = self.veh[v].leg.take() {
+            self.veh[v].heading = leg.at(leg.t1).1;
+        }
+    }
+
+    /// A token is ready at station `s` (created, or processed): into its output buffer, or
+    /// held (blocking the station) when the buffer is full. True when it went in.
+    pub(super) fn finish_token(&mut self, s: usize, tok: usize) -> bool {
+        let m = Arc::clone(&self.m);
+        let def = &m.stations[s];
+        let full = def
+            .output_buffer
+            .is_some_and(|cap| self.st[s].output.len() >= cap as usize);
+        if full {
+            self.st[s].held.push_back(tok);
+            self.st[s].blocked_since.get_or_insert(self.now);
+            return false;
+        }
+        self.st[s].output.push_back(tok);
+        self.queue_changed(s);
+        self.make_job(s, tok);
+        true
+    }
+
+    pub(super) fn release_held(&mut self, s: usize) {
+        let m = Arc::clone(&self.m);
+        while let Some(&tok) = self.st[s].held.front() {
+            let cap = m.stations[s].output_buffer.unwrap_or(u32::MAX) as usize;
+            if self.st[s].output.len() >= cap {
+                break;
+            }
+            self.st[s].held.pop_front();
+            self.st[s].output.push_back(tok);
+            self.queue_changed(s);
+            self.make_job(s, tok);
+            if m.stations[s].kind == StationKind::Machine {
+                self.st[s].busy -= 1;
+                self.start_processing(s);
+            }
+        }
+        if self.st[s].held.is_empty()
+            && let Some(b) = self.st[s].blocked_since.take()
+        {
+            self.st[s].blocked += self.now - b;
+        }
+    }
+
+    /// Removes a claimed token from station `s`'s output buffer and lets held tokens in.
+    pub(super) fn take_from_output(&mut self, s: usize, tok: usize) {
+        if let Some(pos) = self.st[s].output.iter().position(|&x| x == tok) {
+            self.st[s].output.remove(pos);
+            self.st[s].claimed -= 1;
+            self.queue_changed(s);
+        }
+        self.release_held(s);
+    }
+
+    pub(super) fn make_job(&mut self, s: usize, tok: usize) {
+        let m = Arc::clone(&self.m);
+        let conns: Vec<usize> = (0..m.connections.len())
+            .filter(|&c| m.conn_from[c] == s)
+            .collect();
+        if conns.is_empty() {
+            return;
+        }
+        let c = conns[self.st[s].next_conn % conns.len()];
+        self.st[s].next_conn += 1;
+        self.st[s].claimed += 1;
+        self.jobs.push(Job {
+            conn: c,
+            token: tok,
+            created: self.now,
+            assigned: f64::NAN,
+        });
+        self.waiting.push(self.jobs.len() - 1);
+    }
+
+    pub(super) fn deliver(&mut self, b: usize, tok: usize) {
+        let m = Arc::clone(&self.m);
+        let def = &m.stations[b];
+        match def.kind {
+            StationKind::Sink => {
+                self.st[b].consumed += 1;
+            }
+            _ => {
+                self.st[b].input.push_back(tok);
+                self.queue_changed(b);
+                self.start_processing(b);
+            }
+        }
+    }
+
+    pub(super) fn start_processing(&mut self, s: usize) {
+        let m = Arc::clone(&self.m);
+        let def = &m.stations[s];
+        while self.st[s].busy < def.capacity && !self.st[s].input.is_empty() {
+            let tok = self.st[s].input.pop_front().expect("non-empty");
+            self.queue_changed(s);
+            self.st[s].busy += 1;
+            let dt = def.process.expect("checked").sample(&mut self.rngs[s]);
+            self.note("process", Some(s), None, Some(tok));
+            self.at(self.now + dt, Ev::ProcessDone(s, tok));
+        }
+    }
+
+    pub(super) fn try_unload(&mut self, v: usize) {
+        let m = Arc::clone(&self.m);
+        let j = self.veh[v].job.expect("busy");
+        let b = m.conn_to[self.jobs[j].conn];
+        let def = &m.stations[b];
+        let full = def.kind == StationKind::Machine
+            && def
+                .input_buffer
+                .is_some_and(|cap| self.st[b].input.len() >= cap as usize);
+        if full {
+            self.set_phase(v, Phase::Waiting);
+            return;
+        }
+        self.set_phase(v, Phase::Unloading);
+        let ut = m.vehicles[v].unload_time;
+        self.at(self.now + ut, Ev::Unloaded(v));
+    }
+
+    pub(super) fn fail(&mut self, v: usize, j: usize, reason: impl ToString) {
+        let reason = reason.to_string();
+        let m = Arc::clone(&self.m);
+        let conn = self.jobs[j].conn;
+        // A token never picked up leaves its station's buffer: it is reported, not kept.
+        self.take_from_output(m.conn_from[conn], self.jobs[j].token);
+        self.failed[conn] += 1;
+        self.failures.push(Failure {
+            time: self.now,
+            connection: format!("{} -> {}", m.connections[conn].from, m.connections[conn].to),
+            vehicle: m.vehicles[v].name.clone(),
+            reason,
+        });
+        self.note(
+            "failed",
+            Some(m.conn_from[conn]),
+            Some(v),
+            Some(self.jobs[j].token),
+        );
+        self.veh[v].job = None;
+        self.set_phase(v, Phase::Idle);
+    }
+
+    pub(super) fn dispatch(&mut self, travel: &mut dyn Travel, policy: &mut dyn Policy) {
+        let m = Arc::clone(&self.m);
+        // Vehicles waiting for buffer space retry first.
+        for v in 0..self.veh.len() {
+            if self.veh[v].phase == Phase::Waiting {
+                self.try_unload(v);
+            }
+        }
+        loop {
+            let idle: Vec<usize> = (0..self.veh.len())
+                .filter(|&v| self.veh[v].phase == Phase::Idle)
+                .collect();
+            if idle.is_empty() || self.waiting.is_empty() {
+                return;
+            }
+            let jobs = self.waiting.clone();
+            let veh = &self.veh;
+            let all_jobs = &self.jobs;
+            let mut unreachable: Vec<(usize, usize, TravelError)> = Vec::new();
+            let mut cost = |v: usize, j: usize| -> Option<(f64, f64)> {
+                let job = &all_jobs[j];
+                if !m.serve[job.conn].contains(&v) {
+                    return None;
+                }
+                let a = m.stations[m.conn_from[job.conn]].pickup_point();
+                let b = DVec3::from(m.stations[m.conn_to[job.conn]].position);
+                let empty = match travel.time(v, veh[v].pos, a) {
+                    Ok(t) => t,
+                    Err(e) => {
+                        unreachable.push((v, j, e));
+                        return None;
+                    }
+                };
+                let loaded = travel.time(v, a, b).unwrap_or(f64::INFINITY);
+                Some((
+                    empty,
+                    empty + m.vehicles[v].load_time + loaded + m.vehicles[v].unload_time,
+                ))
+            };
+            let choice = policy.choose(&jobs, &idle, &mut cost);
+            let Some((j, v)) = choice else {
+                // Jobs no idle vehicle can reach: report them once and drop them.
+                let mut dropped = Vec::new();
+                for (v, j, e) in unreachable {
+                    let conn = self.jobs[j].conn;
+                    let others = m.serve[conn]
+                        .iter()
+                        .any(|&w| w != v && self.veh[w].phase != Phase::Idle);
+                    if !others && !dropped.contains(&j) {
+                        dropped.push(j);
+                        self.fail(v, j, e);
+                    }
+                }
+                self.waiting.retain(|j| !dropped.contains(j));
+                return;
+            };
+            self.waiting.retain(|&x| x != j);
+            self.jobs[j].assigned = self.now;
+            self.veh[v].job = Some(j);
+            let a = m.conn_from[self.jobs[j].conn];
+            let to = m.stations[a].pickup_point();
+            let from = self.veh[v].pos;
+            self.note("assign", Some(a), Some(v), Some(self.jobs[j].token));
+            match travel.time(v, from, to) {
+                Ok(dt) => {
+                    self.set_phase(v, Phase::Empty);
+                    self.drive(travel, v, from, to, dt);
+                }
+                Err(e) => self.fail(v, j, e),
+            }
+        }
+    }
+}

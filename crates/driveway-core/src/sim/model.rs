@@ -1,0 +1,325 @@
+//! What is simulated: time distributions, random streams, stations, connections, vehicles,
+//! the travel-time interface, and the checked model.
+
+use super::*;
+
+/// A time distribution (seconds).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "dist", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Dist {
+    Fixed { value: f64 },
+    Exponential { mean: f64 },
+    Uniform { min: f64, max: f64 },
+}
+
+impl Dist {
+    pub fn sample(&self, rng: &mut Rng) -> f64 {
+        match *self {
+            Dist::Fixed { value } => value,
+            Dist::Exponential { mean } => -mean * (1.0 - rng.next_f64()).ln(),
+            Dist::Uniform { min, max } => min + (max - min) * rng.next_f64(),
+        }
+    }
+
+    pub(super) fn valid(&self) -> bool {
+        match *self {
+            Dist::Fixed { value } => value.is_finite() && value >= 0.0,
+            Dist::Exponential { mean } => mean.is_finite() && mean > 0.0,
+            Dist::Uniform { min, max } => {
+                min.is_finite() && max.is_finite() && 0.0 <= min && min <= max
+            }
+        }
+    }
+}
+
+/// Seeded random stream (SplitMix64): one per station, so adding a station does not change
+/// the others' samples.
+#[derive(Debug, Clone)]
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64, stream: u64) -> Rng {
+        Rng(seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StationKind {
+    Source,
+    Machine,
+    Sink,
+}
+
+/// A `[[station]]` of the layout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Station {
+    pub name: String,
+    pub kind: StationKind,
+    /// Where vehicles pick up and drop tokens (world metres, on the floor).
+    pub position: [f64; 3],
+    /// Source: time between tokens.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interval: Option<Dist>,
+    /// Source: explicit creation times instead of an interval.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub times: Vec<f64>,
+    /// Machine: processing time per token.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub process: Option<Dist>,
+    /// Machine: tokens processed at once.
+    #[serde(default = "one")]
+    pub capacity: u32,
+    /// Tokens waiting to be processed (machines); unlimited when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_buffer: Option<u32>,
+    /// Tokens waiting to be picked up; unlimited when absent. A full one blocks the station.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output_buffer: Option<u32>,
+    /// Where vehicles collect finished tokens, when not at `position` (a machine fed by a
+    /// belt is emptied from the floor).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pickup: Option<[f64; 3]>,
+}
+
+impl Station {
+    pub fn pickup_point(&self) -> DVec3 {
+        DVec3::from(self.pickup.unwrap_or(self.position))
+    }
+}
+
+pub(super) fn one() -> u32 {
+    1
+}
+
+/// A `[[connection]]`: the motion-planning block from one station's output to another's input.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Connection {
+    pub from: String,
+    pub to: String,
+    /// Vehicles (names from `[[vehicle]]`) that may serve it.
+    pub vehicles: Vec<String>,
+}
+
+/// A vehicle as the simulation sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimVehicle {
+    pub name: String,
+    pub home: DVec3,
+    pub load_time: f64,
+    pub unload_time: f64,
+}
+
+/// Travel time of a vehicle between two points, or why it cannot go.
+pub trait Travel {
+    fn time(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Result<f64, TravelError>;
+    /// The polyline the vehicle drives (for animation); a straight line when `None`.
+    fn path(&mut self, _vehicle: usize, _from: DVec3, _to: DVec3) -> Option<Arc<Vec<DVec3>>> {
+        None
+    }
+}
+
+/// Why a layout's stations, connections and vehicles cannot be simulated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    #[error("two stations have the same name")]
+    DuplicateStation,
+    #[error("source '{0}' needs an interval or times")]
+    NoArrivals(String),
+    #[error("machine '{0}' needs a process time")]
+    NoProcessTime(String),
+    #[error("station '{0}': invalid time distribution")]
+    InvalidDistribution(String),
+    #[error("station '{0}': capacity must be >= 1 and position finite")]
+    InvalidStation(String),
+    #[error("connection from unknown station '{0}'")]
+    UnknownFrom(String),
+    #[error("connection to unknown station '{0}'")]
+    UnknownTo(String),
+    #[error(
+        "connection {from} -> {to}: must leave a source or machine and enter a machine or sink"
+    )]
+    WrongDirection { from: String, to: String },
+    #[error("connection {from} -> {to}: unknown vehicle '{vehicle}'")]
+    UnknownVehicle {
+        from: String,
+        to: String,
+        vehicle: String,
+    },
+    #[error("connection {from} -> {to} has no vehicles")]
+    NoVehicles { from: String, to: String },
+}
+
+/// Why a vehicle cannot drive between two points.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TravelError {
+    #[error(transparent)]
+    Path(#[from] crate::path::PathError),
+    #[error("'{vehicle}' has no driving surface at its home: {cause}")]
+    NotPlaced {
+        vehicle: String,
+        cause: crate::surface::SeedError,
+    },
+    #[error("'{vehicle}' has no driving surface")]
+    NoSurface { vehicle: String },
+    #[error("no path")]
+    NoPath,
+}
+
+/// The model to simulate, checked.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub stations: Vec<Station>,
+    pub connections: Vec<Connection>,
+    pub vehicles: Vec<SimVehicle>,
+    /// Per connection, indices of the vehicles that may serve it.
+    pub(super) serve: Vec<Vec<usize>>,
+    pub(super) conn_from: Vec<usize>,
+    pub(super) conn_to: Vec<usize>,
+}
+
+impl Model {
+    pub fn new(
+        stations: Vec<Station>,
+        connections: Vec<Connection>,
+        vehicles: Vec<SimVehicle>,
+    ) -> Result<Model, ModelError> {
+        let sidx: HashMap<&str, usize> = stations
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.name.as_str(), i))
+            .collect();
+        if sidx.len() != stations.len() {
+            return Err(ModelError::DuplicateStation);
+        }
+        for s in &stations {
+            match s.kind {
+                StationKind::Source if s.interval.is_none() && s.times.is_empty() => {
+                    return Err(ModelError::NoArrivals(s.name.clone()));
+                }
+                StationKind::Machine if s.process.is_none() => {
+                    return Err(ModelError::NoProcessTime(s.name.clone()));
+                }
+                _ => {}
+            }
+            if s.interval.is_some_and(|d| !d.valid()) || s.process.is_some_and(|d| !d.valid()) {
+                return Err(ModelError::InvalidDistribution(s.name.clone()));
+            }
+            if s.capacity == 0 || !s.position.iter().all(|v| v.is_finite()) {
+                return Err(ModelError::InvalidStation(s.name.clone()));
+            }
+        }
+        let vidx: HashMap<&str, usize> = vehicles
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v.name.as_str(), i))
+            .collect();
+        let mut serve = Vec::new();
+        let (mut conn_from, mut conn_to) = (Vec::new(), Vec::new());
+        for c in &connections {
+            let f = *sidx
+                .get(c.from.as_str())
+                .ok_or_else(|| ModelError::UnknownFrom(c.from.clone()))?;
+            let t = *sidx
+                .get(c.to.as_str())
+                .ok_or_else(|| ModelError::UnknownTo(c.to.clone()))?;
+            if stations[f].kind == StationKind::Sink || stations[t].kind == StationKind::Source {
+                return Err(ModelError::WrongDirection {
+                    from: c.from.clone(),
+                    to: c.to.clone(),
+                });
+            }
+            let vs = c
+                .vehicles
+                .iter()
+                .map(|n| {
+                    vidx.get(n.as_str())
+                        .copied()
+                        .ok_or_else(|| ModelError::UnknownVehicle {
+                            from: c.from.clone(),
+                            to: c.to.clone(),
+                            vehicle: n.clone(),
+                        })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            if vs.is_empty() {
+                return Err(ModelError::NoVehicles {
+                    from: c.from.clone(),
+                    to: c.to.clone(),
+                });
+            }
+            serve.push(vs);
+            conn_from.push(f);
+            conn_to.push(t);
+        }
+        Ok(Model {
+            stations,
+            connections,
+            vehicles,
+            serve,
+            conn_from,
+            conn_to,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_random_stream_is_reproducible_and_uniform_on_the_unit_interval() {
+        let draw = |seed, stream| {
+            let mut r = Rng::new(seed, stream);
+            (0..10_000).map(|_| r.next_f64()).collect::<Vec<f64>>()
+        };
+        let a = draw(7, 1);
+        assert_eq!(a, draw(7, 1));
+        assert_ne!(a, draw(7, 2));
+        assert!(a.iter().all(|x| (0.0..1.0).contains(x)));
+        // Mean 1/2 and variance 1/12, within about four standard errors.
+        let n = a.len() as f64;
+        let mean = a.iter().sum::<f64>() / n;
+        let var = a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        assert!((mean - 0.5).abs() < 4.0 * (1.0 / 12.0 / n).sqrt(), "{mean}");
+        assert!((var - 1.0 / 12.0).abs() < 0.004, "{var}");
+    }
+
+    #[test]
+    fn distributions_sample_their_mean_and_refuse_nonsense() {
+        let mut r = Rng::new(3, 1);
+        let n = 20_000;
+        let mean = |d: Dist, r: &mut Rng| (0..n).map(|_| d.sample(r)).sum::<f64>() / n as f64;
+        assert_eq!(Dist::Fixed { value: 4.0 }.sample(&mut r), 4.0);
+        let e = mean(Dist::Exponential { mean: 30.0 }, &mut r);
+        assert!((e - 30.0).abs() < 4.0 * 30.0 / (n as f64).sqrt(), "{e}");
+        let u = mean(
+            Dist::Uniform {
+                min: 10.0,
+                max: 20.0,
+            },
+            &mut r,
+        );
+        assert!((u - 15.0).abs() < 0.2, "{u}");
+        for bad in [
+            Dist::Fixed { value: -1.0 },
+            Dist::Exponential { mean: 0.0 },
+            Dist::Uniform { min: 5.0, max: 1.0 },
+            Dist::Fixed { value: f64::NAN },
+        ] {
+            assert!(!bad.valid(), "{bad:?}");
+        }
+    }
+}

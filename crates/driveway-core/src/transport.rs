@@ -1,0 +1,121 @@
+//! Travel times and paths for the simulation from real paths on each vehicle's driving
+//! surface, cached per vehicle class and point pair (a new plan, a new cache).
+
+use crate::error::{InputError, Result};
+use crate::pipeline::{PlanOutput, replan};
+use crate::scene::{Layout, MeshCache};
+use crate::sim::{SimVehicle, Travel, TravelError};
+use crate::voxel::Resolution;
+use glam::DVec3;
+use std::collections::HashMap;
+use std::sync::Arc;
+
+type Route = std::result::Result<(f64, Arc<Vec<DVec3>>), TravelError>;
+
+pub struct PathTravel {
+    plan: Arc<PlanOutput>,
+    /// Per simulation vehicle: its class name and speed.
+    vehicles: Vec<(String, f64)>,
+    cache: HashMap<(usize, [u64; 6]), Route>,
+}
+
+/// The layout's vehicles as the simulation sees them; each needs a home.
+pub fn sim_vehicles(layout: &Layout) -> Result<Vec<SimVehicle>> {
+    layout
+        .vehicles
+        .iter()
+        .map(|v| {
+            let home = v.home.ok_or_else(|| {
+                InputError::file(
+                    &layout.path,
+                    None,
+                    format!("vehicle '{}' needs a home to be simulated", v.name),
+                )
+            })?;
+            Ok(SimVehicle {
+                name: v.name.clone(),
+                home: DVec3::from(home),
+                load_time: v.load_time.unwrap_or(10.0),
+                unload_time: v.unload_time.unwrap_or(10.0),
+            })
+        })
+        .collect()
+}
+
+impl PathTravel {
+    /// Plans every layout vehicle's surface from its home. Returns the travel model and the
+    /// vehicles as the simulation sees them.
+    pub fn new(layout: &Layout, res: Resolution) -> Result<(PathTravel, Vec<SimVehicle>)> {
+        let vehicles = sim_vehicles(layout)?;
+        let mut meshes = MeshCache::new();
+        layout.load_meshes(&mut meshes)?;
+        let plan = replan(layout, &meshes, res, 0, None);
+        if let Some(e) = &plan.error {
+            return Err(InputError::file(&layout.path, None, e.to_string()));
+        }
+        Ok((PathTravel::from_plan(layout, Arc::new(plan)), vehicles))
+    }
+
+    /// Travel on an existing plan of `layout` (the editor's latest result).
+    pub fn from_plan(layout: &Layout, plan: Arc<PlanOutput>) -> PathTravel {
+        PathTravel {
+            plan,
+            vehicles: layout
+                .vehicles
+                .iter()
+                .map(|v| (v.name.clone(), v.vehicle_class().speed as f64))
+                .collect(),
+            cache: HashMap::new(),
+        }
+    }
+
+    fn route(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Route {
+        let key = [from.x, from.y, from.z, to.x, to.y, to.z].map(f64::to_bits);
+        if let Some(r) = self.cache.get(&(vehicle, key)) {
+            return r.clone();
+        }
+        let (name, speed) = &self.vehicles[vehicle];
+        let r = match self.plan.vehicle(name) {
+            Some((p, vox, g)) => {
+                let r = g.find_path(vox, &p.surface, from, to);
+                if r.found {
+                    Ok((r.length_m / speed, Arc::new(r.points)))
+                } else {
+                    Err(r.reason.map_or(TravelError::NoPath, TravelError::Path))
+                }
+            }
+            None => Err(match self.plan.class_error(name) {
+                Some(cause) => TravelError::NotPlaced {
+                    vehicle: name.clone(),
+                    cause,
+                },
+                None => TravelError::NoSurface {
+                    vehicle: name.clone(),
+                },
+            }),
+        };
+        self.cache.insert((vehicle, key), r.clone());
+        r
+    }
+}
+
+impl Travel for PathTravel {
+    fn time(
+        &mut self,
+        vehicle: usize,
+        from: DVec3,
+        to: DVec3,
+    ) -> std::result::Result<f64, TravelError> {
+        if from.distance(to) < 1e-6 {
+            return Ok(0.0);
+        }
+        self.route(vehicle, from, to).map(|r| r.0)
+    }
+
+    fn path(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Option<Arc<Vec<DVec3>>> {
+        if from.distance(to) < 1e-6 {
+            return None;
+        }
+        self.route(vehicle, from, to).ok().map(|r| r.1)
+    }
+}

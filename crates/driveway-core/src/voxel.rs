@@ -1,0 +1,951 @@
+//! Voxelization (paper 4.1): triangles -> sparse solid spans per (x, z) column.
+//!
+//! Each column holds a sorted list of solid runs, as Recast's heightfield does, so memory
+//! grows with the surface, not the volume. Every span top keeps the exact surface height at
+//! the cell centre and the normal of the triangle that forms it: connectivity is decided on
+//! those, never on voxel levels (a 6° ramp rises 1 cm per 0.1 m cell).
+
+use crate::error::{InputError, Result};
+use crate::scene::{Scene, Triangle};
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// Grid size cap: 16 Mi columns (about 1.3 km x 1.3 km at 0.33 m) keeps the column table
+/// under 64 MB; anything larger is refused before allocating.
+pub const MAX_COLUMNS: u64 = 16 * 1024 * 1024;
+/// Highest vertical level a span can have.
+pub const MAX_LEVELS: u64 = u16::MAX as u64 - 1;
+pub const MIN_CELL: f32 = 0.005;
+pub const MAX_CELL: f32 = 10.0;
+pub const MAX_DEPTH: u32 = 16;
+
+/// How the user chose the horizontal cell size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Resolution {
+    /// Cell edge in metres.
+    Cell(f32),
+    /// The paper's octree depth: 2^D cells across the largest extent.
+    Depth(u32),
+}
+
+impl Default for Resolution {
+    fn default() -> Self {
+        Resolution::Cell(0.1)
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VoxelParams {
+    /// Horizontal cell edge (m).
+    pub cell: f32,
+    /// Vertical resolution (m), finer than `cell`.
+    pub cell_height: f32,
+}
+
+impl VoxelParams {
+    /// Resolves and checks the resolution against the scene's extent, refusing grids that
+    /// would not fit before anything is allocated.
+    pub fn resolve(res: Resolution, cell_height: Option<f32>, extent: Vec3) -> Result<Self> {
+        let (cell, arg) = match res {
+            Resolution::Cell(c) => (c, "--cell"),
+            Resolution::Depth(d) => {
+                if d == 0 || d > MAX_DEPTH {
+                    return Err(InputError::arg(
+                        "--depth",
+                        format!("must be between 1 and {MAX_DEPTH}, got {d}"),
+                    ));
+                }
+                let largest = extent.max_element().max(1e-3);
+                (largest / (1u64 << d) as f32, "--depth")
+            }
+        };
+        if !cell.is_finite() || cell <= 0.0 {
+            return Err(InputError::arg(
+                arg,
+                format!("cell size must be a positive number of metres, got {cell}"),
+            ));
+        }
+        if cell < MIN_CELL {
+            return Err(InputError::arg(
+                arg,
+                format!("cell size {cell} m is absurdly fine (minimum {MIN_CELL} m)"),
+            ));
+        }
+        if cell > MAX_CELL {
+            return Err(InputError::arg(
+                arg,
+                format!("cell size {cell} m is too coarse to plan with (maximum {MAX_CELL} m)"),
+            ));
+        }
+        let ch = cell_height.unwrap_or(cell * 0.5);
+        if !ch.is_finite() || ch <= 0.0 || ch > cell {
+            return Err(InputError::arg(
+                "--cell-height",
+                format!("must be positive and at most the cell size ({cell} m), got {ch}"),
+            ));
+        }
+        let nx = (extent.x / cell).ceil().max(1.0) as u64;
+        let nz = (extent.z / cell).ceil().max(1.0) as u64;
+        if nx.saturating_mul(nz) > MAX_COLUMNS {
+            let fit = ((extent.x.max(cell) * extent.z.max(cell)) as f64 / MAX_COLUMNS as f64)
+                .sqrt()
+                * 1.01;
+            return Err(InputError::arg(
+                arg,
+                format!(
+                    "scene extent {:.1} x {:.1} m needs {} x {} = {} columns at cell {cell} m, \
+                     more than the limit of {MAX_COLUMNS}; a cell of {:.3} m or coarser fits",
+                    extent.x,
+                    extent.z,
+                    nx,
+                    nz,
+                    nx * nz,
+                    (fit * 1000.0).ceil() / 1000.0
+                ),
+            ));
+        }
+        let ny = (extent.y / ch).ceil() as u64 + 2;
+        if ny > MAX_LEVELS {
+            let fit = extent.y as f64 / (MAX_LEVELS - 2) as f64;
+            return Err(InputError::arg(
+                "--cell-height",
+                format!(
+                    "scene height {:.1} m needs {ny} levels at {ch} m, more than {MAX_LEVELS}; \
+                     use a cell height of {:.4} m or coarser",
+                    extent.y,
+                    (fit * 10000.0).ceil() / 10000.0
+                ),
+            ));
+        }
+        Ok(VoxelParams {
+            cell,
+            cell_height: ch,
+        })
+    }
+}
+
+/// A solid run in one column, in vertical levels, with its top surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Span {
+    pub bottom: u16,
+    pub top: u16,
+    /// Exact height of the top surface at the cell centre (local metres).
+    pub height: f32,
+    /// Free space above ends here (local metres): the next span's bottom, or infinity.
+    pub ceiling: f32,
+    /// Normal of the triangle forming the top surface.
+    pub normal: Vec3,
+    /// Where in the cell the solid stands above its lowest level (x0, x1, z0, z1 in 1/255 of
+    /// a cell), when a floor covers the whole cell below it: a box whose side cuts through
+    /// the cell blocks only its part. The whole cell otherwise.
+    pub extent: [u8; 4],
+}
+
+/// The extent of a span that fills its cell.
+pub const FULL_EXTENT: [u8; 4] = [0, 255, 0, 255];
+
+/// An (x0, x1, z0, z1) box within a cell in 1/255 of a cell, rounded outwards so it never
+/// shrinks the solid; empty when x0 > x1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Ext([u8; 4]);
+
+impl Ext {
+    const EMPTY: Ext = Ext([255, 0, 255, 0]);
+
+    /// The box of x0..x1, z0..z1 given in cell units.
+    fn new(x0: f32, x1: f32, z0: f32, z1: f32) -> Ext {
+        // Truncation floors a non-negative value (no libm call on this hot path).
+        let lo = |v: f32| (v.clamp(0.0, 1.0) * 255.0) as u8;
+        let hi = |v: f32| {
+            let f = v.clamp(0.0, 1.0) * 255.0;
+            let t = f as u8;
+            if (t as f32) < f { t + 1 } else { t }
+        };
+        Ext([lo(x0), hi(x1), lo(z0), hi(z1)])
+    }
+
+    fn union(self, o: Ext) -> Ext {
+        Ext([
+            self.0[0].min(o.0[0]),
+            self.0[1].max(o.0[1]),
+            self.0[2].min(o.0[2]),
+            self.0[3].max(o.0[3]),
+        ])
+    }
+
+    fn is_empty(&self) -> bool {
+        self.0[0] > self.0[1]
+    }
+
+    fn covers_cell(&self) -> bool {
+        self.0 == FULL_EXTENT
+    }
+}
+
+/// Sparse voxels: spans of all columns in row-major order (index = z * nx + x).
+#[derive(Debug, Clone)]
+pub struct Voxels {
+    pub origin: DVec3,
+    /// `Some(h)` when the scene was mirrored for `up = -Y`: local y = h - unmirrored y.
+    pub mirror_height: Option<f32>,
+    pub cell: f32,
+    pub cell_height: f32,
+    pub nx: u32,
+    pub nz: u32,
+    /// Span index ranges per column: `columns[c]..columns[c + 1]`.
+    pub columns: Vec<u32>,
+    pub spans: Vec<Span>,
+    /// Column of each span.
+    pub span_column: Vec<u32>,
+    pub triangles: usize,
+}
+
+impl Voxels {
+    pub fn column_index(&self, x: u32, z: u32) -> usize {
+        z as usize * self.nx as usize + x as usize
+    }
+
+    pub fn column_spans(&self, c: usize) -> Range<usize> {
+        self.columns[c] as usize..self.columns[c + 1] as usize
+    }
+
+    /// (x, z) cell of a span.
+    pub fn span_cell(&self, s: usize) -> (u32, u32) {
+        let c = self.span_column[s];
+        (c % self.nx, c / self.nx)
+    }
+
+    /// Local centre of cell (x, z), horizontally.
+    pub fn cell_center(&self, x: u32, z: u32) -> (f32, f32) {
+        ((x as f32 + 0.5) * self.cell, (z as f32 + 0.5) * self.cell)
+    }
+
+    /// Local 3D point on the top of span `s` at its cell centre.
+    pub fn span_point(&self, s: usize) -> Vec3 {
+        let (x, z) = self.span_cell(s);
+        let (cx, cz) = self.cell_center(x, z);
+        Vec3::new(cx, self.spans[s].height, cz)
+    }
+
+    /// Local (possibly mirrored) point -> world.
+    pub fn to_world(&self, p: Vec3) -> DVec3 {
+        let y = match self.mirror_height {
+            Some(h) => h - p.y,
+            None => p.y,
+        };
+        self.origin + DVec3::new(p.x as f64, y as f64, p.z as f64)
+    }
+
+    /// World point -> local (possibly mirrored).
+    pub fn to_local(&self, w: DVec3) -> Vec3 {
+        let d = (w - self.origin).as_vec3();
+        match self.mirror_height {
+            Some(h) => Vec3::new(d.x, h - d.y, d.z),
+            None => d,
+        }
+    }
+
+    /// Cell containing a local point, if inside the grid.
+    pub fn cell_of(&self, x: f32, z: f32) -> Option<(u32, u32)> {
+        let cx = (x / self.cell).floor();
+        let cz = (z / self.cell).floor();
+        if cx < 0.0 || cz < 0.0 || cx >= self.nx as f32 || cz >= self.nz as f32 {
+            return None;
+        }
+        Some((cx as u32, cz as u32))
+    }
+
+    pub fn memory_bytes(&self) -> usize {
+        self.columns.len() * 4
+            + self.spans.len() * std::mem::size_of::<Span>()
+            + self.span_column.len() * 4
+    }
+}
+
+const NIL: u32 = u32::MAX;
+
+/// The surface a triangle piece gives a column's span top.
+#[derive(Clone, Copy)]
+struct Top {
+    level: u16,
+    height: f32,
+    normal: Vec3,
+    /// Object the triangle belongs to: a different object's bottom resting on a floor covers it.
+    object: u32,
+    /// The piece covers the cell centre, so `height` is the surface there, not an extrapolation.
+    centred: bool,
+}
+
+/// Faces within about 1° of vertical count as walls, whatever their winding.
+const WALL_NY: f32 = 0.02;
+
+fn facing(n: Vec3) -> i8 {
+    if n.y < -WALL_NY {
+        -1
+    } else if n.y > WALL_NY {
+        1
+    } else {
+        0
+    }
+}
+
+impl Top {
+    /// Whether `self` rather than `other` forms the top of their merged span.
+    fn wins_over(&self, other: &Top, cell: f32, cell_height: f32) -> bool {
+        let dh = self.height - other.height;
+        let (fa, fb) = (facing(self.normal), facing(other.normal));
+        // Two upward pieces of one continuous surface (a kink inside the cell): the one over
+        // the centre gives the true height there.
+        if fa == 1 && fb == 1 && dh.abs() <= cell && self.centred != other.centred {
+            return self.centred;
+        }
+        // A wall or riser edge ending within one vertical level of a floor is that floor's
+        // edge, not a step up (stairs under a ramp surface, a floor's own rim).
+        if fa == 1 && fb == 0 && -dh <= cell_height {
+            return true;
+        }
+        if fa == 0 && fb == 1 && dh <= cell_height {
+            return false;
+        }
+        if self.level != other.level {
+            return self.level > other.level;
+        }
+        if dh.abs() > 1e-4 {
+            return dh > 0.0;
+        }
+        // Coincident faces: another object's bottom standing on a floor covers the floor; a
+        // double-sided floor of one object stays a floor; a wall's top edge never beats a floor.
+        match (fa, fb) {
+            (-1, 1) => self.object != other.object,
+            (1, -1) => self.object == other.object,
+            _ => fa.abs() > fb.abs() || (fa == fb && self.centred && !other.centred),
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Node {
+    bottom: u16,
+    top: Top,
+    next: u32,
+    /// Pieces reaching no higher than one level above the bottom (the floor under a box),
+    /// and how high the highest of them reaches.
+    low: Ext,
+    low_top: u16,
+    /// All other pieces: what stands on that floor.
+    high: Ext,
+}
+
+impl Node {
+    /// The extent a span reports (see [`Span::extent`]).
+    fn extent(&self) -> [u8; 4] {
+        if !self.high.is_empty() && self.low.covers_cell() {
+            self.high.0
+        } else {
+            FULL_EXTENT
+        }
+    }
+}
+
+/// The spans of a band of grid rows, as per-column linked lists in one pool (Recast style).
+struct Band {
+    z0: u32,
+    z1: u32,
+    nx: u32,
+    cell: f32,
+    cell_height: f32,
+    heads: Vec<u32>,
+    pool: Vec<Node>,
+    free: u32,
+}
+
+impl Band {
+    /// Rows z0..z1 of an nx-wide grid, empty.
+    fn new(z0: u32, z1: u32, nx: u32, cell: f32, cell_height: f32) -> Band {
+        Band {
+            z0,
+            z1,
+            nx,
+            cell,
+            cell_height,
+            heads: vec![NIL; (nx * (z1 - z0)) as usize],
+            pool: Vec::new(),
+            free: NIL,
+        }
+    }
+
+    /// Appends column `col`'s spans, bottom to top, each with the ceiling the next one
+    /// leaves; returns how many.
+    fn column_spans(&self, col: usize, spans: &mut Vec<Span>) -> usize {
+        let start = spans.len();
+        let mut cur = self.heads[col];
+        while cur != NIL {
+            let n = self.pool[cur as usize];
+            spans.push(Span {
+                bottom: n.bottom,
+                top: n.top.level,
+                height: n.top.height,
+                ceiling: f32::INFINITY,
+                normal: n.top.normal,
+                extent: n.extent(),
+            });
+            cur = n.next;
+        }
+        for i in start..spans.len().saturating_sub(1) {
+            spans[i].ceiling = spans[i + 1].bottom as f32 * self.cell_height;
+        }
+        spans.len() - start
+    }
+
+    fn add(&mut self, col: usize, mut bottom: u16, mut top: Top, ext: Ext) {
+        // The piece and every span it merges with, as (low, low_top, high) parts.
+        let (mut low, mut low_top, mut high) = if top.level <= bottom + 1 {
+            (ext, top.level, Ext::EMPTY)
+        } else {
+            (Ext::EMPTY, 0, ext)
+        };
+        let mut prev = NIL;
+        let mut cur = self.heads[col];
+        while cur != NIL {
+            let c = self.pool[cur as usize];
+            if c.bottom > top.level {
+                break;
+            }
+            if c.top.level < bottom {
+                prev = cur;
+                cur = c.next;
+                continue;
+            }
+            // Overlapping or touching: one solid run from the lower bottom to the higher top.
+            // Floor pieces stay low only while they reach no higher than one level above
+            // the merged bottom (a box's bottom face is not a floor once under its shelf).
+            bottom = bottom.min(c.bottom);
+            high = high.union(c.high);
+            let lift = |e: Ext, t: u16, high: &mut Ext| -> Option<(Ext, u16)> {
+                if e.is_empty() {
+                    None
+                } else if t > bottom + 1 {
+                    *high = high.union(e);
+                    None
+                } else {
+                    Some((e, t))
+                }
+            };
+            let mine = lift(low, low_top, &mut high);
+            let theirs = lift(c.low, c.low_top, &mut high);
+            (low, low_top) = match (mine, theirs) {
+                (Some((a, ta)), Some((b, tb))) => (a.union(b), ta.max(tb)),
+                (Some(p), None) | (None, Some(p)) => p,
+                (None, None) => (Ext::EMPTY, 0),
+            };
+            let level = top.level.max(c.top.level);
+            if c.top.wins_over(&top, self.cell, self.cell_height) {
+                top = c.top;
+            }
+            top.level = level;
+            let next = c.next;
+            self.pool[cur as usize].next = self.free;
+            self.free = cur;
+            if prev == NIL {
+                self.heads[col] = next;
+            } else {
+                self.pool[prev as usize].next = next;
+            }
+            cur = next;
+        }
+        let node = Node {
+            bottom,
+            top,
+            next: cur,
+            low,
+            low_top,
+            high,
+        };
+        let idx = if self.free != NIL {
+            let i = self.free;
+            self.free = self.pool[i as usize].next;
+            self.pool[i as usize] = node;
+            i
+        } else {
+            self.pool.push(node);
+            (self.pool.len() - 1) as u32
+        };
+        if prev == NIL {
+            self.heads[col] = idx;
+        } else {
+            self.pool[prev as usize].next = idx;
+        }
+    }
+}
+
+/// Up to 12 vertices: a triangle clipped by two slabs has at most 7.
+#[derive(Clone, Copy)]
+struct Poly {
+    n: usize,
+    v: [Vec3; 12],
+}
+
+impl Poly {
+    fn from_tri(t: &Triangle) -> Poly {
+        let mut v = [Vec3::ZERO; 12];
+        v[..3].copy_from_slice(t);
+        Poly { n: 3, v }
+    }
+
+    /// Keeps the part with `p[axis] >= lo` (sign 1) or `p[axis] <= lo` (sign -1).
+    fn clip(&self, axis: usize, lo: f32, sign: f32) -> Poly {
+        let mut out = Poly {
+            n: 0,
+            v: [Vec3::ZERO; 12],
+        };
+        if self.n == 0 {
+            return out;
+        }
+        let d = |p: Vec3| (p[axis] - lo) * sign;
+        for i in 0..self.n {
+            let a = self.v[i];
+            let b = self.v[(i + 1) % self.n];
+            let (da, db) = (d(a), d(b));
+            if da >= 0.0 {
+                out.push(a);
+            }
+            if (da >= 0.0) != (db >= 0.0) {
+                let t = da / (da - db);
+                let mut p = a + (b - a) * t;
+                p[axis] = lo; // exact on the slab plane
+                out.push(p);
+            }
+        }
+        out
+    }
+
+    fn push(&mut self, p: Vec3) {
+        if self.n < 12 {
+            self.v[self.n] = p;
+            self.n += 1;
+        }
+    }
+
+    fn slab(&self, axis: usize, lo: f32, hi: f32) -> Poly {
+        self.clip(axis, lo, 1.0).clip(axis, hi, -1.0)
+    }
+
+    /// Whether the polygon covers the point (x, z) seen from above (either winding).
+    fn contains_xz(&self, x: f32, z: f32) -> bool {
+        let (mut pos, mut neg) = (false, false);
+        for i in 0..self.n {
+            let a = self.v[i];
+            let b = self.v[(i + 1) % self.n];
+            let c = (b.x - a.x) * (z - a.z) - (b.z - a.z) * (x - a.x);
+            pos |= c > 1e-7;
+            neg |= c < -1e-7;
+        }
+        !(pos && neg)
+    }
+
+    fn bounds(&self) -> (Vec3, Vec3) {
+        let mut lo = Vec3::INFINITY;
+        let mut hi = Vec3::NEG_INFINITY;
+        for &p in &self.v[..self.n] {
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        (lo, hi)
+    }
+
+    fn range(&self, axis: usize) -> (f32, f32) {
+        let mut lo = f32::INFINITY;
+        let mut hi = f32::NEG_INFINITY;
+        for p in &self.v[..self.n] {
+            lo = lo.min(p[axis]);
+            hi = hi.max(p[axis]);
+        }
+        (lo, hi)
+    }
+}
+
+/// Rasterizes all triangles (in parallel bands of rows) into sparse voxels.
+/// `mirror`: build the `up = -Y` view (y flipped, winding swapped so normals stay outward).
+pub fn voxelize(scene: &Scene, params: &VoxelParams, mirror: bool) -> Voxels {
+    let (tris, objects, hi, mirror_height) = prepared(scene, mirror);
+    rasterize(&tris, &objects, hi, params, scene.origin, mirror_height)
+}
+
+/// The scene's triangles as the rasterizer sees them (mirrored for `up = -Y`), the object
+/// of each, the local extent and the mirror height.
+fn prepared(
+    scene: &Scene,
+    mirror: bool,
+) -> (
+    std::borrow::Cow<'_, [Triangle]>,
+    Vec<u32>,
+    Vec3,
+    Option<f32>,
+) {
+    let (_, hi) = scene.local_bounds();
+    let hi = hi.max(Vec3::ZERO);
+    let mirror_height = mirror.then_some(hi.y);
+    let tris: std::borrow::Cow<'_, [Triangle]> = match mirror_height {
+        Some(h) => std::borrow::Cow::Owned(
+            scene
+                .triangles
+                .iter()
+                .map(|t| {
+                    let f = |p: Vec3| Vec3::new(p.x, h - p.y, p.z);
+                    [f(t[0]), f(t[2]), f(t[1])]
+                })
+                .collect(),
+        ),
+        None => std::borrow::Cow::Borrowed(&scene.triangles),
+    };
+    let mut objects = vec![0u32; tris.len()];
+    for (i, o) in scene.objects.iter().enumerate() {
+        objects[o.triangles.clone()].fill(i as u32);
+    }
+    (tris, objects, hi, mirror_height)
+}
+
+/// `voxelize` for a scene that differs from the one `old` was made of only inside the local
+/// box `lo..hi` (x, z; the old and new places of moved objects): re-rasterizes the columns
+/// of that box and copies the others. The result equals a full `voxelize`. `None` when the
+/// grid itself changed (other bounds or origin): voxelize in full then.
+pub fn revoxelize(
+    old: &Voxels,
+    scene: &Scene,
+    params: &VoxelParams,
+    mirror: bool,
+    (lo, hi): (glam::Vec2, glam::Vec2),
+) -> Option<Voxels> {
+    let (tris, objects, extent, mirror_height) = prepared(scene, mirror);
+    let cs = params.cell;
+    let ch = params.cell_height;
+    let nx = ((extent.x / cs).ceil() as u32).max(1);
+    let nz = ((extent.z / cs).ceil() as u32).max(1);
+    if nx != old.nx
+        || nz != old.nz
+        || cs != old.cell
+        || ch != old.cell_height
+        || scene.origin != old.origin
+        || mirror_height != old.mirror_height
+    {
+        return None;
+    }
+    // The window, one cell wider all round: a triangle on a cell border touches both.
+    let cell_of = |v: f32, n: u32| ((v / cs).floor() as i64).clamp(0, n as i64 - 1) as u32;
+    let (x0, x1) = (
+        cell_of(lo.x, nx).saturating_sub(1),
+        (cell_of(hi.x, nx) + 2).min(nx),
+    );
+    let (z0, z1) = (
+        cell_of(lo.y, nz).saturating_sub(1),
+        (cell_of(hi.y, nz) + 2).min(nz),
+    );
+    let mut band = Band::new(z0, z1, nx, cs, ch);
+    let (wx0, wx1) = (x0 as f32 * cs, x1 as f32 * cs);
+    let (wz0, wz1) = (z0 as f32 * cs, z1 as f32 * cs);
+    let inv = 1.0 / cs;
+    // Every triangle reaching into the window, in scene order (tie rules see the same
+    // sequence as a full run); columns outside the window are not used.
+    for (i, t) in tris.iter().enumerate() {
+        let (tx0, tx1) = (
+            t[0].x.min(t[1].x).min(t[2].x),
+            t[0].x.max(t[1].x).max(t[2].x),
+        );
+        let (tz0, tz1) = (
+            t[0].z.min(t[1].z).min(t[2].z),
+            t[0].z.max(t[1].z).max(t[2].z),
+        );
+        if tx1 < wx0 - cs || tx0 > wx1 + cs || tz1 < wz0 - cs || tz0 > wz1 + cs {
+            continue;
+        }
+        let r0 = ((tz0 * inv).floor().max(0.0) as u32).min(nz - 1);
+        let r1 = ((tz1 * inv).floor().max(0.0) as u32).min(nz - 1);
+        if r1 < z0 || r0 >= z1 {
+            continue;
+        }
+        rasterize_tri(
+            &mut band,
+            t,
+            objects[i],
+            (r0.max(z0), r1.min(z1 - 1)),
+            cs,
+            ch,
+        );
+    }
+    let mut columns = Vec::with_capacity(old.columns.len());
+    let mut spans = Vec::with_capacity(old.spans.len() + band.pool.len());
+    let mut span_column = Vec::with_capacity(old.spans.len() + band.pool.len());
+    columns.push(0u32);
+    // Unchanged columns c0..c1 (row-major) are copied as one block.
+    let copy = |c0: usize,
+                c1: usize,
+                columns: &mut Vec<u32>,
+                spans: &mut Vec<Span>,
+                span_column: &mut Vec<u32>| {
+        let (s0, s1) = (old.columns[c0] as usize, old.columns[c1] as usize);
+        let shift = spans.len() as i64 - s0 as i64;
+        spans.extend_from_slice(&old.spans[s0..s1]);
+        span_column.extend_from_slice(&old.span_column[s0..s1]);
+        columns.extend(
+            old.columns[c0 + 1..=c1]
+                .iter()
+                .map(|&o| (o as i64 + shift) as u32),
+        );
+    };
+    let row = |z: u32| (z * nx) as usize;
+    copy(0, row(z0), &mut columns, &mut spans, &mut span_column);
+    for z in z0..z1 {
+        copy(
+            row(z),
+            row(z) + x0 as usize,
+            &mut columns,
+            &mut spans,
+            &mut span_column,
+        );
+        for x in x0..x1 {
+            let c = row(z) + x as usize;
+            let n = band.column_spans(((z - z0) * nx + x) as usize, &mut spans);
+            span_column.extend(std::iter::repeat_n(c as u32, n));
+            columns.push(spans.len() as u32);
+        }
+        copy(
+            row(z) + x1 as usize,
+            row(z + 1),
+            &mut columns,
+            &mut spans,
+            &mut span_column,
+        );
+    }
+    copy(row(z1), row(nz), &mut columns, &mut spans, &mut span_column);
+    Some(Voxels {
+        origin: old.origin,
+        mirror_height,
+        cell: cs,
+        cell_height: ch,
+        nx,
+        nz,
+        columns,
+        spans,
+        span_column,
+        triangles: tris.len(),
+    })
+}
+
+fn rasterize(
+    tris: &[Triangle],
+    objects: &[u32],
+    extent: Vec3,
+    params: &VoxelParams,
+    origin: DVec3,
+    mirror_height: Option<f32>,
+) -> Voxels {
+    let cs = params.cell;
+    let ch = params.cell_height;
+    let nx = ((extent.x / cs).ceil() as u32).max(1);
+    let nz = ((extent.z / cs).ceil() as u32).max(1);
+    let inv = 1.0 / cs;
+    // Row range per triangle, computed once for band selection.
+    let rows: Vec<(u32, u32)> = tris
+        .par_iter()
+        .map(|t| {
+            let lo = t[0].z.min(t[1].z).min(t[2].z);
+            let hi = t[0].z.max(t[1].z).max(t[2].z);
+            let r0 = ((lo * inv).floor().max(0.0) as u32).min(nz - 1);
+            let r1 = ((hi * inv).floor().max(0.0) as u32).min(nz - 1);
+            (r0, r1)
+        })
+        .collect();
+    let threads = rayon::current_num_threads().max(1) as u32;
+    let nbands = (threads * 4).min(nz).max(1);
+    let per = nz.div_ceil(nbands);
+    let bands: Vec<Band> = (0..nbands)
+        .into_par_iter()
+        .filter_map(|b| {
+            let z0 = b * per;
+            let z1 = ((b + 1) * per).min(nz);
+            if z0 >= z1 {
+                return None;
+            }
+            let mut band = Band::new(z0, z1, nx, cs, ch);
+            for (i, (t, &(r0, r1))) in tris.iter().zip(&rows).enumerate() {
+                if r1 < z0 || r0 >= z1 {
+                    continue;
+                }
+                let rows = (r0.max(z0), r1.min(z1 - 1));
+                rasterize_tri(&mut band, t, objects[i], rows, cs, ch);
+            }
+            Some(band)
+        })
+        .collect();
+    // Flatten to row-major CSR.
+    let parts: Vec<(Vec<Span>, Vec<u32>)> = bands
+        .par_iter()
+        .map(|band| {
+            let mut spans = Vec::with_capacity(band.pool.len());
+            let mut counts = Vec::with_capacity(band.heads.len());
+            for col in 0..band.heads.len() {
+                counts.push(band.column_spans(col, &mut spans) as u32);
+            }
+            (spans, counts)
+        })
+        .collect();
+    let total: usize = parts.iter().map(|p| p.0.len()).sum();
+    let mut columns = Vec::with_capacity((nx * nz) as usize + 1);
+    let mut spans = Vec::with_capacity(total);
+    let mut span_column = Vec::with_capacity(total);
+    columns.push(0u32);
+    for (band, (s, counts)) in bands.iter().zip(parts) {
+        let base = band.z0 as usize * nx as usize;
+        for (i, &n) in counts.iter().enumerate() {
+            let last = *columns.last().unwrap();
+            columns.push(last + n);
+            span_column.extend(std::iter::repeat_n((base + i) as u32, n as usize));
+        }
+        spans.extend(s);
+    }
+    debug_assert_eq!(columns.len(), (nx * nz) as usize + 1);
+    Voxels {
+        origin,
+        mirror_height,
+        cell: cs,
+        cell_height: ch,
+        nx,
+        nz,
+        columns,
+        spans,
+        span_column,
+        triangles: tris.len(),
+    }
+}
+
+fn rasterize_tri(
+    band: &mut Band,
+    t: &Triangle,
+    object: u32,
+    (r0, r1): (u32, u32),
+    cs: f32,
+    ch: f32,
+) {
+    let n = (t[1] - t[0]).cross(t[2] - t[0]);
+    let len = n.length();
+    if len <= 0.0 || !len.is_finite() {
+        return;
+    }
+    let n = n / len;
+    let vertical = n.y.abs() < 1e-3;
+    let inv = 1.0 / cs;
+    let nx = band.nx;
+    let max_level = MAX_LEVELS as f32;
+    // Height of the triangle's plane at a point, clamped to the piece's range.
+    let plane_h = |x: f32, z: f32, lo: f32, hi: f32| -> f32 {
+        if vertical {
+            hi
+        } else {
+            let h = t[0].y - (n.x * (x - t[0].x) + n.z * (z - t[0].z)) / n.y;
+            h.clamp(lo, hi)
+        }
+    };
+    let add = |band: &mut Band, x: u32, z: u32, piece: &Poly| {
+        let (lo, hi) = piece.bounds();
+        let (ylo, yhi) = (lo.y, hi.y);
+        let bottom = (ylo / ch).floor().clamp(0.0, max_level) as u16;
+        let level = (yhi / ch).ceil().clamp(0.0, max_level) as u16;
+        let cx = (x as f32 + 0.5) * cs;
+        let cz = (z as f32 + 0.5) * cs;
+        let top = Top {
+            level,
+            height: plane_h(cx, cz, ylo, yhi),
+            normal: n,
+            object,
+            centred: !vertical && piece.contains_xz(cx, cz),
+        };
+        let col = ((z - band.z0) * nx + x) as usize;
+        let ext = Ext::new(
+            lo.x * inv - x as f32,
+            hi.x * inv - x as f32,
+            lo.z * inv - z as f32,
+            hi.z * inv - z as f32,
+        );
+        band.add(col, bottom, top, ext);
+    };
+    let (xlo, xhi) = (
+        t[0].x.min(t[1].x).min(t[2].x),
+        t[0].x.max(t[1].x).max(t[2].x),
+    );
+    let c0 = ((xlo * inv).floor().max(0.0) as u32).min(nx - 1);
+    let c1 = ((xhi * inv).floor().max(0.0) as u32).min(nx - 1);
+    let (zlo, zhi) = (
+        t[0].z.min(t[1].z).min(t[2].z),
+        t[0].z.max(t[1].z).max(t[2].z),
+    );
+    let whole_z0 = ((zlo * inv).floor().max(0.0) as u32).min(band.z1 - 1);
+    let whole_z1 = ((zhi * inv).floor().max(0.0) as u32).min(band.z1 - 1);
+    // Fast path: the whole triangle lies in one cell (typical for detailed machine meshes).
+    let poly = Poly::from_tri(t);
+    if c0 == c1 && whole_z0 == whole_z1 && r0 == r1 {
+        add(band, c0, r0, &poly);
+        return;
+    }
+    // A piece thinner than this is only a touching edge of a non-vertical triangle.
+    let thin = cs * 1e-4;
+    // Cells wholly inside a large triangle (floors, ramps) skip clipping: their piece is the
+    // cell square on the triangle's plane.
+    let edges = [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])];
+    let edge =
+        |(a, b): (Vec3, Vec3), x: f32, z: f32| (b.x - a.x) * (z - a.z) - (b.z - a.z) * (x - a.x);
+    let winding = edge(edges[0], t[2].x, t[2].z).signum();
+    let inside = |x: f32, z: f32| edges.iter().all(|&e| edge(e, x, z) * winding >= 0.0);
+    let plane_y = |x: f32, z: f32| t[0].y - (n.x * (x - t[0].x) + n.z * (z - t[0].z)) / n.y;
+    for z in r0..=r1 {
+        let zs = z as f32 * cs;
+        let row = poly.slab(2, zs, zs + cs);
+        if row.n < 3 {
+            continue;
+        }
+        let (rx0, rx1) = row.range(0);
+        let (rz0, rz1) = row.range(2);
+        if !vertical && rz1 - rz0 < thin {
+            continue;
+        }
+        let a = ((rx0 * inv).floor().max(0.0) as u32).min(nx - 1);
+        let b = ((rx1 * inv).floor().max(0.0) as u32).min(nx - 1);
+        for x in a..=b {
+            let xs = x as f32 * cs;
+            if !vertical
+                && inside(xs, zs)
+                && inside(xs + cs, zs)
+                && inside(xs, zs + cs)
+                && inside(xs + cs, zs + cs)
+            {
+                let mut sq = Poly {
+                    n: 4,
+                    v: [Vec3::ZERO; 12],
+                };
+                for (k, (px, pz)) in [(xs, zs), (xs + cs, zs), (xs + cs, zs + cs), (xs, zs + cs)]
+                    .into_iter()
+                    .enumerate()
+                {
+                    sq.v[k] = Vec3::new(px, plane_y(px, pz), pz);
+                }
+                add(band, x, z, &sq);
+                continue;
+            }
+            let cell = if a == b {
+                row
+            } else {
+                row.slab(0, xs, xs + cs)
+            };
+            if cell.n < 3 {
+                continue;
+            }
+            if !vertical {
+                let (px0, px1) = cell.range(0);
+                if px1 - px0 < thin {
+                    continue;
+                }
+            }
+            add(band, x, z, &cell);
+        }
+    }
+}

@@ -1,0 +1,161 @@
+//! Bad input: clear messages naming the file, line or argument; exit code 2; never a panic.
+
+use crate::common::*;
+use driveway_core::error::InputError;
+use driveway_core::scene::{Layout, ObjMesh, Scene};
+use driveway_core::voxel::{Resolution, VoxelParams};
+use glam::Vec3;
+use std::path::Path;
+
+const CUBE: &str = "o floor\nv 0 0 0\nv 10 0 0\nv 10 0 10\nv 0 0 10\nf 1 3 2\nf 1 4 3\n";
+
+fn obj_err(text: &[u8]) -> String {
+    ObjMesh::parse(text, Path::new("bad.obj"))
+        .unwrap_err()
+        .to_string()
+}
+
+#[test]
+fn obj_errors_name_the_file_and_line() {
+    assert!(obj_err(b"").contains("bad.obj: empty file"));
+    let e = obj_err(b"v 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 7\n");
+    assert!(
+        e.starts_with("bad.obj:4:") && e.contains("vertex that does not exist"),
+        "{e}"
+    );
+    let e = obj_err(b"v 0 0 0\nv 1 zero 0\n");
+    assert!(
+        e.starts_with("bad.obj:2:") && e.contains("malformed vertex"),
+        "{e}"
+    );
+    let e = obj_err(b"\x7fELF\x02\x01\x01\x00\x00\x00junk");
+    assert!(e.contains("bad.obj:1:") && e.contains("binary"), "{e}");
+    let e = obj_err(b"hello\nthis is not a mesh\n");
+    assert!(e.contains("no faces"), "{e}");
+    let e = obj_err(&[0xff, 0xfe, b'v', b'\n']);
+    assert!(e.contains("UTF-8"), "{e}");
+}
+
+#[test]
+fn degenerate_and_non_finite_triangles() {
+    let m = ObjMesh::parse(
+        b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n",
+        Path::new("flat.obj"),
+    )
+    .unwrap();
+    let dir = scratch("degenerate");
+    let p = write(&dir, "flat.obj", b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n");
+    assert_eq!(m.triangle_count(), 1);
+    let e = Scene::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("no usable triangles") && e.contains("1 degenerate"),
+        "{e}"
+    );
+    let p = write(
+        &dir,
+        "nan.obj",
+        format!("{CUBE}v nan 0 0\nv 1 inf 0\nv 0 0 1\nf 5 6 7\n"),
+    );
+    let s = Scene::load(&p).unwrap();
+    assert_eq!(s.triangles.len(), 2);
+    assert!(
+        s.warnings
+            .iter()
+            .any(|w| w.contains("1 triangle(s) with NaN")),
+        "{:?}",
+        s.warnings
+    );
+}
+
+#[test]
+fn grid_limits_refuse_before_allocating() {
+    let big = Vec3::new(5000.0, 10.0, 5000.0);
+    let e = VoxelParams::resolve(Resolution::Cell(0.1), None, big).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("--cell") && msg.contains("or coarser fits"),
+        "{msg}"
+    );
+    let small = Vec3::new(10.0, 3.0, 10.0);
+    for c in [0.0, -1.0, f32::NAN, 0.0001] {
+        let e = VoxelParams::resolve(Resolution::Cell(c), None, small).unwrap_err();
+        assert!(
+            matches!(e, InputError::Argument { ref name, .. } if name == "--cell"),
+            "{e}"
+        );
+    }
+    assert!(VoxelParams::resolve(Resolution::Depth(0), None, small).is_err());
+    assert!(VoxelParams::resolve(Resolution::Depth(40), None, small).is_err());
+    let p = VoxelParams::resolve(Resolution::Depth(7), None, small).unwrap();
+    assert!((p.cell - 10.0 / 128.0).abs() < 1e-6);
+    assert!(VoxelParams::resolve(Resolution::Cell(0.1), Some(0.5), small).is_err());
+}
+
+#[test]
+fn layout_errors_name_the_line() {
+    let path = Path::new("plant.toml");
+    let e = Layout::parse(
+        "[[object]]\nname = \"a\"\nmesh = \"a.obj\"\nrole = \"spaceship\"\n",
+        path,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("plant.toml:4:") && e.contains("spaceship"),
+        "{e}"
+    );
+    let e = Layout::parse(
+        "[[object]]\nname = \"a\"\nmesh = \"a.obj\"\n\n[[vehicle]]\nname = \"f\"\nclass = \"forklift\"\nheight = -2.0\n",
+        path,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("plant.toml:5:") && e.contains("height"),
+        "{e}"
+    );
+    let e = Layout::parse(
+        "[[object]]\nname = \"a\"\nmesh = \"a.obj\"\n[[vehicle]]\nname = \"f\"\nclass = \"agv\"\nmax_slope_deg = 120\n",
+        path,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("max_slope_deg") && e.contains("between 0 and 90"),
+        "{e}"
+    );
+    let e = Layout::parse("", path).unwrap_err().to_string();
+    assert!(e.contains("empty layout"), "{e}");
+    let e = Layout::parse("this is = = not toml", path)
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("plant.toml:1:"), "{e}");
+}
+
+#[test]
+fn layout_places_meshes_relative_to_itself() {
+    let dir = scratch("layout");
+    std::fs::create_dir_all(dir.join("meshes")).unwrap();
+    write(&dir, "meshes/floor.obj", CUBE);
+    let l = write(
+        &dir,
+        "plant.toml",
+        "[[object]]\nname = \"floor_a\"\nmesh = \"meshes/floor.obj\"\nposition = [100.0, 0.0, 0.0]\n\
+         [[object]]\nname = \"floor_b\"\nmesh = \"meshes/floor.obj\"\nrole = \"machine\"\nrotation_y_deg = 90.0\n\
+         [[vehicle]]\nname = \"fl\"\nclass = \"forklift\"\nheight = 1.8\nhome = [105.0, 0.0, 5.0]\n",
+    );
+    let s = Scene::load(&l).unwrap();
+    assert_eq!(s.objects.len(), 2);
+    assert_eq!(s.objects[1].role, driveway_core::scene::Role::Machine);
+    // floor_b turned 90° about +Y: x in 0..10 maps to z in -10..0.
+    assert!((s.origin.z - -10.0).abs() < 1e-9, "{}", s.origin);
+    assert_eq!(s.vehicles[0].vehicle_class().height, 1.8);
+    // Missing mesh: named.
+    let l2 = write(
+        &dir,
+        "missing.toml",
+        "[[object]]\nname = \"x\"\nmesh = \"nope.obj\"\n",
+    );
+    let e = Scene::load(&l2).unwrap_err().to_string();
+    assert!(e.contains("nope.obj") && e.contains("cannot open"), "{e}");
+}

@@ -1,0 +1,12 @@
+//! The planning core's integration tests, in one binary (they build without Bevy).
+
+mod check;
+mod common;
+mod factory;
+mod input;
+mod meshes;
+mod paths;
+mod properties;
+mod rects;
+mod rules;
+mod sim;

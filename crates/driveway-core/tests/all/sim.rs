@@ -1,0 +1,349 @@
+//! The material-flow simulation: a hand-calculable case, determinism, n-to-n invariants and
+//! the demo factory's scenario on real paths.
+
+use driveway_core::sim::{
+    Connection, Dist, EarliestCompletion, Fifo, Model, NearestIdle, Policy, SimVehicle, Simulation,
+    Station, StationKind, Travel, TravelError, simulate,
+};
+use glam::DVec3;
+use proptest::prelude::*;
+
+/// Straight-line travel at each vehicle's speed; pairs listed in `blocked` are unreachable.
+struct Straight {
+    speed: Vec<f64>,
+    blocked: Vec<(usize, DVec3)>,
+}
+
+impl Travel for Straight {
+    fn time(&mut self, v: usize, from: DVec3, to: DVec3) -> Result<f64, TravelError> {
+        if self
+            .blocked
+            .iter()
+            .any(|&(bv, p)| bv == v && (p.distance(to) < 1e-9 || p.distance(from) < 1e-9))
+        {
+            return Err(TravelError::NoPath);
+        }
+        Ok(from.distance(to) / self.speed[v])
+    }
+}
+
+fn station(name: &str, kind: StationKind, x: f64) -> Station {
+    Station {
+        name: name.into(),
+        kind,
+        position: [x, 0.0, 0.0],
+        interval: None,
+        times: Vec::new(),
+        process: None,
+        capacity: 1,
+        input_buffer: None,
+        output_buffer: None,
+        pickup: None,
+    }
+}
+
+fn vehicle(name: &str, x: f64) -> SimVehicle {
+    SimVehicle {
+        name: name.into(),
+        home: DVec3::new(x, 0.0, 0.0),
+        load_time: 5.0,
+        unload_time: 5.0,
+    }
+}
+
+/// A token every 200 s at A, a sink B 50 m down the x axis, one vehicle "fl" at 1 m/s.
+fn a_to_b() -> (Model, Station, Straight) {
+    let mut a = station("A", StationKind::Source, 0.0);
+    a.interval = Some(Dist::Fixed { value: 200.0 });
+    let b = station("B", StationKind::Sink, 50.0);
+    let conn = Connection {
+        from: "A".into(),
+        to: "B".into(),
+        vehicles: vec!["fl".into()],
+    };
+    let model = Model::new(vec![a, b.clone()], vec![conn], vec![vehicle("fl", 0.0)]).unwrap();
+    let travel = Straight {
+        speed: vec![1.0],
+        blocked: Vec::new(),
+    };
+    (model, b, travel)
+}
+
+#[test]
+fn one_vehicle_fixed_interval_matches_the_hand_calculation() {
+    // A token every 200 s at A; B is 50 m away; 1 m/s; 5 s to load and to unload.
+    // Job 1 starts at A: 5 + 50 + 5 = 60 s. Jobs 2-4 start at B: 50 + 5 + 50 + 5 = 110 s.
+    // The token of t = 1000 is assigned at the horizon. Busy 60 + 3 * 110 = 390 s of 1000.
+    let (model, _, mut travel) = a_to_b();
+    let r = simulate(&model, &mut travel, &mut NearestIdle, 1000.0, 7, false);
+    let v = &r.vehicles[0];
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-6;
+    assert!(close(v.utilisation, 0.39), "{v:?}");
+    assert!(
+        close(v.loaded_s, 200.0) && close(v.empty_s, 150.0) && close(v.loading_unloading_s, 40.0)
+    );
+    assert!(close(v.idle_s, 610.0));
+    let c = &r.connections[0];
+    assert_eq!(c.jobs, 4);
+    assert!(close(c.transport_mean_s, 97.5), "{c:?}");
+    assert!(close(c.transport_p95_s, 110.0));
+    assert!(close(c.waiting_mean_s, 0.0));
+    assert!(close(c.throughput_per_h, 14.4));
+    assert_eq!(r.tokens_created, 5);
+    assert_eq!(r.tokens_delivered, 4);
+    assert_eq!(r.tokens_in_system, 1);
+}
+
+fn busy_model() -> Model {
+    let mut src = station("src", StationKind::Source, 0.0);
+    src.interval = Some(Dist::Exponential { mean: 40.0 });
+    let mut m = station("press", StationKind::Machine, 30.0);
+    m.process = Some(Dist::Uniform {
+        min: 10.0,
+        max: 30.0,
+    });
+    m.input_buffer = Some(2);
+    let sink = station("out", StationKind::Sink, 60.0);
+    let conns = vec![
+        Connection {
+            from: "src".into(),
+            to: "press".into(),
+            vehicles: vec!["a".into(), "b".into()],
+        },
+        Connection {
+            from: "press".into(),
+            to: "out".into(),
+            vehicles: vec!["b".into()],
+        },
+    ];
+    Model::new(
+        vec![src, m, sink],
+        conns,
+        vec![vehicle("a", 0.0), vehicle("b", 60.0)],
+    )
+    .unwrap()
+}
+
+#[test]
+fn same_seed_same_results_other_seed_other_results() {
+    let model = busy_model();
+    let run = |seed, policy: &mut dyn Policy| {
+        let mut t = Straight {
+            speed: vec![1.5, 1.0],
+            blocked: Vec::new(),
+        };
+        simulate(&model, &mut t, policy, 20_000.0, seed, true)
+    };
+    let a = run(3, &mut NearestIdle);
+    let b = run(3, &mut NearestIdle);
+    assert_eq!(a, b);
+    assert_eq!(a.log, b.log);
+    assert_ne!(run(4, &mut NearestIdle).tokens_created, 0);
+    assert_ne!(a, run(4, &mut NearestIdle));
+    for p in [&mut EarliestCompletion as &mut dyn Policy, &mut Fifo] {
+        let r = run(3, p);
+        assert!(r.tokens_delivered > 0);
+    }
+}
+
+#[test]
+fn bad_models_are_refused_with_a_reason() {
+    let a = station("A", StationKind::Source, 0.0);
+    let b = station("B", StationKind::Sink, 1.0);
+    let e = Model::new(vec![a.clone(), b.clone()], vec![], vec![])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("interval"), "{e}");
+    let mut a2 = a.clone();
+    a2.interval = Some(Dist::Fixed { value: 1.0 });
+    let c = Connection {
+        from: "A".into(),
+        to: "B".into(),
+        vehicles: vec!["ghost".into()],
+    };
+    let e = Model::new(vec![a2, b], vec![c], vec![])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown vehicle 'ghost'"), "{e}");
+}
+
+/// Random n-to-n configuration: sources, machines, sinks, connections with random vehicle
+/// sets; some vehicle/station pairs unreachable.
+fn config() -> impl Strategy<Value = (Model, Vec<f64>, Vec<(usize, DVec3)>)> {
+    (1usize..4, 0usize..3, 1usize..3, 1usize..5, any::<u64>()).prop_map(|(ns, nm, nk, nv, bits)| {
+        let mut rng = driveway_core::sim::Rng::new(bits, 99);
+        let mut stations = Vec::new();
+        for i in 0..ns {
+            let mut s = station(&format!("s{i}"), StationKind::Source, rng.next_f64() * 80.0);
+            s.interval = Some(Dist::Exponential {
+                mean: 30.0 + rng.next_f64() * 100.0,
+            });
+            if rng.next_f64() < 0.3 {
+                s.output_buffer = Some(2);
+            }
+            stations.push(s);
+        }
+        for i in 0..nm {
+            let mut s = station(
+                &format!("m{i}"),
+                StationKind::Machine,
+                rng.next_f64() * 80.0,
+            );
+            s.process = Some(Dist::Uniform {
+                min: 5.0,
+                max: 60.0,
+            });
+            s.capacity = 1 + (rng.next_u64() % 2) as u32;
+            if rng.next_f64() < 0.5 {
+                s.input_buffer = Some(1 + (rng.next_u64() % 3) as u32);
+                s.output_buffer = Some(1 + (rng.next_u64() % 3) as u32);
+            }
+            stations.push(s);
+        }
+        for i in 0..nk {
+            stations.push(station(
+                &format!("k{i}"),
+                StationKind::Sink,
+                rng.next_f64() * 80.0,
+            ));
+        }
+        let vehicles: Vec<SimVehicle> = (0..nv)
+            .map(|i| vehicle(&format!("v{i}"), rng.next_f64() * 80.0))
+            .collect();
+        let froms: Vec<usize> = (0..ns + nm).collect();
+        let tos: Vec<usize> = (ns..ns + nm + nk).collect();
+        let mut connections = Vec::new();
+        for &f in &froms {
+            let k = 1 + (rng.next_u64() % 2) as usize;
+            for _ in 0..k {
+                let t = tos[(rng.next_u64() % tos.len() as u64) as usize];
+                if t == f {
+                    continue;
+                }
+                let mut vs: Vec<String> = (0..nv)
+                    .filter(|_| rng.next_f64() < 0.6)
+                    .map(|i| format!("v{i}"))
+                    .collect();
+                if vs.is_empty() {
+                    vs.push(format!("v{}", rng.next_u64() % nv as u64));
+                }
+                connections.push(Connection {
+                    from: stations[f].name.clone(),
+                    to: stations[t].name.clone(),
+                    vehicles: vs,
+                });
+            }
+        }
+        let speed: Vec<f64> = (0..nv).map(|_| 0.5 + rng.next_f64() * 2.0).collect();
+        let mut blocked: Vec<(usize, DVec3)> = Vec::new();
+        for v in 0..nv {
+            if rng.next_f64() < 0.3 {
+                let s = (rng.next_u64() % stations.len() as u64) as usize;
+                blocked.push((v, DVec3::from(stations[s].position)));
+            }
+        }
+        (
+            Model::new(stations, connections, vehicles).expect("valid model"),
+            speed,
+            blocked,
+        )
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    #[test]
+    fn no_vehicle_holds_two_jobs_and_every_token_is_accounted_for((model, speed, blocked) in config(), seed in any::<u64>()) {
+        let mut t = Straight { speed, blocked };
+        let r = simulate(&model, &mut t, &mut NearestIdle, 5_000.0, seed, true);
+        // Per vehicle, jobs alternate: assign, then unload or failed, never two assigns.
+        for v in &model.vehicles {
+            let mut holding = false;
+            for e in r.log.iter().filter(|e| e.vehicle == v.name) {
+                match e.event.as_str() {
+                    "assign" => {
+                        prop_assert!(!holding, "{} took a second job at {}", v.name, e.time);
+                        holding = true;
+                    }
+                    "unload" | "failed" => holding = false,
+                    _ => {}
+                }
+            }
+        }
+        prop_assert_eq!(r.tokens_created, r.tokens_delivered + r.tokens_in_system + r.tokens_failed,
+            "created = delivered + in system + reported failed");
+        prop_assert_eq!(r.tokens_failed as usize, r.failures.len());
+        for v in &r.vehicles {
+            prop_assert!(v.utilisation >= 0.0 && v.utilisation <= 1.0 + 1e-9);
+            let sum = v.loaded_s + v.empty_s + v.loading_unloading_s + v.waiting_s + v.idle_s;
+            prop_assert!((sum - 5_000.0).abs() < 1e-6, "time adds up: {}", sum);
+        }
+    }
+}
+
+#[test]
+fn demo_factory_scenario_runs_eight_hours_on_real_paths() {
+    let dir = crate::common::scratch("sim-demo");
+    driveway_core::factory::write_assets(&dir, &driveway_core::factory::FactoryParams::default())
+        .unwrap();
+    let layout = driveway_core::scene::Layout::load(&dir.join("factory.toml")).unwrap();
+    let (mut travel, vehicles) = driveway_core::transport::PathTravel::new(
+        &layout,
+        driveway_core::voxel::Resolution::Cell(0.1),
+    )
+    .unwrap();
+    let model = Model::new(
+        layout.stations.clone(),
+        layout.connections.clone(),
+        vehicles,
+    )
+    .unwrap();
+    let r = simulate(
+        &model,
+        &mut travel,
+        &mut NearestIdle,
+        8.0 * 3600.0,
+        1,
+        false,
+    );
+    assert!(r.failures.is_empty(), "{:?}", r.failures);
+    let delivered = |name: &str| r.stations.iter().find(|s| s.name == name).unwrap().consumed;
+    assert!(delivered("truck") > 100, "{:?}", r.stations);
+    assert!(delivered("rush_desk") > 3, "{:?}", r.stations);
+    let forklifts: Vec<_> = r
+        .vehicles
+        .iter()
+        .filter(|v| v.name.starts_with("forklift"))
+        .collect();
+    assert!(
+        forklifts.iter().all(|v| v.jobs > 0 && v.utilisation > 0.05),
+        "{forklifts:?}"
+    );
+}
+
+#[test]
+fn a_station_moved_mid_drive_is_where_the_rerouted_vehicle_goes() {
+    // As in the hand calculation: the first token at t = 200, loaded at A by 205, then a
+    // 50 s drive to B. At t = 230 the vehicle is halfway (x = 25) when B moves to x = 80.
+    let (model, b, mut travel) = a_to_b();
+    let mut sim = Simulation::new(std::sync::Arc::new(model), 7, false);
+    sim.advance(&mut travel, &mut NearestIdle, 230.0);
+    let v = &sim.vehicles()[0];
+    assert!(v.loaded && (v.position.x - 25.0).abs() < 1e-9, "{v:?}");
+    let mut moved = b;
+    moved.position = [80.0, 0.0, 0.0];
+    sim.move_stations(&[moved]);
+    sim.reroute(&mut travel);
+    let leg = sim.leg(0).unwrap();
+    assert_eq!(*leg.points.last().unwrap(), DVec3::new(80.0, 0.0, 0.0));
+    assert!((leg.t1 - 285.0).abs() < 1e-9, "{leg:?}");
+    sim.advance(&mut travel, &mut NearestIdle, 300.0);
+    let r = sim.report();
+    let c = &r.connections[0];
+    assert_eq!(c.jobs, 1);
+    // Assigned at 200, unloaded at 285 + 5.
+    assert!((c.transport_mean_s - 90.0).abs() < 1e-9, "{c:?}");
+    assert!(r.failures.is_empty());
+    assert_eq!(sim.vehicles()[0].position, DVec3::new(80.0, 0.0, 0.0));
+}

@@ -1,0 +1,119 @@
+//! `driveway edit`: the layout editor (with no arguments at all: on the demo factory).
+
+use super::args::*;
+use clap::Args;
+use driveway_core::error::{InputError, Result};
+use glam::Vec3;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct EditArgs {
+    /// Layout to open [default: the built-in demo factory].
+    pub layout: Option<PathBuf>,
+    /// Render, save a PNG screenshot here once the plan is on screen, and exit.
+    #[arg(long, value_name = "OUT.png")]
+    pub screenshot: Option<PathBuf>,
+    /// Frames to render after the plan arrives before the screenshot.
+    #[arg(long, default_value_t = 10)]
+    pub frames: u32,
+    /// Hide everything above this height (m), e.g. to show one floor.
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub cut: Option<f32>,
+    /// Camera eye and target: EX,EY,EZ,TX,TY,TZ (world metres).
+    #[arg(long, value_name = "EYE,TARGET", allow_hyphen_values = true)]
+    pub camera: Option<String>,
+    /// Routes to show: VEHICLE:X,Y,Z:X,Y,Z (repeatable).
+    #[arg(long, value_name = "VEHICLE:FROM:TO")]
+    pub route: Vec<String>,
+    /// Once the plan is on screen, move an object (as a drag would): OBJECT:X,Y,Z. The log
+    /// shows how long the replan took to reach the screen.
+    #[arg(long = "move", value_name = "OBJECT:X,Y,Z", allow_hyphen_values = true)]
+    pub then_move: Option<String>,
+    /// Start the material-flow simulation paused at this simulation time (s): the vehicles
+    /// are shown where they are then.
+    #[arg(long, value_name = "SECONDS")]
+    pub sim_time: Option<f64>,
+}
+
+/// The demo factory written to a per-user scratch folder (it is generated, not stored).
+fn demo_layout() -> Result<driveway_core::scene::Layout> {
+    let dir = std::env::temp_dir().join(format!("driveway-demo-{}", std::process::id()));
+    driveway_core::factory::write_assets(&dir, &driveway_core::factory::FactoryParams::default())
+        .map_err(|e| InputError::arg("demo", format!("cannot write {}: {e}", dir.display())))?;
+    driveway_core::scene::Layout::load(&dir.join("factory.toml"))
+}
+
+pub fn run(a: &EditArgs) -> Result<()> {
+    let layout = match &a.layout {
+        Some(p) => driveway_core::scene::Layout::load(p)?,
+        None => demo_layout()?,
+    };
+    // Check the meshes now so a bad file is an error message, not an empty window.
+    driveway_core::document::Document::new(layout.clone())?;
+    let camera = match &a.camera {
+        None => None,
+        Some(s) => {
+            let v: Vec<f32> = s
+                .split(',')
+                .map(|x| x.trim().parse::<f32>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| InputError::arg("--camera", format!("'{s}' is not six numbers")))?;
+            if v.len() != 6 || !v.iter().all(|x| x.is_finite()) {
+                return Err(InputError::arg(
+                    "--camera",
+                    format!("'{s}' is not six numbers"),
+                ));
+            }
+            Some((Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])))
+        }
+    };
+    let mut routes = Vec::new();
+    for r in &a.route {
+        let parts: Vec<&str> = r.split(':').collect();
+        if parts.len() != 3 {
+            return Err(InputError::arg(
+                "--route",
+                format!("'{r}': expected VEHICLE:X,Y,Z:X,Y,Z"),
+            ));
+        }
+        let from = parse_point(parts[1]).map_err(|e| InputError::arg("--route", e))?;
+        let to = parse_point(parts[2]).map_err(|e| InputError::arg("--route", e))?;
+        routes.push(driveway_core::document::RouteRequest {
+            vehicle: parts[0].to_string(),
+            from,
+            to,
+        });
+    }
+    let then_move = match &a.then_move {
+        None => None,
+        Some(m) => {
+            let (name, p) = m.split_once(':').ok_or_else(|| {
+                InputError::arg("--move", format!("'{m}': expected OBJECT:X,Y,Z"))
+            })?;
+            let p = parse_point(p).map_err(|e| InputError::arg("--move", e))?;
+            Some((name.to_string(), p.to_array()))
+        }
+    };
+    if let Some(t) = a.sim_time
+        && !(t.is_finite() && t >= 0.0)
+    {
+        return Err(InputError::arg(
+            "--sim-time",
+            format!("{t}: expected seconds >= 0"),
+        ));
+    }
+    let sim_time = a.sim_time;
+    crate::editor::run(
+        layout,
+        crate::editor::EditorOptions {
+            screenshot: a.screenshot.clone(),
+            frames: a.frames,
+            cut: a.cut,
+            camera,
+            routes,
+            then_move,
+            sim_time,
+        },
+    );
+    Ok(())
+}

@@ -1,0 +1,40 @@
+//! `driveway factory`: writes the demo factory (OBJ meshes and factory.toml).
+
+use clap::Args;
+use driveway_core::error::{InputError, Result};
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct FactoryArgs {
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "assets/factory")]
+    pub out: PathBuf,
+    /// Tessellation of machines, shelves, conveyors and the truck: 1 is normal;
+    /// 9 reaches the paper's benchmark size (648,140 triangles).
+    #[arg(long, default_value_t = 1)]
+    pub detail: u32,
+    /// Park the truck 6 m away from the loading dock.
+    #[arg(long)]
+    pub truck_away: bool,
+}
+
+pub fn run(a: &FactoryArgs) -> Result<()> {
+    if a.detail == 0 || a.detail > 40 {
+        return Err(InputError::arg(
+            "--detail",
+            format!("must be between 1 and 40, got {}", a.detail),
+        ));
+    }
+    let params = driveway_core::factory::FactoryParams {
+        detail: a.detail,
+        truck_docked: !a.truck_away,
+    };
+    driveway_core::factory::write_assets(&a.out, &params)
+        .map_err(|e| InputError::arg("--out", format!("cannot write {}: {e}", a.out.display())))?;
+    println!(
+        "wrote {} ({} triangles)",
+        a.out.join("factory.toml").display(),
+        driveway_core::factory::triangle_count(&params)
+    );
+    Ok(())
+}

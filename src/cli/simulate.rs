@@ -1,0 +1,159 @@
+//! `driveway simulate`: the layout's material flow on real paths, and its statistics.
+
+use clap::{Args, ValueEnum};
+use driveway_core::error::{InputError, Result};
+use driveway_core::pipeline::ms;
+use driveway_core::voxel::Resolution;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// `--policy`: which waiting job goes to which idle vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PolicyArg {
+    /// The oldest job to the idle vehicle that reaches it soonest.
+    Nearest,
+    /// The job and vehicle pair that finishes first.
+    Earliest,
+    /// The oldest job to the first idle vehicle allowed to serve it.
+    Fifo,
+}
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Layout (.toml) with stations, connections and vehicles.
+    pub layout: PathBuf,
+    /// Simulated time to run (seconds).
+    #[arg(long)]
+    pub until: f64,
+    /// Seed of the random streams (same seed, same layout: same results).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Scheduling policy.
+    #[arg(long, value_enum, default_value_t = PolicyArg::Nearest)]
+    pub policy: PolicyArg,
+    /// Horizontal cell size of the driving surfaces (m).
+    #[arg(long, default_value_t = 0.1)]
+    pub cell: f32,
+    /// Print the statistics as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the full event log as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    pub events: Option<PathBuf>,
+}
+
+pub fn run(a: &SimulateArgs) -> Result<()> {
+    if !a.until.is_finite() || a.until <= 0.0 || a.until > 1e8 {
+        return Err(InputError::arg(
+            "--until",
+            format!("must be a positive number of seconds, got {}", a.until),
+        ));
+    }
+    let mut policy: Box<dyn driveway_core::sim::Policy> = match a.policy {
+        PolicyArg::Nearest => Box::new(driveway_core::sim::NearestIdle),
+        PolicyArg::Earliest => Box::new(driveway_core::sim::EarliestCompletion),
+        PolicyArg::Fifo => Box::new(driveway_core::sim::Fifo),
+    };
+    let layout = driveway_core::scene::Layout::load(&a.layout)?;
+    if layout.stations.is_empty() || layout.connections.is_empty() {
+        return Err(InputError::file(
+            &a.layout,
+            None,
+            "no [[station]] or [[connection]] entries to simulate",
+        ));
+    }
+    let (mut travel, vehicles) =
+        driveway_core::transport::PathTravel::new(&layout, Resolution::Cell(a.cell))?;
+    let model = driveway_core::sim::Model::new(
+        layout.stations.clone(),
+        layout.connections.clone(),
+        vehicles,
+    )
+    .map_err(|e| InputError::file(&a.layout, None, e.to_string()))?;
+    let t = Instant::now();
+    let report = driveway_core::sim::simulate(
+        &model,
+        &mut travel,
+        policy.as_mut(),
+        a.until,
+        a.seed,
+        a.events.is_some(),
+    );
+    let sim_ms = ms(t);
+    if let Some(path) = &a.events {
+        let mut csv = String::from("time,event,station,vehicle,token\n");
+        for e in &report.log {
+            let _ = writeln!(
+                csv,
+                "{:.3},{},{},{},{}",
+                e.time,
+                e.event,
+                e.station,
+                e.vehicle,
+                e.token.map(|t| t.to_string()).unwrap_or_default()
+            );
+        }
+        driveway_core::io::write_atomic(path, csv.as_bytes()).map_err(|e| {
+            InputError::arg("--events", format!("cannot write {}: {e}", path.display()))
+        })?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("report serializes")
+        );
+        return Ok(());
+    }
+    println!(
+        "{:.0} s simulated in {sim_ms:.0} ms: {} events, {} tokens created, {} delivered, {} in the system, {} failed",
+        report.until_s,
+        report.events,
+        report.tokens_created,
+        report.tokens_delivered,
+        report.tokens_in_system,
+        report.tokens_failed
+    );
+    for v in &report.vehicles {
+        println!(
+            "  {:<12} utilisation {:>5.1}%  loaded {:>7.0} s  empty {:>7.0} s  load/unload {:>6.0} s  idle {:>7.0} s  {} jobs",
+            v.name,
+            v.utilisation * 100.0,
+            v.loaded_s,
+            v.empty_s,
+            v.loading_unloading_s,
+            v.idle_s,
+            v.jobs
+        );
+    }
+    for c in &report.connections {
+        println!(
+            "  {} -> {}: {} jobs ({:.1}/h), transport mean {:.0} s, p95 {:.0} s, waiting {:.0} s{}",
+            c.from,
+            c.to,
+            c.jobs,
+            c.throughput_per_h,
+            c.transport_mean_s,
+            c.transport_p95_s,
+            c.waiting_mean_s,
+            if c.failed > 0 {
+                format!(", {} FAILED", c.failed)
+            } else {
+                String::new()
+            }
+        );
+    }
+    for s in &report.stations {
+        println!(
+            "  station {:<16} queue mean {:.2} max {}  blocked {:.0} s",
+            s.name, s.queue_mean, s.queue_max, s.blocked_s
+        );
+    }
+    for f in &report.failures {
+        println!(
+            "  failed at {:.0} s: {} by {}: {}",
+            f.time, f.connection, f.vehicle, f.reason
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,548 @@
+//! The side panel, one function per section, and the help and quit windows.
+
+use super::*;
+use crate::ecs::{
+    Document, DocumentEdit, Edit, LiveSimulation, PlanConfig, Planning, Routes, SimControl,
+};
+use bevy::ecs::system::SystemParam;
+use bevy::prelude::*;
+use bevy::tasks::Task;
+use bevy_egui::{EguiContexts, EguiGlobalSettings, EguiPrimaryContextPass, egui};
+use driveway_core::scene::Layout;
+use driveway_core::vehicle::Up;
+use driveway_core::voxel::Resolution;
+use std::collections::HashMap;
+
+/// The egui side panel and windows.
+pub(super) struct PanelsPlugin;
+
+impl Plugin for PanelsPlugin {
+    fn build(&self, app: &mut App) {
+        // The panels' camera is spawned with the 3D camera.
+        if let Some(mut egui) = app.world_mut().get_resource_mut::<EguiGlobalSettings>() {
+            egui.auto_create_primary_context = false;
+        }
+        app.add_systems(Startup, configure_egui)
+            .add_systems(EguiPrimaryContextPass, panels);
+    }
+}
+
+pub(super) fn configure_egui(
+    mut settings: ResMut<EguiGlobalSettings>,
+    mut gizmos: ResMut<GizmoConfigStore>,
+) {
+    // Clicks and keys that egui uses never reach the 3D view.
+    settings.enable_absorb_bevy_input_system = true;
+    // Paths show through the floors above them.
+    let (config, _) = gizmos.config_mut::<DefaultGizmoConfigGroup>();
+    config.depth_bias = -1.0;
+    config.line.width = 4.0;
+}
+
+/// What the panel reads and changes.
+#[derive(SystemParam)]
+pub(super) struct PanelState<'w> {
+    view: ResMut<'w, View>,
+    doc: ResMut<'w, Document>,
+    planning: Res<'w, Planning>,
+    config: Res<'w, PlanConfig>,
+    routes: ResMut<'w, Routes>,
+    edits: MessageWriter<'w, DocumentEdit>,
+    dialogs: ResMut<'w, Dialogs>,
+    exit: MessageWriter<'w, AppExit>,
+    live: Res<'w, LiveSimulation>,
+    controls: MessageWriter<'w, SimControl>,
+    stats: ResMut<'w, LiveStats>,
+}
+
+pub(super) fn panels(mut contexts: EguiContexts, mut p: PanelState) -> Result {
+    let ctx = contexts.ctx_mut()?.clone();
+    let ctx = &ctx;
+    let mut root = egui::Ui::new(
+        ctx.clone(),
+        "viewport".into(),
+        egui::UiBuilder::new()
+            .layer_id(egui::LayerId::background())
+            .max_rect(ctx.viewport_rect()),
+    );
+    let side = egui::Panel::left("driveway")
+        .default_size(340.0)
+        .show(&mut root, |ui| {
+            ui.heading("Driveway");
+            file_bar(ui, &mut p);
+            ui.separator();
+            planning_status(ui, &p);
+            grid(ui, &mut p);
+            ui.separator();
+            ui.collapsing("Vehicle classes", |ui| vehicle_classes(ui, &mut p));
+            ui.collapsing("View", |ui| view_section(ui, &mut p.view));
+            ui.collapsing("Inspector", |ui| inspector(ui, &mut p));
+            egui::CollapsingHeader::new("Simulation")
+                .default_open(p.view.sim_open)
+                .show(ui, |ui| simulation(ui, &mut p));
+            ui.collapsing("Routes", |ui| routes(ui, &mut p));
+            ui.separator();
+            ui.label("H: help");
+        });
+    if p.view.help {
+        help_window(ctx);
+    }
+    if p.view.confirm_quit {
+        quit_window(ctx, &mut p);
+    }
+    p.view.panel_width = side.response.rect.right() * ctx.pixels_per_point();
+    Ok(())
+}
+
+/// Open, save, save as and import, and the last file message.
+fn file_bar(ui: &mut egui::Ui, p: &mut PanelState) {
+    ui.horizontal(|ui| {
+        if ui.button("Open…").clicked() {
+            p.dialogs.open = Some(spawn_dialog(false, &["toml"]));
+        }
+        if ui.button("Save").clicked() {
+            save(&mut p.doc, &mut p.view, None, &mut p.dialogs);
+        }
+        if ui.button("Save as…").clicked() {
+            p.dialogs.save_as = Some(spawn_dialog(true, &["toml"]));
+        }
+        if ui.button("Import OBJ…").clicked() {
+            p.dialogs.import = Some(spawn_dialog(false, &["obj"]));
+        }
+    });
+    if let Some(m) = &p.view.message {
+        ui.colored_label(egui::Color32::from_rgb(200, 120, 0), m);
+    }
+}
+
+/// Whether the plan is up to date, its stage timings and the last edit's latency.
+fn planning_status(ui: &mut egui::Ui, p: &PanelState) {
+    if p.planning.busy() {
+        // No spinner: it would redraw every frame and slow the replan it reports on.
+        ui.label(
+            egui::RichText::new(format!("replanning edit {}…", p.planning.generation))
+                .color(egui::Color32::from_rgb(200, 120, 0)),
+        );
+    } else {
+        ui.label("plan up to date");
+    }
+    let Some(r) = &p.planning.result else { return };
+    let t = &r.timings;
+    ui.label(format!(
+        "{} triangles · scene {:.0} ms · voxels {:.0} ms · surfaces {:.0} ms · total {:.0} ms",
+        r.triangles, t.scene, t.voxelize, t.surfaces, t.total
+    ));
+    if let Some(l) = p.planning.last_latency_ms {
+        let shown = p
+            .view
+            .on_screen_ms
+            .map_or(String::new(), |s| format!(", on screen after {s:.0} ms"));
+        ui.label(format!("last edit: plan ready after {l:.0} ms{shown}"));
+    }
+    if let Some(e) = &r.error {
+        ui.colored_label(egui::Color32::RED, e.to_string());
+    }
+}
+
+/// The cell size of the planning grid.
+fn grid(ui: &mut egui::Ui, p: &mut PanelState) {
+    let mut cell = match p.config.resolution {
+        Resolution::Cell(c) => c,
+        Resolution::Depth(_) => 0.1,
+    };
+    ui.horizontal(|ui| {
+        ui.label("cell size (m)");
+        let resp = ui.add(egui::Slider::new(&mut cell, 0.05..=0.5).step_by(0.01));
+        if resp.drag_stopped() || (resp.changed() && !resp.dragged()) {
+            p.edits
+                .write(DocumentEdit(Edit::SetResolution(Resolution::Cell(cell))));
+        }
+    });
+}
+
+/// Every vehicle's parameters (an edit replans at once), its rectangles toggle, area and
+/// rectangle count.
+fn vehicle_classes(ui: &mut egui::Ui, p: &mut PanelState) {
+    let stats: HashMap<String, (f64, usize)> = p
+        .planning
+        .result
+        .as_ref()
+        .and_then(|r| r.planned.as_ref())
+        .map(|pl| {
+            pl.classes
+                .iter()
+                .filter_map(|c| {
+                    let plan = c.plan.as_ref().ok()?;
+                    let vox = pl.voxels_for(&c.request.class);
+                    Some((
+                        c.request.class.name.clone(),
+                        (plan.surface.area_m2(vox), plan.rects.rects.len()),
+                    ))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    for v in p.doc.layout.vehicles.clone() {
+        let c = v.vehicle_class();
+        ui.push_id(&v.name, |ui| {
+            ui.horizontal(|ui| {
+                let mut shown = p.view.show_rects.get(&v.name).copied().unwrap_or(false);
+                if ui
+                    .checkbox(&mut shown, egui::RichText::new(&v.name).strong())
+                    .changed()
+                {
+                    p.view.show_rects.insert(v.name.clone(), shown);
+                }
+                ui.label(format!("({})", v.class.name()));
+                if let Some((a, n)) = stats.get(&v.name) {
+                    ui.label(format!("{a:.0} m², {n} rects"));
+                }
+            });
+            let mut next = v.clone();
+            let mut changed = false;
+            let mut field = |ui: &mut egui::Ui,
+                             label: &str,
+                             val: f32,
+                             range: std::ops::RangeInclusive<f32>,
+                             slot: &mut Option<f32>| {
+                let mut x = val;
+                ui.horizontal(|ui| {
+                    ui.label(label);
+                    let r = ui.add(egui::DragValue::new(&mut x).range(range).speed(0.01));
+                    if r.drag_stopped() || (r.changed() && !r.dragged()) {
+                        *slot = Some(x);
+                        changed = true;
+                    }
+                });
+            };
+            field(ui, "height m", c.height, 0.1..=10.0, &mut next.height);
+            field(ui, "width m", c.width, 0.1..=10.0, &mut next.width);
+            field(ui, "length m", c.length, 0.1..=20.0, &mut next.length);
+            field(
+                ui,
+                "max slope °",
+                c.max_slope_deg,
+                0.0..=90.0,
+                &mut next.max_slope_deg,
+            );
+            field(ui, "max step m", c.max_step, 0.0..=2.0, &mut next.max_step);
+            field(ui, "speed m/s", c.speed, 0.05..=20.0, &mut next.speed);
+            let mut down = c.up == Up::NegY;
+            if ui
+                .checkbox(&mut down, "up = -Y (runs on undersides)")
+                .changed()
+            {
+                next.up = Some(if down { Up::NegY } else { Up::PosY });
+                changed = true;
+            }
+            if changed {
+                p.edits.write(DocumentEdit(Edit::SetVehicle(next)));
+            }
+        });
+        ui.separator();
+    }
+}
+
+/// The view cut (one floor at a time) and drag snapping.
+fn view_section(ui: &mut egui::Ui, view: &mut View) {
+    let mut cut_on = view.cut.is_some();
+    let mut cut = view.cut.unwrap_or(12.0);
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut cut_on, "cut above");
+        ui.add(egui::Slider::new(&mut cut, 0.0..=20.0).suffix(" m"));
+    });
+    let levels = view.levels.clone();
+    ui.horizontal_wrapped(|ui| {
+        ui.label("floor:");
+        for l in levels.iter().filter(|l| **l >= -0.01) {
+            if ui.button(format!("{l:.1}")).clicked() {
+                cut_on = true;
+                cut = *l as f32 + 3.0;
+            }
+        }
+        if ui.button("all").clicked() {
+            cut_on = false;
+        }
+    });
+    let new = cut_on.then_some(cut);
+    if new != view.cut {
+        view.cut = new;
+    }
+    ui.checkbox(&mut view.snap, "snap drags to 0.5 m");
+}
+
+/// The selected object's place and rotation.
+fn inspector(ui: &mut egui::Ui, p: &mut PanelState) {
+    let Some(o) = p
+        .view
+        .selected
+        .clone()
+        .and_then(|s| p.doc.object(&s).cloned())
+    else {
+        ui.label("click an object to select it");
+        return;
+    };
+    ui.label(format!(
+        "{} ({:?}{})",
+        o.name,
+        o.role,
+        if o.role.is_movable() { "" } else { ", fixed" }
+    ));
+    let mut pos = o.position;
+    let mut rot = o.rotation_y_deg;
+    let mut changed = false;
+    ui.horizontal(|ui| {
+        for (i, l) in ["x", "y", "z"].iter().enumerate() {
+            ui.label(*l);
+            changed |= ui
+                .add(egui::DragValue::new(&mut pos[i]).speed(0.05))
+                .changed();
+        }
+    });
+    ui.horizontal(|ui| {
+        ui.label("rotation °");
+        changed |= ui.add(egui::DragValue::new(&mut rot).speed(1.0)).changed();
+    });
+    if changed && o.role.is_movable() {
+        p.edits.write(DocumentEdit(Edit::Move {
+            object: o.name.clone(),
+            position: pos,
+            rotation_y_deg: rot,
+        }));
+    }
+}
+
+/// The live simulation's play bar, and a whole run in the background with its statistics.
+fn simulation(ui: &mut egui::Ui, p: &mut PanelState) {
+    if p.doc.layout.stations.is_empty() {
+        ui.label("this layout has no [[station]] / [[connection]] entries");
+        return;
+    }
+    ui.label(egui::RichText::new("Live (animated in the 3D view)").strong());
+    live_simulation_ui(ui, &p.live, &mut p.controls, &mut p.stats);
+    ui.separator();
+    ui.label(egui::RichText::new("Whole run (background)").strong());
+    let dialogs = &mut *p.dialogs;
+    ui.horizontal(|ui| {
+        ui.add(
+            egui::DragValue::new(&mut dialogs.sim_hours)
+                .range(0.1..=168.0)
+                .speed(0.1)
+                .suffix(" h"),
+        );
+        if dialogs.simulation.is_some() {
+            ui.spinner();
+        } else if ui.button("Simulate").clicked() {
+            let hours = if dialogs.sim_hours > 0.0 {
+                dialogs.sim_hours
+            } else {
+                8.0
+            };
+            dialogs.simulation = Some(spawn_simulation(p.doc.layout.clone(), hours));
+        }
+    });
+    let Some(r) = &dialogs.report else { return };
+    ui.label(format!(
+        "{:.1} h: {} tokens created, {} delivered, {} in the system, {} failed",
+        r.until_s / 3600.0,
+        r.tokens_created,
+        r.tokens_delivered,
+        r.tokens_in_system,
+        r.tokens_failed
+    ));
+    for v in &r.vehicles {
+        ui.horizontal(|ui| {
+            ui.label(format!("{:<12}", v.name));
+            ui.add(egui::ProgressBar::new(v.utilisation as f32).text(format!(
+                "{:.0}% · {} jobs",
+                v.utilisation * 100.0,
+                v.jobs
+            )));
+        });
+    }
+    for c in &r.connections {
+        ui.label(format!(
+            "{} -> {}: {} jobs, {:.1}/h, transport {:.0} s (p95 {:.0} s), wait {:.0} s",
+            c.from,
+            c.to,
+            c.jobs,
+            c.throughput_per_h,
+            c.transport_mean_s,
+            c.transport_p95_s,
+            c.waiting_mean_s
+        ));
+    }
+    for f in r.failures.iter().take(5) {
+        ui.colored_label(
+            egui::Color32::RED,
+            format!("{:.0} s {}: {}", f.time, f.connection, f.reason),
+        );
+    }
+    gantt(ui, r);
+}
+
+/// The vehicle for new routes, and every route with its length and time.
+fn routes(ui: &mut egui::Ui, p: &mut PanelState) {
+    let names: Vec<String> = p
+        .doc
+        .layout
+        .vehicles
+        .iter()
+        .map(|v| v.name.clone())
+        .collect();
+    let current = p
+        .view
+        .route_vehicle
+        .clone()
+        .or_else(|| names.first().cloned())
+        .unwrap_or_default();
+    egui::ComboBox::from_label("vehicle for new routes")
+        .selected_text(current.clone())
+        .show_ui(ui, |ui| {
+            for n in &names {
+                if ui.selectable_label(*n == current, n).clicked() {
+                    p.view.route_vehicle = Some(n.clone());
+                }
+            }
+        });
+    ui.label(if p.view.route_start.is_some() {
+        "shift-click the goal"
+    } else {
+        "shift-click a start on a floor"
+    });
+    let mut remove = None;
+    for (i, (req, res)) in p.routes.requests.iter().zip(&p.routes.results).enumerate() {
+        ui.horizontal(|ui| {
+            let speed = p.doc.vehicle_class(&req.vehicle).map_or(1.0, |c| c.speed);
+            if res.found {
+                ui.label(format!(
+                    "{}: {:.1} m, {:.0} s",
+                    req.vehicle,
+                    res.length_m,
+                    res.length_m / speed as f64
+                ));
+            } else {
+                let why = res
+                    .reason
+                    .as_ref()
+                    .map(|e| e.to_string())
+                    .unwrap_or_default();
+                ui.label(format!("{}: no path", req.vehicle))
+                    .on_hover_text(why);
+            }
+            if ui.small_button("✕").clicked() {
+                remove = Some(i);
+            }
+        });
+    }
+    if let Some(i) = remove {
+        p.routes.requests.remove(i);
+    }
+}
+
+fn help_window(ctx: &egui::Context) {
+    egui::Window::new("Controls")
+        .collapsible(false)
+        .show(ctx, |ui| {
+            for (k, what) in HELP {
+                ui.horizontal(|ui| {
+                    ui.label(egui::RichText::new(*k).monospace().strong());
+                    ui.label(*what);
+                });
+            }
+        });
+}
+
+fn quit_window(ctx: &egui::Context, p: &mut PanelState) {
+    egui::Window::new("Unsaved changes")
+        .collapsible(false)
+        .show(ctx, |ui| {
+            ui.label("The layout has unsaved changes.");
+            ui.horizontal(|ui| {
+                if ui.button("Save and quit").clicked() {
+                    save(&mut p.doc, &mut p.view, None, &mut p.dialogs);
+                    if !p.doc.modified {
+                        p.exit.write(AppExit::Success);
+                    }
+                }
+                if ui.button("Quit without saving").clicked() {
+                    p.exit.write(AppExit::Success);
+                }
+                if ui.button("Cancel").clicked() {
+                    p.view.confirm_quit = false;
+                }
+            });
+        });
+}
+
+/// Each vehicle's activity over the run: busy from assignment to unloading (or failure).
+pub(super) fn gantt(ui: &mut egui::Ui, report: &driveway_core::sim::Report) {
+    let width = ui.available_width().max(100.0);
+    let row = 14.0;
+    let (rect, _) = ui.allocate_exact_size(
+        egui::vec2(width, row * report.vehicles.len() as f32 + 4.0),
+        egui::Sense::hover(),
+    );
+    let painter = ui.painter_at(rect);
+    let x = |t: f64| rect.left() + 70.0 + (width - 72.0) * (t / report.until_s.max(1.0)) as f32;
+    for (i, v) in report.vehicles.iter().enumerate() {
+        let y0 = rect.top() + i as f32 * row;
+        painter.text(
+            egui::pos2(rect.left(), y0 + row * 0.5),
+            egui::Align2::LEFT_CENTER,
+            &v.name,
+            egui::FontId::proportional(10.0),
+            egui::Color32::LIGHT_GRAY,
+        );
+        let mut start = None;
+        for e in report.log.iter().filter(|e| e.vehicle == v.name) {
+            match e.event.as_str() {
+                "assign" => start = Some(e.time),
+                "unload" | "failed" => {
+                    if let Some(s) = start.take() {
+                        let color = if e.event == "failed" {
+                            egui::Color32::RED
+                        } else {
+                            egui::Color32::from_rgb(60, 170, 90)
+                        };
+                        painter.rect_filled(
+                            egui::Rect::from_min_max(
+                                egui::pos2(x(s), y0 + 2.0),
+                                egui::pos2(x(e.time).max(x(s) + 1.0), y0 + row - 2.0),
+                            ),
+                            0.0,
+                            color,
+                        );
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+/// Runs the layout's material flow on real paths for `hours` (in a task).
+pub(super) fn spawn_simulation(
+    layout: Layout,
+    hours: f64,
+) -> Task<Result<driveway_core::sim::Report, String>> {
+    bevy::tasks::AsyncComputeTaskPool::get().spawn(async move {
+        let (mut travel, vehicles) =
+            driveway_core::transport::PathTravel::new(&layout, Resolution::Cell(0.1))
+                .map_err(|e| e.to_string())?;
+        let model = driveway_core::sim::Model::new(
+            layout.stations.clone(),
+            layout.connections.clone(),
+            vehicles,
+        )
+        .map_err(|e| e.to_string())?;
+        Ok(driveway_core::sim::simulate(
+            &model,
+            &mut travel,
+            &mut driveway_core::sim::NearestIdle,
+            hours * 3600.0,
+            1,
+            true,
+        ))
+    })
+}

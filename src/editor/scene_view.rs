@@ -1,0 +1,475 @@
+//! The layout on screen: one entity per object (static geometry in height bands), vehicle
+//! home and station markers, the green rectangle frames, the red routes and the view cut.
+
+use super::*;
+use crate::ecs::{Document, Planning, Routes};
+use bevy::asset::RenderAssetUsages;
+use bevy::ecs::system::SystemParam;
+use bevy::mesh::{Indices, PrimitiveTopology};
+use bevy::prelude::*;
+use driveway_core::scene::{LayoutObject, ObjMesh, Role};
+use glam::DVec3;
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// The layout's objects, markers, rectangle frames and routes on screen.
+pub(super) struct SceneViewPlugin;
+
+impl Plugin for SceneViewPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(
+            Update,
+            (
+                sync_objects,
+                sync_home_markers,
+                sync_station_markers,
+                rebuild_overlays.after(crate::ecs::PlanningSet),
+                apply_cut,
+                draw_paths,
+            ),
+        );
+    }
+}
+
+/// One object of the layout on screen (static geometry is cut into height bands so floors
+/// above the cut can be hidden).
+#[derive(Component)]
+pub(super) struct ObjectView {
+    pub(super) name: String,
+    pub(super) band_min: f32,
+}
+
+#[derive(Component)]
+pub(super) struct RectOverlay {
+    pub(super) vehicle: String,
+}
+
+/// Draggable marker of a vehicle's home.
+#[derive(Component)]
+pub(super) struct HomeMarker {
+    pub(super) vehicle: String,
+}
+
+/// Draggable marker of a material-flow station.
+#[derive(Component)]
+pub(super) struct StationMarker {
+    pub(super) station: String,
+}
+
+pub(super) fn role_color(role: Role) -> Color {
+    match role {
+        Role::Static | Role::Floor => Color::srgb(0.72, 0.72, 0.70),
+        Role::Wall => Color::srgb(0.60, 0.62, 0.66),
+        Role::Machine => Color::srgb(0.20, 0.42, 0.80),
+        Role::Truck => Color::srgb(0.85, 0.55, 0.15),
+        Role::Conveyor => Color::srgb(0.25, 0.25, 0.28),
+        Role::Shelf => Color::srgb(0.85, 0.35, 0.20),
+        Role::Robot => Color::srgb(0.95, 0.75, 0.10),
+        Role::Pallet => Color::srgb(0.65, 0.50, 0.30),
+    }
+}
+
+/// A flat-shaded Bevy mesh from triangles (local coordinates of the OBJ).
+pub(super) fn bevy_mesh(tris: &[[Vec3; 3]]) -> Mesh {
+    let mut pos = Vec::with_capacity(tris.len() * 3);
+    let mut nrm = Vec::with_capacity(tris.len() * 3);
+    for t in tris {
+        let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero();
+        for p in t {
+            pos.push(p.to_array());
+            nrm.push(n.to_array());
+        }
+    }
+    let idx: Vec<u32> = (0..pos.len() as u32).collect();
+    Mesh::new(
+        PrimitiveTopology::TriangleList,
+        RenderAssetUsages::default(),
+    )
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, pos)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, nrm)
+    .with_inserted_indices(Indices::U32(idx))
+}
+
+pub(super) fn object_transform(o: &LayoutObject) -> Transform {
+    Transform::from_translation(DVec3::from(o.position).as_vec3()).with_rotation(
+        Quat::from_rotation_y((o.rotation_y_deg as f32).to_radians()),
+    )
+}
+
+pub(super) type MeshKey = (PathBuf, i32);
+
+#[derive(Clone)]
+pub(super) enum RoleMaterial {
+    Lit(Handle<StandardMaterial>),
+    Flat(Handle<flat::FlatMaterial>),
+}
+
+/// Meshes and materials of the layout's objects, made once and shared.
+#[derive(SystemParam)]
+pub(super) struct ObjectAssets<'w, 's> {
+    meshes: ResMut<'w, Assets<Mesh>>,
+    materials: ResMut<'w, Assets<StandardMaterial>>,
+    flat_materials: ResMut<'w, Assets<flat::FlatMaterial>>,
+    flat: Option<Res<'w, FlatShading>>,
+    cache: Local<'s, HashMap<MeshKey, Handle<Mesh>>>,
+    by_role: Local<'s, HashMap<Role, RoleMaterial>>,
+}
+
+impl ObjectAssets<'_, '_> {
+    /// The material of a role: flat on a software renderer, PBR otherwise.
+    fn material(&mut self, role: Role) -> RoleMaterial {
+        if let Some(m) = self.by_role.get(&role) {
+            return m.clone();
+        }
+        let m = if self.flat.is_some() {
+            RoleMaterial::Flat(self.flat_materials.add(flat::FlatMaterial {
+                color: role_color(role).to_linear(),
+                sun: SUN.normalize().extend(0.0),
+            }))
+        } else {
+            RoleMaterial::Lit(self.materials.add(StandardMaterial {
+                base_color: role_color(role),
+                perceptual_roughness: 0.8,
+                ..default()
+            }))
+        };
+        self.by_role.insert(role, m.clone());
+        m
+    }
+}
+
+/// Keeps one entity per object (per height band for static geometry) in step with the
+/// document: spawns new ones, moves moved ones, removes deleted ones.
+pub(super) fn sync_objects(
+    mut commands: Commands,
+    doc: Res<Document>,
+    mut assets: ObjectAssets,
+    mut views: Query<(Entity, &ObjectView, &mut Transform)>,
+) {
+    if !doc.is_changed() {
+        return;
+    }
+    let dir = doc.layout.base_dir();
+    let mut present: HashMap<String, Vec<Entity>> = HashMap::new();
+    for (e, v, _) in &views {
+        present.entry(v.name.clone()).or_default().push(e);
+    }
+    for (name, ents) in &present {
+        if doc.object(name).is_none() {
+            for e in ents {
+                commands.entity(*e).despawn();
+            }
+        }
+    }
+    for (_, v, mut tf) in &mut views {
+        if let Some(o) = doc.object(&v.name) {
+            let t = object_transform(o);
+            if *tf != t {
+                *tf = t;
+            }
+        }
+    }
+    for o in &doc.layout.objects {
+        if present.contains_key(&o.name) {
+            continue;
+        }
+        let Some(mesh) = doc.meshes.get(&dir.join(&o.mesh)).cloned() else {
+            continue;
+        };
+        let material = assets.material(o.role);
+        for (band, handle) in bands(&mesh, o, &dir, &mut assets.cache, &mut assets.meshes) {
+            let mut entity = commands.spawn((
+                Mesh3d(handle),
+                object_transform(o),
+                ObjectView {
+                    name: o.name.clone(),
+                    band_min: band,
+                },
+            ));
+            match &material {
+                RoleMaterial::Lit(m) => entity.insert(MeshMaterial3d(m.clone())),
+                RoleMaterial::Flat(m) => entity.insert(MeshMaterial3d(m.clone())),
+            };
+            if o.role.is_movable() {
+                entity
+                    .observe(start_drag)
+                    .observe(drag_object)
+                    .observe(end_drag)
+                    .observe(release_drag);
+            }
+            entity.observe(click_object);
+        }
+    }
+}
+
+/// A marker's shape and colour, made on first use.
+fn marker_assets(
+    slot: &mut Option<(Handle<Mesh>, Handle<StandardMaterial>)>,
+    meshes: &mut Assets<Mesh>,
+    materials: &mut Assets<StandardMaterial>,
+    mesh: impl Into<Mesh>,
+    color: Color,
+) -> (Handle<Mesh>, Handle<StandardMaterial>) {
+    slot.get_or_insert_with(|| {
+        (
+            meshes.add(mesh),
+            materials.add(StandardMaterial {
+                base_color: color,
+                unlit: true,
+                ..default()
+            }),
+        )
+    })
+    .clone()
+}
+
+/// One draggable green disc per vehicle home.
+pub(super) fn sync_home_markers(
+    mut commands: Commands,
+    doc: Res<Document>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut homes: Query<(Entity, &HomeMarker, &mut Transform)>,
+    mut shape: Local<Option<(Handle<Mesh>, Handle<StandardMaterial>)>>,
+) {
+    if !doc.is_changed() {
+        return;
+    }
+    let (mesh, mat) = marker_assets(
+        &mut shape,
+        &mut meshes,
+        &mut materials,
+        Cylinder::new(0.35, 0.1),
+        Color::srgb(0.1, 0.8, 0.3),
+    );
+    let mut have: HashMap<String, Entity> = HashMap::new();
+    for (e, h, mut tf) in &mut homes {
+        match doc
+            .layout
+            .vehicles
+            .iter()
+            .find(|v| v.name == h.vehicle)
+            .and_then(|v| v.home)
+        {
+            Some(home) => {
+                tf.translation = DVec3::from(home).as_vec3() + Vec3::Y * 0.05;
+                have.insert(h.vehicle.clone(), e);
+            }
+            None => commands.entity(e).despawn(),
+        }
+    }
+    for v in &doc.layout.vehicles {
+        if let (Some(home), false) = (v.home, have.contains_key(&v.name)) {
+            commands
+                .spawn((
+                    Mesh3d(mesh.clone()),
+                    MeshMaterial3d(mat.clone()),
+                    Transform::from_translation(DVec3::from(home).as_vec3() + Vec3::Y * 0.05),
+                    HomeMarker {
+                        vehicle: v.name.clone(),
+                    },
+                ))
+                .observe(drag_home)
+                .observe(release_drag);
+        }
+    }
+}
+
+/// One draggable purple box per station, at its drop-off point.
+pub(super) fn sync_station_markers(
+    mut commands: Commands,
+    doc: Res<Document>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut stations: Query<(Entity, &StationMarker, &mut Transform)>,
+    mut shape: Local<Option<(Handle<Mesh>, Handle<StandardMaterial>)>>,
+) {
+    if !doc.is_changed() {
+        return;
+    }
+    let (mesh, mat) = marker_assets(
+        &mut shape,
+        &mut meshes,
+        &mut materials,
+        Cuboid::new(0.5, 0.5, 0.5),
+        Color::srgb(0.6, 0.2, 0.9),
+    );
+    let mut have: HashMap<String, Entity> = HashMap::new();
+    for (e, m, mut tf) in &mut stations {
+        match doc.layout.stations.iter().find(|s| s.name == m.station) {
+            Some(s) => {
+                tf.translation = DVec3::from(s.position).as_vec3() + Vec3::Y * 0.25;
+                have.insert(m.station.clone(), e);
+            }
+            None => commands.entity(e).despawn(),
+        }
+    }
+    for s in &doc.layout.stations {
+        if !have.contains_key(&s.name) {
+            commands
+                .spawn((
+                    Mesh3d(mesh.clone()),
+                    MeshMaterial3d(mat.clone()),
+                    Transform::from_translation(DVec3::from(s.position).as_vec3() + Vec3::Y * 0.25),
+                    StationMarker {
+                        station: s.name.clone(),
+                    },
+                ))
+                .observe(drag_station)
+                .observe(release_drag);
+        }
+    }
+}
+
+/// Mesh handles for an object: one for movable objects, one per 0.5 m height band (by
+/// triangle centre, in world height) for static geometry.
+pub(super) fn bands(
+    mesh: &Arc<ObjMesh>,
+    o: &LayoutObject,
+    dir: &std::path::Path,
+    cache: &mut HashMap<MeshKey, Handle<Mesh>>,
+    meshes: &mut Assets<Mesh>,
+) -> Vec<(f32, Handle<Mesh>)> {
+    let path = dir.join(&o.mesh);
+    let all: Vec<[Vec3; 3]> = mesh
+        .objects
+        .iter()
+        .flat_map(|(_, t)| t.iter().copied())
+        .collect();
+    if o.role.is_movable() {
+        let h = cache
+            .entry((path, i32::MIN))
+            .or_insert_with(|| meshes.add(bevy_mesh(&all)))
+            .clone();
+        return vec![(o.position[1] as f32, h)];
+    }
+    let lift = o.position[1] as f32;
+    let mut by_band: HashMap<i32, Vec<[Vec3; 3]>> = HashMap::new();
+    for t in all {
+        let y = (t[0].y.min(t[1].y).min(t[2].y) + lift + 0.01) / 0.5;
+        by_band.entry(y.floor() as i32).or_default().push(t);
+    }
+    let mut out: Vec<(f32, Handle<Mesh>)> = by_band
+        .into_iter()
+        .map(|(b, tris)| {
+            let h = cache
+                .entry((path.clone(), b))
+                .or_insert_with(|| meshes.add(bevy_mesh(&tris)))
+                .clone();
+            (b as f32 * 0.5, h)
+        })
+        .collect();
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
+}
+
+/// Rebuilds the retained rectangle frames when a new plan arrives (not every frame).
+pub(super) fn rebuild_overlays(
+    mut commands: Commands,
+    planning: Res<Planning>,
+    mut view: ResMut<View>,
+    mut gizmos: ResMut<Assets<GizmoAsset>>,
+    old: Query<Entity, With<RectOverlay>>,
+) {
+    let Some(result) = planning.result.as_ref() else {
+        return;
+    };
+    if view.drawn_generation == Some(result.generation) {
+        return;
+    }
+    view.drawn_generation = Some(result.generation);
+    for e in &old {
+        commands.entity(e).despawn();
+    }
+    let Some(planned) = result.planned.as_ref() else {
+        return;
+    };
+    let mut levels = Vec::new();
+    for c in &planned.classes {
+        let Ok(p) = &c.plan else { continue };
+        let vox = planned.voxels_for(&c.request.class);
+        if levels.is_empty() {
+            levels = driveway_core::surface::levels(vox, &p.surface);
+        }
+        let mut asset = GizmoAsset::new();
+        let green = Color::srgb(0.05, 0.85, 0.15);
+        for r in &p.rects.rects {
+            let pts = r
+                .outline(vox.cell)
+                .map(|q| vox.to_world(q + Vec3::Y * 0.03).as_vec3());
+            asset.linestrip([pts[0], pts[1], pts[2], pts[3], pts[0]], green);
+        }
+        let name = c.request.class.name.clone();
+        let first = view.show_rects.is_empty();
+        let shown = *view.show_rects.entry(name.clone()).or_insert(first);
+        commands.spawn((
+            Gizmo {
+                handle: gizmos.add(asset),
+                line_config: GizmoLineConfig {
+                    width: 1.5,
+                    ..default()
+                },
+                ..default()
+            },
+            if shown {
+                Visibility::Visible
+            } else {
+                Visibility::Hidden
+            },
+            RectOverlay { vehicle: name },
+        ));
+    }
+    // First plan: cut the roof away above the highest floor unless the user chose a cut.
+    if view.levels.is_empty()
+        && !view.cut_chosen
+        && let Some(top) = levels.iter().copied().reduce(f64::max)
+    {
+        view.cut = Some(top as f32 + 2.5);
+    }
+    view.levels = levels;
+}
+
+pub(super) fn apply_cut(
+    view: Res<View>,
+    doc: Res<Document>,
+    mut objects: Query<(&ObjectView, &mut Visibility), Without<RectOverlay>>,
+    mut overlays: Query<(&RectOverlay, &mut Visibility), Without<ObjectView>>,
+) {
+    if !view.is_changed() && !doc.is_changed() {
+        return;
+    }
+    for (o, mut vis) in &mut objects {
+        let show = view.cut.is_none_or(|c| o.band_min < c);
+        vis.set_if_neq(if show {
+            Visibility::Inherited
+        } else {
+            Visibility::Hidden
+        });
+    }
+    for (r, mut vis) in &mut overlays {
+        let show = view.show_rects.get(&r.vehicle).copied().unwrap_or(false);
+        vis.set_if_neq(if show {
+            Visibility::Visible
+        } else {
+            Visibility::Hidden
+        });
+    }
+}
+
+pub(super) fn draw_paths(routes: Res<Routes>, view: Res<View>, mut gizmos: Gizmos) {
+    let red = Color::srgb(0.95, 0.05, 0.05);
+    for r in routes.results.iter().filter(|r| r.found) {
+        let pts: Vec<Vec3> = r
+            .points
+            .iter()
+            .map(|p| p.as_vec3() + Vec3::Y * 0.12)
+            .collect();
+        gizmos.linestrip(pts.iter().copied(), red);
+        // Doubled just above, so the path reads at a distance.
+        gizmos.linestrip(pts.iter().map(|p| *p + Vec3::Y * 0.04), red);
+    }
+    if let Some(s) = view.route_start {
+        gizmos.sphere(Isometry3d::from_translation(s.as_vec3()), 0.3, red);
+    }
+}

@@ -1,0 +1,112 @@
+//! The command line as a user runs it: exit codes, messages, JSON and exported files.
+
+use crate::common::*;
+
+const CUBE: &str = "o floor\nv 0 0 0\nv 10 0 0\nv 10 0 10\nv 0 0 10\nf 1 3 2\nf 1 4 3\n";
+
+#[test]
+fn cli_bad_input_exits_2_with_a_message() {
+    let dir = scratch("cli");
+    let good = write(&dir, "floor.obj", CUBE);
+    let good = good.to_str().unwrap();
+    let junk = write(&dir, "junk.obj", [0u8, 1, 2, 3, 255, 254]);
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["surface", "/nonexistent/x.obj", "--seed", "1,0,1"],
+            "cannot open",
+        ),
+        (
+            vec!["surface", junk.to_str().unwrap(), "--seed", "1,0,1"],
+            "binary",
+        ),
+        (
+            vec!["surface", good, "--seed", "1,0"],
+            "three comma-separated",
+        ),
+        (vec!["surface", good, "--seed", "1,a,0"], "not a number"),
+        (
+            vec!["surface", good, "--seed", "5,0,5", "--cell", "0"],
+            "--cell",
+        ),
+        (
+            vec!["surface", good, "--seed", "5,0,5", "--cell", "-0.1"],
+            "--cell",
+        ),
+        (
+            vec!["surface", good, "--seed", "5,0,5", "--height", "-1"],
+            "--height",
+        ),
+        (
+            vec!["surface", good, "--seed", "5,0,5", "--max-slope", "95"],
+            "--max-slope",
+        ),
+        (
+            vec!["surface", good, "--seed", "5,0,5", "--vehicle", "tank"],
+            "unknown vehicle",
+        ),
+        (vec!["surface", good, "--seed", "50,0,50"], "--seed"),
+        (vec!["surface", good], "--seed"),
+        (
+            vec![
+                "surface", good, "--seed", "5,0,5", "--cell", "0.1", "--depth", "5",
+            ],
+            "cannot be used with",
+        ),
+        (vec!["nosuchcommand"], "unrecognized subcommand"),
+    ];
+    for (args, needle) in cases {
+        let out = cli(&args);
+        assert_eq!(out.code, 2, "{args:?}: {}", out.stderr);
+        assert!(out.stderr.contains(needle), "{args:?}: {}", out.stderr);
+        assert!(!out.stderr.contains("panicked"), "{args:?}: {}", out.stderr);
+    }
+}
+
+#[test]
+fn cli_surface_json_and_export() {
+    let dir = scratch("cli-json");
+    let good = write(&dir, "floor.obj", CUBE);
+    let export = dir.join("rects.obj");
+    let out = cli(&[
+        "surface",
+        good.to_str().unwrap(),
+        "--seed",
+        "5,0,5",
+        "--vehicle",
+        "worker",
+        "--json",
+        "--export",
+        export.to_str().unwrap(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
+    for key in [
+        "area_m2",
+        "cells",
+        "rectangles",
+        "levels",
+        "bounds",
+        "timings_ms",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+    for key in ["load", "voxelize", "surface", "rectangles"] {
+        assert!(v["timings_ms"][key].as_f64().unwrap() >= 0.0);
+    }
+    // 10 x 10 m minus the worker's 0.3 m radius all round.
+    let area = v["area_m2"].as_f64().unwrap();
+    assert!((area - 9.4 * 9.4).abs() < 1.0, "{area}");
+    assert_eq!(v["rectangles"], 1);
+    assert_eq!(v["levels"], serde_json::json!([0.0]));
+    let text = std::fs::read_to_string(&export).unwrap();
+    assert_eq!(text.lines().filter(|l| l.starts_with("l ")).count(), 1);
+    assert_eq!(text.lines().filter(|l| l.starts_with("v ")).count(), 4);
+    // Human summary.
+    let out = cli(&["surface", good.to_str().unwrap(), "--seed", "5,0,5"]);
+    assert_eq!(out.code, 0);
+    assert!(
+        out.stdout.contains("forklift:") && out.stdout.contains("rectangles"),
+        "{}",
+        out.stdout
+    );
+}
