@@ -1,5 +1,5 @@
 //! The headless command line: one file per subcommand. Every subcommand returns an
-//! [`InputError`] for bad input, which `run` prints and turns into exit code 2.
+//! [`driveway_core::error::InputError`] for bad input, which `run` prints and turns into exit code 2.
 
 mod args;
 mod demo;
@@ -8,9 +8,6 @@ mod factory;
 mod path;
 mod simulate;
 mod surface;
-
-pub use args::{GridArgs, VehicleArgs, parse_point};
-pub use surface::rects_obj;
 
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;

@@ -198,21 +198,20 @@ fn worker_parts(
 /// A carrier tray riding the belt, with the work piece on it.
 fn packet_parts(c: &VehicleClass, pal: &Palette) -> Vec<Part> {
     let (l, w, h) = (c.length, c.width, c.height);
-    let mut parts = Vec::new();
-    // A carrier tray riding the belt, with the work piece on it when loaded.
-    parts.push((
-        Cuboid::new(l, 0.04, w).into(),
-        pal.steel.clone(),
-        Vec3::new(0.0, 0.02, 0.0),
-        false,
-    ));
-    parts.push((
-        Cuboid::new(l * 0.85, h.min(0.4), w * 0.85).into(),
-        pal.carton.clone(),
-        Vec3::new(0.0, 0.04 + h.min(0.4) * 0.5, 0.0),
-        true,
-    ));
-    parts
+    vec![
+        (
+            Cuboid::new(l, 0.04, w).into(),
+            pal.steel.clone(),
+            Vec3::new(0.0, 0.02, 0.0),
+            false,
+        ),
+        (
+            Cuboid::new(l * 0.85, h.min(0.4), w * 0.85).into(),
+            pal.carton.clone(),
+            Vec3::new(0.0, 0.04 + h.min(0.4) * 0.5, 0.0),
+            true,
+        ),
+    ]
 }
 
 /// A low AGV (or crane trolley) with a beacon and its load on top.
