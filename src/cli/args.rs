@@ -54,7 +54,7 @@ pub struct VehicleArgs {
     #[arg(long, value_name = "M/S")]
     pub speed: Option<f32>,
     /// Up vector: +y (floors) or -y (undersides: ceiling cranes, hanging conveyors).
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, allow_hyphen_values = true)]
     pub up: Option<UpArg>,
 }
 

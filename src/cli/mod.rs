@@ -37,6 +37,7 @@ enum Command {
     Path(path::PathArgs),
     /// Run the layout's material flow ([[station]], [[connection]], [[vehicle]]) with travel
     /// times from real paths, and print its statistics.
+    #[command(allow_negative_numbers = true)]
     Simulate(simulate::SimulateArgs),
     /// Open the layout editor (with no arguments at all: on the demo factory).
     Edit(edit::EditArgs),

@@ -41,8 +41,9 @@ pub struct PathArgs {
 
 /// Reads `X,Y,Z X,Y,Z` lines.
 fn read_queries(path: &Path) -> Result<Vec<(DVec3, DVec3)>> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| InputError::file(path, None, format!("cannot read: {e}")))?;
+    let bytes = driveway_core::io::read_input(path, "a query file", 256 << 20)?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| InputError::file(path, None, "invalid UTF-8: not a query file"))?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();
@@ -206,7 +207,7 @@ pub fn run(a: &PathArgs) -> Result<()> {
                 base += r.points.len();
             }
         }
-        driveway_core::io::write_atomic(path, export.as_bytes()).map_err(|e| {
+        driveway_core::io::write_output(path, export.as_bytes()).map_err(|e| {
             InputError::arg("--export", format!("cannot write {}: {e}", path.display()))
         })?;
     }

@@ -94,7 +94,7 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
                 e.token.map(|t| t.to_string()).unwrap_or_default()
             );
         }
-        driveway_core::io::write_atomic(path, csv.as_bytes()).map_err(|e| {
+        driveway_core::io::write_output(path, csv.as_bytes()).map_err(|e| {
             InputError::arg("--events", format!("cannot write {}: {e}", path.display()))
         })?;
     }

@@ -243,6 +243,6 @@ fn export_rects(path: &Path, planned: &Planned) -> Result<()> {
             rects_obj(vox, &p.surface, &p.rects, &mut out, &mut base);
         }
     }
-    driveway_core::io::write_atomic(path, out.as_bytes())
+    driveway_core::io::write_output(path, out.as_bytes())
         .map_err(|e| InputError::arg("--export", format!("cannot write {}: {e}", path.display())))
 }

@@ -110,3 +110,81 @@ fn cli_surface_json_and_export() {
         out.stdout
     );
 }
+
+#[test]
+fn outputs_go_to_devices_and_stdout_without_replacing_them() {
+    let dir = scratch("cli-out");
+    let good = write(&dir, "floor.obj", CUBE);
+    let good = good.to_str().unwrap();
+    // `/dev/null` stays a device; `-` is standard output.
+    let out = cli(&["surface", good, "--seed", "5,0,5", "--export", "/dev/null"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    use std::os::unix::fs::FileTypeExt;
+    assert!(
+        std::fs::metadata("/dev/null")
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+    let out = cli(&[
+        "surface", good, "--seed", "5,0,5", "--json", "--export", "-",
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(
+        out.stdout.contains("\nl "),
+        "the OBJ loops on stdout: {}",
+        out.stdout
+    );
+    // A folder cannot be an output: exit 2, naming the flag.
+    let out = cli(&[
+        "surface",
+        good,
+        "--seed",
+        "5,0,5",
+        "--export",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.code, 2);
+    assert!(
+        out.stderr.contains("--export") && out.stderr.contains("directory"),
+        "{}",
+        out.stderr
+    );
+}
+
+#[test]
+fn negative_numbers_are_values_not_flags() {
+    let dir = scratch("cli-negative");
+    let good = write(&dir, "floor.obj", CUBE);
+    let good = good.to_str().unwrap();
+    // `--up -y` as documented: a crane's surface on the undersides (the cube has none).
+    let out = cli(&["surface", good, "--seed", "5,0,5", "--up", "-y"]);
+    assert!(
+        !out.stderr.contains("unexpected argument"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        out.stderr.contains("--seed") || out.code == 0,
+        "{}",
+        out.stderr
+    );
+    let layout = write(
+        &dir,
+        "layout.toml",
+        "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\n",
+    );
+    let out = cli(&["simulate", layout.to_str().unwrap(), "--until", "-1"]);
+    assert_eq!(out.code, 2);
+    assert!(
+        !out.stderr.contains("unexpected argument"),
+        "{}",
+        out.stderr
+    );
+    let out = cli(&["path", good, "--from", "-5,0,5", "--to", "5,0,5"]);
+    assert!(
+        !out.stderr.contains("unexpected argument"),
+        "{}",
+        out.stderr
+    );
+}

@@ -328,7 +328,7 @@ pub fn triangle_count(params: &FactoryParams) -> usize {
 pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
     let meshes = dir.join("meshes");
     std::fs::create_dir_all(&meshes)?;
-    crate::io::write_atomic(&meshes.join("building.obj"), building().to_obj().as_bytes())?;
+    crate::io::write_output(&meshes.join("building.obj"), building().to_obj().as_bytes())?;
     let mut objects = vec![LayoutObject {
         name: "building".into(),
         mesh: PathBuf::from("meshes/building.obj"),
@@ -338,7 +338,7 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
     }];
     for m in movables(params) {
         let mesh = movable_mesh(&m, params.detail);
-        crate::io::write_atomic(
+        crate::io::write_output(
             &meshes.join(format!("{}.obj", m.name)),
             mesh.to_obj().as_bytes(),
         )?;

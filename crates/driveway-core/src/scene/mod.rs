@@ -235,22 +235,12 @@ impl<R: BufRead> BufRead for LineCounter<R> {
 /// Largest OBJ we read (bytes): far above any factory, far below a runaway.
 pub const MAX_OBJ_BYTES: u64 = 4 << 30;
 
+/// Largest layout we read (bytes): a layout lists objects, it does not hold their meshes.
+pub const MAX_LAYOUT_BYTES: u64 = 64 << 20;
+
 impl ObjMesh {
     pub fn load(path: &Path) -> Result<ObjMesh> {
-        let meta = std::fs::metadata(path)
-            .map_err(|e| InputError::file(path, None, format!("cannot open: {e}")))?;
-        if meta.is_dir() {
-            return Err(InputError::file(
-                path,
-                None,
-                "is a directory, not an OBJ file",
-            ));
-        }
-        if meta.len() > MAX_OBJ_BYTES {
-            return Err(InputError::file(path, None, "file is larger than 4 GiB"));
-        }
-        let bytes = std::fs::read(path)
-            .map_err(|e| InputError::file(path, None, format!("cannot read: {e}")))?;
+        let bytes = crate::io::read_input(path, "an OBJ file", MAX_OBJ_BYTES)?;
         Self::parse(&bytes, path)
     }
 
@@ -449,8 +439,7 @@ fn table_line(text: &str, table: &str, index: usize) -> Option<usize> {
 
 impl Layout {
     pub fn load(path: &Path) -> Result<Layout> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| InputError::file(path, None, format!("cannot read: {e}")))?;
+        let bytes = crate::io::read_input(path, "a TOML layout", MAX_LAYOUT_BYTES)?;
         let text = String::from_utf8(bytes).map_err(|e| {
             InputError::file(
                 path,
@@ -581,6 +570,6 @@ impl Layout {
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
         let text = toml::to_string_pretty(self)
             .map_err(|e| std::io::Error::other(format!("cannot serialize layout: {e}")))?;
-        crate::io::write_atomic(path, text.as_bytes())
+        crate::io::write_output(path, text.as_bytes())
     }
 }

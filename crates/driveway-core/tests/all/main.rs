@@ -3,6 +3,7 @@
 mod check;
 mod common;
 mod factory;
+mod files;
 mod input;
 mod meshes;
 mod paths;
