@@ -5,8 +5,9 @@ use driveway_core::error::{InputError, Result};
 use driveway_core::pipeline::ClassRequest;
 use driveway_core::scene::Scene;
 use driveway_core::vehicle::{Preset, Up, VehicleOverrides};
-use driveway_core::voxel::{Resolution, VoxelParams};
+use driveway_core::voxel::{DEFAULT_MAX_SPANS, Resolution, VoxelParams, check_budget};
 use glam::{DVec3, Vec3};
+use std::path::Path;
 
 /// `--up`: which way is up for the vehicle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -59,7 +60,7 @@ pub struct VehicleArgs {
 }
 
 /// Grid resolution, shared by every planning command.
-#[derive(Args, Debug, Clone, Default)]
+#[derive(Args, Debug, Clone)]
 pub struct GridArgs {
     /// Horizontal cell size (m) [default: 0.1].
     #[arg(long, conflicts_with = "depth")]
@@ -70,6 +71,10 @@ pub struct GridArgs {
     /// Vertical resolution (m) [default: half the cell].
     #[arg(long = "cell-height")]
     pub cell_height: Option<f32>,
+    /// Work and memory budget: the most solid spans the voxels may have (an upper bound
+    /// from the triangles' footprints, checked before anything is allocated).
+    #[arg(long = "max-spans", value_name = "N", default_value_t = DEFAULT_MAX_SPANS)]
+    pub max_spans: u64,
 }
 
 /// Parses `X,Y,Z` into a finite point.
@@ -101,9 +106,14 @@ impl GridArgs {
         }
     }
 
-    pub fn params(&self, scene: &Scene) -> Result<VoxelParams> {
+    /// The grid for `scene` (read from `source`), within the budget.
+    pub fn params(&self, scene: &Scene, source: &Path) -> Result<VoxelParams> {
         let (_, hi) = scene.local_bounds();
-        VoxelParams::resolve(self.resolution(), self.cell_height, hi.max(Vec3::ZERO))
+        // The grid follows from the scene: name its file too.
+        let params = VoxelParams::resolve(self.resolution(), self.cell_height, hi.max(Vec3::ZERO))
+            .map_err(|e| InputError::file(source, None, e.to_string()))?;
+        check_budget(scene, &params, self.max_spans, source)?;
+        Ok(params)
     }
 }
 

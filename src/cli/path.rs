@@ -119,7 +119,7 @@ pub fn run(a: &PathArgs) -> Result<()> {
             "path answers for one vehicle at a time",
         ));
     }
-    let params = a.grid.params(&scene)?;
+    let params = a.grid.params(&scene, &a.scene)?;
     let request = a.vehicle.requests(&scene, Some(queries[0].0))?.remove(0);
     let class = request.class.clone();
     let t = Instant::now();

@@ -103,7 +103,7 @@ pub fn run(a: &SurfaceArgs) -> Result<()> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    let params = a.grid.params(&scene)?;
+    let params = a.grid.params(&scene, &a.scene)?;
     let requests = a.vehicle.requests(&scene, a.seed)?;
     let planned = plan(&scene, &params, &requests);
     let mut reports = Vec::new();

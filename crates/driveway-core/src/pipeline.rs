@@ -6,7 +6,9 @@ use crate::rects::{FramedRects, framed_rects};
 use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface};
 use crate::vehicle::{Up, VehicleClass};
-use crate::voxel::{Resolution, VoxelParams, Voxels, revoxelize, voxelize};
+use crate::voxel::{
+    DEFAULT_MAX_SPANS, Resolution, VoxelParams, Voxels, check_budget, revoxelize, voxelize,
+};
 use glam::{DVec3, Vec2};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -499,7 +501,10 @@ pub fn replan_until(
     };
     let scene_ms = ms(t0);
     let (_, hi) = scene.local_bounds();
-    let params = match VoxelParams::resolve(res, None, hi) {
+    let params = match VoxelParams::resolve(res, None, hi)
+        .map_err(|e| InputError::file(&layout.path, None, e.to_string()))
+        .and_then(|p| check_budget(&scene, &p, DEFAULT_MAX_SPANS, &layout.path).map(|_| p))
+    {
         Ok(p) => p,
         Err(e) => return fail(e, scene.triangles.len()),
     };

@@ -20,6 +20,70 @@ pub const MIN_CELL: f32 = 0.005;
 pub const MAX_CELL: f32 = 10.0;
 pub const MAX_DEPTH: u32 = 16;
 
+/// Default work and memory budget of a voxelization (`--max-spans`): the bound
+/// [`span_bound`] may reach. 50 M spans of 28 bytes, about 1.4 GB, plus the surfaces' data.
+pub const DEFAULT_MAX_SPANS: u64 = 50_000_000;
+
+/// An upper bound on the solid spans (and the rasterization work) of voxelizing `scene` at
+/// `cell`: each triangle adds at most one span to each column under its footprint's box.
+/// O(triangles), before anything is allocated.
+pub fn span_bound(scene: &Scene, cell: f32) -> u64 {
+    let inv = 1.0 / cell as f64;
+    scene
+        .triangles
+        .par_iter()
+        .map(|t| {
+            let cols = |a: f32, b: f32, c: f32| {
+                let lo = a.min(b).min(c) as f64 * inv;
+                let hi = a.max(b).max(c) as f64 * inv;
+                (hi.floor() - lo.floor()).max(0.0) as u64 + 1
+            };
+            cols(t[0].x, t[1].x, t[2].x).saturating_mul(cols(t[0].z, t[1].z, t[2].z))
+        })
+        .reduce(|| 0, u64::saturating_add)
+}
+
+/// Refuses to voxelize when [`span_bound`] exceeds `budget`, naming the scene's file, the
+/// bound, the budget and the finest cell size that fits (one that is itself accepted).
+pub fn check_budget(
+    scene: &Scene,
+    params: &VoxelParams,
+    budget: u64,
+    source: &std::path::Path,
+) -> Result<()> {
+    let bound = span_bound(scene, params.cell);
+    if bound <= budget {
+        return Ok(());
+    }
+    let mut fit = None;
+    let mut c = params.cell;
+    while c < MAX_CELL {
+        c = (c * 1.1).min(MAX_CELL);
+        // Rounded up to the millimetre, as the user would type it.
+        let typed = (c * 1000.0).ceil() / 1000.0;
+        if span_bound(scene, typed) <= budget {
+            fit = Some(typed);
+            break;
+        }
+    }
+    let advice = match fit {
+        Some(c) => format!("a cell of {c} m fits (--cell), or raise --max-spans"),
+        None => format!(
+            "even the coarsest cell ({MAX_CELL} m) does not fit: raise --max-spans or split the scene"
+        ),
+    };
+    Err(InputError::file(
+        source,
+        None,
+        format!(
+            "{} triangles at cell {} m may make up to {bound} spans, more than the budget of \
+             {budget} (--max-spans); {advice}",
+            scene.triangles.len(),
+            params.cell
+        ),
+    ))
+}
+
 /// How the user chose the horizontal cell size.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Resolution {
@@ -85,36 +149,51 @@ impl VoxelParams {
                 format!("must be positive and at most the cell size ({cell} m), got {ch}"),
             ));
         }
-        let nx = (extent.x / cell).ceil().max(1.0) as u64;
-        let nz = (extent.z / cell).ceil().max(1.0) as u64;
-        if nx.saturating_mul(nz) > MAX_COLUMNS {
-            let fit = ((extent.x.max(cell) * extent.z.max(cell)) as f64 / MAX_COLUMNS as f64)
+        // In f64: a scene in the wrong unit (1e30 m) must not overflow the count it reports.
+        let nx = (extent.x as f64 / cell as f64).ceil().max(1.0);
+        let nz = (extent.z as f64 / cell as f64).ceil().max(1.0);
+        if nx * nz > MAX_COLUMNS as f64 {
+            let fit = ((extent.x.max(cell) as f64 * extent.z.max(cell) as f64)
+                / MAX_COLUMNS as f64)
                 .sqrt()
                 * 1.01;
+            let fit = (fit * 1000.0).ceil() / 1000.0;
+            let advice = if fit <= MAX_CELL as f64 {
+                format!("a cell of {fit} m or coarser fits")
+            } else {
+                format!(
+                    "no cell up to the coarsest ({MAX_CELL} m) fits: is the scene in millimetres \
+                     or another unit, or far from its other parts?"
+                )
+            };
             return Err(InputError::arg(
                 arg,
                 format!(
-                    "scene extent {:.1} x {:.1} m needs {} x {} = {} columns at cell {cell} m, \
-                     more than the limit of {MAX_COLUMNS}; a cell of {:.3} m or coarser fits",
+                    "scene extent {:.1} x {:.1} m needs {nx:.0} x {nz:.0} = {:.0} columns at cell \
+                     {cell} m, more than the limit of {MAX_COLUMNS}; {advice}",
                     extent.x,
                     extent.z,
-                    nx,
-                    nz,
                     nx * nz,
-                    (fit * 1000.0).ceil() / 1000.0
                 ),
             ));
         }
-        let ny = (extent.y / ch).ceil() as u64 + 2;
-        if ny > MAX_LEVELS {
+        let ny = (extent.y as f64 / ch as f64).ceil() + 2.0;
+        if ny > MAX_LEVELS as f64 {
             let fit = extent.y as f64 / (MAX_LEVELS - 2) as f64;
+            let fit = (fit * 10000.0).ceil() / 10000.0;
+            let advice = if fit <= cell as f64 {
+                format!("use a cell height of {fit} m or coarser")
+            } else {
+                "no cell height up to the cell size fits: is the scene in millimetres or \
+                 another unit?"
+                    .to_string()
+            };
             return Err(InputError::arg(
                 "--cell-height",
                 format!(
-                    "scene height {:.1} m needs {ny} levels at {ch} m, more than {MAX_LEVELS}; \
-                     use a cell height of {:.4} m or coarser",
-                    extent.y,
-                    (fit * 10000.0).ceil() / 10000.0
+                    "scene height {:.1} m needs {ny:.0} levels at {ch} m, more than {MAX_LEVELS}; \
+                     {advice}",
+                    extent.y
                 ),
             ));
         }

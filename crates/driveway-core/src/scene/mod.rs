@@ -84,8 +84,8 @@ impl Scene {
         (world - self.origin).as_vec3()
     }
 
-    /// Builds a scene from world-space objects; drops non-finite and degenerate triangles
-    /// (counted in `warnings`). Fails when nothing usable is left.
+    /// Builds a scene from world-space objects; drops non-finite, degenerate and exactly
+    /// repeated triangles (counted in `warnings`). Fails when nothing usable is left.
     pub fn from_world_objects(
         objects: Vec<WorldObject>,
         vehicles: Vec<LayoutVehicle>,
@@ -93,10 +93,13 @@ impl Scene {
     ) -> Result<Scene> {
         let mut non_finite = 0usize;
         let mut degenerate = 0usize;
+        let mut duplicate = 0usize;
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut kept: Vec<(String, Role, Vec<[DVec3; 3]>)> = Vec::with_capacity(objects.len());
         for obj in objects {
             let mut tris = Vec::with_capacity(obj.triangles.len());
+            // CAD exports repeat faces: each copy would cost a rasterization and nothing else.
+            let mut seen = std::collections::HashSet::with_capacity(obj.triangles.len());
             for t in obj.triangles {
                 if !t.iter().all(|p| p.is_finite()) {
                     non_finite += 1;
@@ -105,6 +108,10 @@ impl Scene {
                 let area2 = (t[1] - t[0]).cross(t[2] - t[0]).length();
                 if area2 <= 1e-10 {
                     degenerate += 1;
+                    continue;
+                }
+                if !seen.insert(face_key(&t)) {
+                    duplicate += 1;
                     continue;
                 }
                 for p in &t {
@@ -125,6 +132,12 @@ impl Scene {
         if degenerate > 0 {
             warnings.push(format!(
                 "{}: skipped {degenerate} degenerate (zero-area) triangle(s)",
+                source.display()
+            ));
+        }
+        if duplicate > 0 {
+            warnings.push(format!(
+                "{}: skipped {duplicate} repeated triangle(s) (the same face twice in one object)",
                 source.display()
             ));
         }
@@ -230,6 +243,19 @@ impl<R: BufRead> BufRead for LineCounter<R> {
         }
         self.inner.consume(amt);
     }
+}
+
+/// A face's corners as bits, starting from the smallest so that the same face listed from
+/// another corner (same winding) gives the same key; the opposite winding is another face.
+fn face_key(t: &[DVec3; 3]) -> [u64; 9] {
+    let bits = |p: DVec3| [p.x, p.y, p.z].map(f64::to_bits);
+    let c = [bits(t[0]), bits(t[1]), bits(t[2])];
+    let first = (0..3).min_by_key(|&i| c[i]).unwrap_or(0);
+    let mut key = [0u64; 9];
+    for k in 0..3 {
+        key[3 * k..3 * k + 3].copy_from_slice(&c[(first + k) % 3]);
+    }
+    key
 }
 
 /// Largest OBJ we read (bytes): far above any factory, far below a runaway.
@@ -475,6 +501,16 @@ impl Layout {
         }
         for (i, o) in layout.objects.iter().enumerate() {
             let line = table_line(text, "object", i);
+            if o.mesh.as_os_str().is_empty() {
+                return Err(InputError::file(
+                    path,
+                    line,
+                    format!(
+                        "object '{}': empty mesh path (mesh = \"\"): give the OBJ file, relative to the layout",
+                        o.name
+                    ),
+                ));
+            }
             if !o.position.iter().all(|v| v.is_finite()) || !o.rotation_y_deg.is_finite() {
                 return Err(InputError::file(
                     path,

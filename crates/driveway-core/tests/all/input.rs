@@ -76,6 +76,39 @@ fn grid_limits_refuse_before_allocating() {
         msg.contains("--cell") && msg.contains("or coarser fits"),
         "{msg}"
     );
+    // The suggested cell is accepted.
+    let fit: f32 = msg
+        .split("a cell of ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|c| c.parse().ok())
+        .unwrap_or_else(|| panic!("no suggestion in: {msg}"));
+    assert!(
+        VoxelParams::resolve(Resolution::Cell(fit), None, big).is_ok(),
+        "{fit}"
+    );
+    // A scene in the wrong unit: true counts, and no suggestion that would be refused.
+    for across in [1e6f32, 1e30] {
+        let msg =
+            VoxelParams::resolve(Resolution::Cell(0.1), None, Vec3::new(across, 10.0, across))
+                .unwrap_err()
+                .to_string();
+        assert!(
+            !msg.contains("= 1 columns") && !msg.contains("inf m"),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("millimetres") && !msg.contains("a cell of"),
+            "{msg}"
+        );
+    }
+    let msg = VoxelParams::resolve(Resolution::Cell(1.0), None, Vec3::new(10.0, 1e6, 10.0))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("millimetres") && !msg.contains("use a cell height"),
+        "{msg}"
+    );
     let small = Vec3::new(10.0, 3.0, 10.0);
     for c in [0.0, -1.0, f32::NAN, 0.0001] {
         let e = VoxelParams::resolve(Resolution::Cell(c), None, small).unwrap_err();
@@ -124,6 +157,16 @@ fn layout_errors_name_the_line() {
         e.contains("max_slope_deg") && e.contains("between 0 and 90"),
         "{e}"
     );
+    let e = Layout::parse(
+        "[[object]]\nname = \"a\"\nmesh = \"a.obj\"\n\n[[object]]\nname = \"floor\"\nmesh = \"\"\n",
+        path,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("plant.toml:5:") && e.contains("'floor'") && e.contains("empty mesh path"),
+        "{e}"
+    );
     let e = Layout::parse("", path).unwrap_err().to_string();
     assert!(e.contains("empty layout"), "{e}");
     let e = Layout::parse("this is = = not toml", path)
@@ -158,4 +201,73 @@ fn layout_places_meshes_relative_to_itself() {
     );
     let e = Scene::load(&l2).unwrap_err().to_string();
     assert!(e.contains("nope.obj") && e.contains("cannot open"), "{e}");
+}
+
+/// `n` copies of one `size` m square floor, as OBJ text.
+fn repeated_quad(n: usize, size: f64) -> String {
+    let mut s = String::from("o floor\n");
+    s += &format!("v 0 0 0\nv {size} 0 0\nv {size} 0 {size}\nv 0 0 {size}\n");
+    for _ in 0..n {
+        s += "f 1 3 2\nf 1 4 3\n";
+    }
+    s
+}
+
+/// `n` stacked `size` m square shelves 0.1 m apart, as OBJ text.
+fn stacked_quads(n: usize, size: f64) -> String {
+    let mut s = String::from("o rack\n");
+    for i in 0..n {
+        let y = i as f64 * 0.1;
+        s += &format!("v 0 {y} 0\nv {size} {y} 0\nv {size} {y} {size}\nv 0 {y} {size}\n");
+        let b = 4 * i + 1;
+        s += &format!("f {b} {} {}\nf {b} {} {}\n", b + 2, b + 1, b + 3, b + 2);
+    }
+    s
+}
+
+#[test]
+fn repeated_faces_are_dropped_and_reported() {
+    let dir = scratch("repeated");
+    let scene = Scene::load(&write(&dir, "cad.obj", repeated_quad(16_000, 20.0))).unwrap();
+    assert_eq!(scene.triangles.len(), 2);
+    assert!(
+        scene
+            .warnings
+            .iter()
+            .any(|w| w.contains("cad.obj") && w.contains("31998 repeated")),
+        "{:?}",
+        scene.warnings
+    );
+}
+
+#[test]
+fn a_grid_over_the_span_budget_is_refused_with_a_cell_that_fits() {
+    use driveway_core::voxel::{DEFAULT_MAX_SPANS, check_budget, span_bound};
+    // A rack of 200 shelves of 50 x 50 m: 50 M spans at 0.1 m cells.
+    let dir = scratch("budget");
+    let rack = write(&dir, "rack.obj", stacked_quads(200, 50.0));
+    let scene = Scene::load(&rack).unwrap();
+    let (_, hi) = scene.local_bounds();
+    let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+    let bound = span_bound(&scene, 0.1);
+    // The bound covers the spans voxelizing really makes (checked small: 0.5 m cells).
+    let coarse = VoxelParams::resolve(Resolution::Cell(0.5), None, hi).unwrap();
+    let vox = driveway_core::voxel::voxelize(&scene, &coarse, false);
+    assert!(span_bound(&scene, 0.5) >= vox.spans.len() as u64);
+    assert!(bound > DEFAULT_MAX_SPANS, "{bound}");
+    let e = check_budget(&scene, &params, DEFAULT_MAX_SPANS, &rack)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("rack.obj: ") && e.contains("--max-spans"), "{e}");
+    assert!(e.contains(&bound.to_string()), "{e}");
+    // The suggested cell is accepted.
+    let fit: f32 = e
+        .split("a cell of ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|c| c.parse().ok())
+        .unwrap_or_else(|| panic!("no suggestion in: {e}"));
+    let p = VoxelParams::resolve(Resolution::Cell(fit), None, hi).unwrap();
+    check_budget(&scene, &p, DEFAULT_MAX_SPANS, &rack).unwrap();
+    assert!(fit > 0.1 && fit < 0.2, "{fit}");
 }
