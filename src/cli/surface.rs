@@ -111,13 +111,19 @@ pub fn run(a: &SurfaceArgs) -> Result<()> {
         let req = &res.request;
         let p = res.plan.as_ref().map_err(|e| {
             let s = req.seed;
-            InputError::arg(
-                "--seed",
-                format!(
-                    "{},{},{} is not on a driving surface for '{}': {e}",
-                    s.x, s.y, s.z, req.class.name
+            let why = format!(
+                "{},{},{} is not on a driving surface for '{}': {e}",
+                s.x, s.y, s.z, req.class.name
+            );
+            // Without --seed the point is the vehicle's home: name the layout's field.
+            match a.seed {
+                Some(_) => InputError::arg("--seed", why),
+                None => InputError::file(
+                    &a.scene,
+                    None,
+                    format!("[[vehicle]] \"{}\" home {why}", req.class.name),
                 ),
-            )
+            }
         })?;
         let vox = planned.voxels_for(&req.class);
         let seed_w = vox.to_world(vox.span_point(p.surface.seed as usize));

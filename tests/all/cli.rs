@@ -188,3 +188,22 @@ fn negative_numbers_are_values_not_flags() {
         out.stderr
     );
 }
+
+#[test]
+fn a_home_off_the_surface_names_the_layout_field_not_a_flag() {
+    let dir = scratch("cli-home");
+    write(&dir, "floor.obj", CUBE);
+    let layout = write(
+        &dir,
+        "plant.toml",
+        "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\n\n[[vehicle]]\nname = \"fork\"\nclass = \"forklift\"\nhome = [50.0, 0.0, 50.0]\n",
+    );
+    let out = cli(&["surface", layout.to_str().unwrap(), "--vehicle", "fork"]);
+    assert_eq!(out.code, 2);
+    assert!(
+        out.stderr.contains("plant.toml") && out.stderr.contains("[[vehicle]] \"fork\" home"),
+        "{}",
+        out.stderr
+    );
+    assert!(!out.stderr.contains("--seed"), "{}", out.stderr);
+}

@@ -245,6 +245,49 @@ impl<R: BufRead> BufRead for LineCounter<R> {
     }
 }
 
+/// The first line of OBJ text that tobj refuses for a reason we can place: a vertex position
+/// that does not parse, a face with fewer than three corners or an index that does not parse,
+/// or a face corner naming a position, texture or normal that does not exist by then.
+fn first_bad_line(text: &str) -> Option<(usize, &'static str)> {
+    let mut counts = [0i64; 3];
+    for (i, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => {
+                if words.take(3).filter(|w| w.parse::<f32>().is_ok()).count() < 3 {
+                    return Some((i + 1, "malformed vertex position (expected 'v x y z')"));
+                }
+                counts[0] += 1;
+            }
+            Some("vt") => counts[1] += 1,
+            Some("vn") => counts[2] += 1,
+            Some("f") => {
+                let mut corners = 0;
+                for w in words {
+                    corners += 1;
+                    for (j, part) in w.split('/').enumerate().take(3) {
+                        if part.is_empty() && j > 0 {
+                            continue;
+                        }
+                        let Ok(idx) = part.parse::<i64>() else {
+                            return Some((i + 1, "malformed face"));
+                        };
+                        let n = counts[j];
+                        if !((idx > 0 && idx <= n) || (idx < 0 && -idx <= n)) {
+                            return Some((i + 1, "face refers to a vertex that does not exist"));
+                        }
+                    }
+                }
+                if corners < 3 {
+                    return Some((i + 1, "malformed face"));
+                }
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
 /// A face's corners as bits, starting from the smallest so that the same face listed from
 /// another corner (same winding) gives the same key; the opposite winding is another face.
 fn face_key(t: &[DVec3; 3]) -> [u64; 9] {
@@ -310,7 +353,16 @@ impl ObjMesh {
         let models = match result {
             Ok((models, _materials)) => models,
             Err(e) => {
-                let line = reader.newlines.max(1);
+                // tobj checks a face's indices only where its object ends: find the line.
+                let text = std::str::from_utf8(bytes).unwrap_or_default();
+                if let Some((line, what)) = first_bad_line(text) {
+                    return Err(InputError::file(path, Some(line), what));
+                }
+                // The line being read when it failed; a last line has no newline to count.
+                let mut line = reader.newlines.max(1);
+                if reader.newlines == text.matches('\n').count() && !text.ends_with('\n') {
+                    line += 1;
+                }
                 let what = match e {
                     tobj::LoadError::FaceVertexOutOfBounds => {
                         "face refers to a vertex that does not exist".to_string()

@@ -28,6 +28,35 @@ fn obj_errors_name_the_file_and_line() {
         e.starts_with("bad.obj:2:") && e.contains("malformed vertex"),
         "{e}"
     );
+    // The face's own line, not the end of its object; the same without a final newline.
+    let mesh = b"o a\nv 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\nf 1 2 9\nf 1 3 2\nf 2 3 1\no b\nv 5 0 5\nf 4 1 2\n";
+    let e = obj_err(mesh);
+    assert!(
+        e.starts_with("bad.obj:6:") && e.contains("vertex that does not exist"),
+        "{e}"
+    );
+    let e = obj_err(b"v 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\nf 1 2 -4");
+    assert!(e.starts_with("bad.obj:5:"), "{e}");
+    let e = obj_err(b"v 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\nv 1 x 2");
+    assert!(
+        e.starts_with("bad.obj:5:") && e.contains("malformed vertex"),
+        "{e}"
+    );
+    // Every single mutation of a valid mesh that breaks a face names the broken line.
+    let good = "o a\nv 0 0 0\nv 1 0 0\nv 0 0 1\nv 1 0 1\nf 1 2 3\nf 2 4 3\nf 1 3 2\no b\nv 3 0 3\nf 5 1 2\n";
+    assert!(ObjMesh::parse(good.as_bytes(), Path::new("bad.obj")).is_ok());
+    let lines: Vec<&str> = good.lines().collect();
+    for (i, l) in lines.iter().enumerate().filter(|(_, l)| l.starts_with('f')) {
+        let mut broken = lines.clone();
+        let bad = l.replacen(" 2", " 17", 1).replacen(" 1", " 17", 1);
+        broken[i] = &bad;
+        let e = obj_err(broken.join("\n").as_bytes());
+        assert!(
+            e.starts_with(&format!("bad.obj:{}:", i + 1)),
+            "line {}: {e}",
+            i + 1
+        );
+    }
     let e = obj_err(b"\x7fELF\x02\x01\x01\x00\x00\x00junk");
     assert!(e.contains("bad.obj:1:") && e.contains("binary"), "{e}");
     let e = obj_err(b"hello\nthis is not a mesh\n");
