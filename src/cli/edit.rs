@@ -44,12 +44,24 @@ fn demo_layout() -> Result<driveway_core::scene::Layout> {
 }
 
 pub fn run(a: &EditArgs) -> Result<()> {
-    let layout = match &a.layout {
-        Some(p) => driveway_core::scene::Layout::load(p)?,
-        None => demo_layout()?,
+    // A layout (or a mesh of it) that cannot be opened still opens the editor, empty, with
+    // the error in a window: from a desktop nobody reads stderr. The exit code stays 2.
+    let (layout, open_error) = match &a.layout {
+        Some(p) => match driveway_core::scene::Layout::load(p).and_then(|l| {
+            driveway_core::document::Document::new(l.clone())?;
+            Ok(l)
+        }) {
+            Ok(l) => (l, None),
+            Err(e) => {
+                let empty = driveway_core::scene::Layout {
+                    path: p.clone(),
+                    ..Default::default()
+                };
+                (empty, Some(e))
+            }
+        },
+        None => (demo_layout()?, None),
     };
-    // Check the meshes now so a bad file is an error message, not an empty window.
-    driveway_core::document::Document::new(layout.clone())?;
     let camera = match &a.camera {
         None => None,
         Some(s) => {
@@ -113,7 +125,8 @@ pub fn run(a: &EditArgs) -> Result<()> {
             routes,
             then_move,
             sim_time,
+            open_error: open_error.as_ref().map(|e| e.to_string()),
         },
     );
-    Ok(())
+    open_error.map_or(Ok(()), Err)
 }

@@ -71,7 +71,10 @@ pub(super) fn save(
 pub(super) fn save_layout(layout: &Layout, path: &std::path::Path) -> std::io::Result<Layout> {
     let mut out = layout.clone();
     let from = layout.base_dir();
-    let to = path
+    // Saving through a symlink writes its target: mesh paths are relative to the target's
+    // folder.
+    let real = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let to = real
         .parent()
         .map(std::path::Path::to_path_buf)
         .unwrap_or_default();
@@ -105,10 +108,11 @@ pub(super) fn poll_dialogs(
             match Layout::load(&path).and_then(driveway_core::document::Document::new) {
                 Ok(d) => {
                     *doc = Document(d);
+                    view.open_error = None;
                     planning.generation += 1;
                     view.message = Some(format!("opened {}", path.display()));
                 }
-                Err(e) => view.message = Some(format!("could not open: {e}")),
+                Err(e) => view.open_error = Some(e.to_string()),
             }
         }
     }

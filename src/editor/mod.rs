@@ -46,6 +46,8 @@ pub struct EditorOptions {
     pub then_move: Option<(String, [f64; 3])>,
     /// Once planned, start the simulation paused at this simulation time (s).
     pub sim_time: Option<f64>,
+    /// The layout given could not be opened: say so in a window (the editor starts empty).
+    pub open_error: Option<String>,
 }
 
 /// Opens the editor window on a layout; returns when the window closes.
@@ -123,6 +125,7 @@ impl Plugin for EditorPlugin {
             levels: Vec::new(),
             cut_chosen: o.cut.is_some(),
             sim_open: o.sim_time.is_some(),
+            open_error: o.open_error.clone(),
         })
         .add_plugins((
             frames::FramesPlugin,
@@ -165,6 +168,8 @@ pub(super) struct View {
     pub(super) cut_chosen: bool,
     /// Open the simulation panel from the start (`--sim-time`).
     pub(super) sim_open: bool,
+    /// Why the layout could not be opened, shown in a window until dismissed.
+    pub(super) open_error: Option<String>,
 }
 
 /// The controls, shown in the help window and the README.

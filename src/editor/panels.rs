@@ -90,6 +90,9 @@ pub(super) fn panels(mut contexts: EguiContexts, mut p: PanelState) -> Result {
     if p.view.confirm_quit {
         quit_window(ctx, &mut p);
     }
+    if p.view.open_error.is_some() {
+        open_error_window(ctx, &mut p);
+    }
     p.view.panel_width = side.response.rect.right() * ctx.pixels_per_point();
     Ok(())
 }
@@ -141,6 +144,19 @@ fn planning_status(ui: &mut egui::Ui, p: &PanelState) {
     }
     if let Some(e) = &r.error {
         ui.colored_label(egui::Color32::RED, e.to_string());
+    }
+    // A vehicle with no surface says why, where everyone sees it.
+    for c in r.planned.iter().flat_map(|p| &p.classes) {
+        if let Err(e) = &c.plan {
+            let s = c.request.seed;
+            ui.colored_label(
+                egui::Color32::RED,
+                format!(
+                    "{}: home {:.2},{:.2},{:.2} is not on a driving surface: {e}",
+                    c.request.class.name, s.x, s.y, s.z
+                ),
+            );
+        }
     }
 }
 
@@ -450,6 +466,24 @@ fn help_window(ctx: &egui::Context) {
                     ui.label(*what);
                 });
             }
+        });
+}
+
+/// A layout that could not be opened: what is wrong, and another try.
+fn open_error_window(ctx: &egui::Context, p: &mut PanelState) {
+    let message = p.view.open_error.clone().unwrap_or_default();
+    egui::Window::new("Could not open the layout")
+        .collapsible(false)
+        .show(ctx, |ui| {
+            ui.colored_label(egui::Color32::RED, message);
+            ui.horizontal(|ui| {
+                if ui.button("Open…").clicked() {
+                    p.dialogs.open = Some(spawn_dialog(false, &["toml"]));
+                }
+                if ui.button("Close").clicked() {
+                    p.view.open_error = None;
+                }
+            });
         });
 }
 
