@@ -144,6 +144,12 @@ fn planning_status(ui: &mut egui::Ui, p: &PanelState) {
     }
     if let Some(e) = &r.error {
         ui.colored_label(egui::Color32::RED, e.to_string());
+        if r.planned.is_some() {
+            ui.colored_label(
+                egui::Color32::from_rgb(200, 120, 0),
+                "showing the last plan that worked",
+            );
+        }
     }
     // A vehicle with no surface says why, where everyone sees it.
     for c in r.planned.iter().flat_map(|p| &p.classes) {

@@ -431,3 +431,47 @@ fn changing_one_vehicle_replans_only_its_surface() {
     // What was kept and what was grown again equal planning from scratch.
     assert_plan_matches_fresh(&app);
 }
+
+#[test]
+fn an_edit_that_cannot_be_planned_says_why_and_keeps_the_last_plan() {
+    let mut app = factory_app("ecs-unplannable", true);
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    let rects = |app: &App| {
+        let p = app.world().resource::<Planning>();
+        let planned = p.result.as_ref().unwrap().planned.clone().unwrap();
+        planned
+            .classes
+            .iter()
+            .map(|c| c.plan.as_ref().map_or(0, |p| p.rects.rects.len()))
+            .collect::<Vec<_>>()
+    };
+    let before = rects(&app);
+    // A 5 mm grid over the whole factory is refused before anything is allocated.
+    app.world_mut()
+        .write_message(DocumentEdit(Edit::SetResolution(
+            driveway_core::voxel::Resolution::Cell(0.005),
+        )));
+    assert!(update_until_planned(&mut app, Duration::from_secs(60)));
+    let p = app.world().resource::<Planning>();
+    let r = p.result.as_ref().unwrap();
+    assert_eq!(r.generation, p.generation);
+    let e = r.error.as_ref().expect("refused").to_string();
+    assert!(e.contains("factory.toml") && e.contains("columns"), "{e}");
+    assert_eq!(rects(&app), before, "the last plan that worked is kept");
+    // The next edit that can be planned replans in full.
+    app.world_mut()
+        .write_message(DocumentEdit(Edit::SetResolution(
+            driveway_core::voxel::Resolution::Cell(0.1),
+        )));
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    assert!(
+        app.world()
+            .resource::<Planning>()
+            .result
+            .as_ref()
+            .unwrap()
+            .error
+            .is_none()
+    );
+    assert_plan_matches_fresh(&app);
+}

@@ -394,7 +394,9 @@ pub enum PlanError {
 #[derive(Debug)]
 pub struct PlanOutput {
     pub generation: u64,
-    pub planned: Option<Planned>,
+    /// The plan. When this snapshot could not be planned (`error` says why), the last plan
+    /// that worked, kept so a view goes on showing it.
+    pub planned: Option<Arc<Planned>>,
     pub triangles: usize,
     pub timings: StageTimings,
     pub error: Option<PlanError>,
@@ -488,7 +490,7 @@ pub fn replan_until(
     let fail = |e: InputError, triangles: usize| {
         Some(PlanOutput {
             generation,
-            planned: None,
+            planned: previous.and_then(|p| p.planned.clone()),
             triangles,
             timings: StageTimings::default(),
             error: Some(PlanError::Input(e)),
@@ -508,7 +510,10 @@ pub fn replan_until(
         Ok(p) => p,
         Err(e) => return fail(e, scene.triangles.len()),
     };
-    let reuse = previous.and_then(|p| Some((p.scene.as_deref()?, p.planned.as_ref()?)));
+    // Only a plan of the previous snapshot itself can be reused, not one it kept.
+    let reuse = previous
+        .filter(|p| p.error.is_none())
+        .and_then(|p| Some((p.scene.as_deref()?, p.planned.as_deref()?)));
     let t = Instant::now();
     let planned = plan_reusing(
         &scene,
@@ -527,7 +532,7 @@ pub fn replan_until(
             surfaces,
             total: ms(t0),
         },
-        planned: Some(planned),
+        planned: Some(Arc::new(planned)),
         triangles: scene.triangles.len(),
         error: None,
         scene: Some(Arc::new(scene)),
