@@ -224,6 +224,34 @@ fn marker_assets(
     .clone()
 }
 
+/// Keeps one marker per named point in step with `points`: moves the ones whose point
+/// moved, removes those whose point is gone, and `spawn`s the missing.
+fn sync_markers<C: Component>(
+    commands: &mut Commands,
+    markers: &mut Query<(Entity, &C, &mut Transform)>,
+    name_of: impl Fn(&C) -> &str,
+    points: &[(String, Vec3)],
+    mut spawn: impl FnMut(&mut Commands, &str, Vec3),
+) {
+    let mut have: Vec<&str> = Vec::new();
+    for (e, m, mut tf) in markers.iter_mut() {
+        match points.iter().find(|(n, _)| n == name_of(m)) {
+            Some((name, p)) => {
+                if tf.translation != *p {
+                    tf.translation = *p;
+                }
+                have.push(name);
+            }
+            None => commands.entity(e).despawn(),
+        }
+    }
+    for (name, p) in points {
+        if !have.contains(&name.as_str()) {
+            spawn(commands, name, *p);
+        }
+    }
+}
+
 /// One draggable green disc per vehicle home.
 pub(super) fn sync_home_markers(
     mut commands: Commands,
@@ -243,37 +271,36 @@ pub(super) fn sync_home_markers(
         Cylinder::new(0.35, 0.1),
         Color::srgb(0.1, 0.8, 0.3),
     );
-    let mut have: HashMap<String, Entity> = HashMap::new();
-    for (e, h, mut tf) in &mut homes {
-        match doc
-            .layout
-            .vehicles
-            .iter()
-            .find(|v| v.name == h.vehicle)
-            .and_then(|v| v.home)
-        {
-            Some(home) => {
-                tf.translation = DVec3::from(home).as_vec3() + Vec3::Y * 0.05;
-                have.insert(h.vehicle.clone(), e);
-            }
-            None => commands.entity(e).despawn(),
-        }
-    }
-    for v in &doc.layout.vehicles {
-        if let (Some(home), false) = (v.home, have.contains_key(&v.name)) {
+    let points: Vec<(String, Vec3)> = doc
+        .layout
+        .vehicles
+        .iter()
+        .filter_map(|v| {
+            Some((
+                v.name.clone(),
+                DVec3::from(v.home?).as_vec3() + Vec3::Y * 0.05,
+            ))
+        })
+        .collect();
+    sync_markers(
+        &mut commands,
+        &mut homes,
+        |h| &h.vehicle,
+        &points,
+        |commands, name, p| {
             commands
                 .spawn((
                     Mesh3d(mesh.clone()),
                     MeshMaterial3d(mat.clone()),
-                    Transform::from_translation(DVec3::from(home).as_vec3() + Vec3::Y * 0.05),
+                    Transform::from_translation(p),
                     HomeMarker {
-                        vehicle: v.name.clone(),
+                        vehicle: name.to_string(),
                     },
                 ))
                 .observe(drag_home)
                 .observe(release_drag);
-        }
-    }
+        },
+    );
 }
 
 /// One draggable purple box per station, at its drop-off point.
@@ -295,31 +322,36 @@ pub(super) fn sync_station_markers(
         Cuboid::new(0.5, 0.5, 0.5),
         Color::srgb(0.6, 0.2, 0.9),
     );
-    let mut have: HashMap<String, Entity> = HashMap::new();
-    for (e, m, mut tf) in &mut stations {
-        match doc.layout.stations.iter().find(|s| s.name == m.station) {
-            Some(s) => {
-                tf.translation = DVec3::from(s.position).as_vec3() + Vec3::Y * 0.25;
-                have.insert(m.station.clone(), e);
-            }
-            None => commands.entity(e).despawn(),
-        }
-    }
-    for s in &doc.layout.stations {
-        if !have.contains_key(&s.name) {
+    let points: Vec<(String, Vec3)> = doc
+        .layout
+        .stations
+        .iter()
+        .map(|s| {
+            (
+                s.name.clone(),
+                DVec3::from(s.position).as_vec3() + Vec3::Y * 0.25,
+            )
+        })
+        .collect();
+    sync_markers(
+        &mut commands,
+        &mut stations,
+        |m| &m.station,
+        &points,
+        |commands, name, p| {
             commands
                 .spawn((
                     Mesh3d(mesh.clone()),
                     MeshMaterial3d(mat.clone()),
-                    Transform::from_translation(DVec3::from(s.position).as_vec3() + Vec3::Y * 0.25),
+                    Transform::from_translation(p),
                     StationMarker {
-                        station: s.name.clone(),
+                        station: name.to_string(),
                     },
                 ))
                 .observe(drag_station)
                 .observe(release_drag);
-        }
-    }
+        },
+    );
 }
 
 /// Mesh handles for an object: one for movable objects, one per 0.5 m height band (by

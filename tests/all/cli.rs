@@ -207,3 +207,30 @@ fn a_home_off_the_surface_names_the_layout_field_not_a_flag() {
     );
     assert!(!out.stderr.contains("--seed"), "{}", out.stderr);
 }
+
+#[test]
+fn a_full_device_is_an_error_and_stays_a_device() {
+    let dir = scratch("cli-full");
+    let good = write(&dir, "floor.obj", CUBE);
+    let out = cli(&[
+        "surface",
+        good.to_str().unwrap(),
+        "--seed",
+        "5,0,5",
+        "--export",
+        "/dev/full",
+    ]);
+    assert_eq!(out.code, 2, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("--export") && out.stderr.contains("/dev/full"),
+        "{}",
+        out.stderr
+    );
+    use std::os::unix::fs::FileTypeExt;
+    assert!(
+        std::fs::metadata("/dev/full")
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+}

@@ -12,6 +12,20 @@ pub struct SceneBuilder {
     pub objects: Vec<WorldObject>,
 }
 
+/// The corners of the box `a..b` in [`SceneBuilder::hexahedron`]'s order.
+fn box_corners(a: DVec3, b: DVec3) -> [DVec3; 8] {
+    [
+        d(a.x, a.y, a.z),
+        d(b.x, a.y, a.z),
+        d(b.x, a.y, b.z),
+        d(a.x, a.y, b.z),
+        d(a.x, b.y, a.z),
+        d(b.x, b.y, a.z),
+        d(b.x, b.y, b.z),
+        d(a.x, b.y, b.z),
+    ]
+}
+
 fn d(x: f64, y: f64, z: f64) -> DVec3 {
     DVec3::new(x, y, z)
 }
@@ -76,21 +90,7 @@ impl SceneBuilder {
 
     /// Axis-aligned closed box.
     pub fn cuboid(&mut self, name: &str, role: Role, min: DVec3, max: DVec3) -> &mut Self {
-        let (a, b) = (min, max);
-        self.hexahedron(
-            name,
-            role,
-            [
-                d(a.x, a.y, a.z),
-                d(b.x, a.y, a.z),
-                d(b.x, a.y, b.z),
-                d(a.x, a.y, b.z),
-                d(a.x, b.y, a.z),
-                d(b.x, b.y, a.z),
-                d(b.x, b.y, b.z),
-                d(a.x, b.y, b.z),
-            ],
-        )
+        self.hexahedron(name, role, box_corners(min, max))
     }
 
     /// A solid ramp over x0..x1, z0..z1 whose top rises linearly along +z (from y0 at z0 to
@@ -230,22 +230,7 @@ impl SceneBuilder {
 
     /// Axis-aligned box with every face an `n` x `n` grid: 12 n² triangles.
     pub fn tessellated_cuboid(&mut self, name: &str, role: Role, min: DVec3, max: DVec3, n: u32) {
-        let (a, z) = (min, max);
-        self.tessellated_hexahedron(
-            name,
-            role,
-            [
-                d(a.x, a.y, a.z),
-                d(z.x, a.y, a.z),
-                d(z.x, a.y, z.z),
-                d(a.x, a.y, z.z),
-                d(a.x, z.y, a.z),
-                d(z.x, z.y, a.z),
-                d(z.x, z.y, z.z),
-                d(a.x, z.y, z.z),
-            ],
-            n,
-        );
+        self.tessellated_hexahedron(name, role, box_corners(min, max), n);
     }
 
     /// Closed `sides`-gon prism (a cylinder stand-in) from `base` along `axis`, its mantle cut
