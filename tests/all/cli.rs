@@ -234,3 +234,22 @@ fn a_full_device_is_an_error_and_stays_a_device() {
             .is_char_device()
     );
 }
+
+#[test]
+fn a_scene_in_the_wrong_unit_names_its_file_and_the_true_size() {
+    let dir = scratch("cli-huge");
+    let huge = write(
+        &dir,
+        "hall_mm.obj",
+        "o floor\nv 0 0 0\nv 1e30 0 0\nv 1e30 0 1e30\nv 0 0 1e30\nf 1 3 2\nf 1 4 3\n",
+    );
+    let out = cli(&["surface", huge.to_str().unwrap(), "--seed", "5,0,5"]);
+    assert_eq!(out.code, 2);
+    assert!(out.stderr.contains("hall_mm.obj"), "{}", out.stderr);
+    assert!(out.stderr.contains("millimetres"), "{}", out.stderr);
+    assert!(
+        !out.stderr.contains("= 1 columns") && !out.stderr.contains("inf m"),
+        "{}",
+        out.stderr
+    );
+}
