@@ -588,6 +588,39 @@ impl Layout {
                     format!("vehicle '{}': home must be finite", v.name),
                 ));
             }
+            for (field, t) in [("load_time", v.load_time), ("unload_time", v.unload_time)] {
+                if let Some(t) = t
+                    && !(t.is_finite() && t >= 0.0)
+                {
+                    return Err(InputError::file(
+                        path,
+                        line,
+                        format!(
+                            "[[vehicle]] \"{}\" {field}: {t} is not a time >= 0 s",
+                            v.name
+                        ),
+                    ));
+                }
+            }
+        }
+        // Every time and count of the material flow, before anything runs.
+        for (i, st) in layout.stations.iter().enumerate() {
+            st.check().map_err(|(field, what)| {
+                InputError::file(
+                    path,
+                    table_line(text, "station", i),
+                    format!("[[station]] \"{}\" {field}: {what}", st.name),
+                )
+            })?;
+        }
+        for (i, c) in layout.connections.iter().enumerate() {
+            if c.vehicles.is_empty() {
+                return Err(InputError::file(
+                    path,
+                    table_line(text, "connection", i),
+                    format!("[[connection]] {} -> {} vehicles: none given", c.from, c.to),
+                ));
+            }
         }
         Ok(layout)
     }

@@ -18,6 +18,8 @@ pub(super) enum Ev {
 #[derive(Debug, Clone, Default)]
 pub(super) struct StationState {
     pub(super) input: VecDeque<usize>,
+    /// Tokens being unloaded into the input right now: they take its space already.
+    pub(super) incoming: u32,
     pub(super) busy: u32,
     /// Finished tokens waiting for space in the output buffer.
     pub(super) held: VecDeque<usize>,
@@ -27,8 +29,11 @@ pub(super) struct StationState {
     pub(super) next_conn: usize,
     pub(super) blocked_since: Option<f64>,
     pub(super) blocked: f64,
+    /// Integral of the queue length over time, up to `last_change`.
     pub(super) queue_area: f64,
     pub(super) queue_max: usize,
+    /// The queue length since `last_change`.
+    pub(super) queue_len: usize,
     pub(super) last_change: f64,
     pub(super) created: u64,
     pub(super) consumed: u64,
@@ -409,10 +414,11 @@ impl Simulation {
 
     pub(super) fn queue_changed(&mut self, s: usize) {
         let st = &mut self.st[s];
-        let len = st.input.len() + st.output.len();
-        st.queue_area += len as f64 * (self.now - st.last_change);
+        // The time since the last change had the length before this one.
+        st.queue_area += st.queue_len as f64 * (self.now - st.last_change);
         st.last_change = self.now;
-        st.queue_max = st.queue_max.max(len);
+        st.queue_len = st.input.len() + st.output.len();
+        st.queue_max = st.queue_max.max(st.queue_len);
     }
 
     pub(super) fn set_phase(&mut self, v: usize, p: Phase) {
@@ -454,16 +460,15 @@ impl Simulation {
         self.now = t;
         match self.events[e] {
             Ev::Create(s) => {
-                let def = &m.stations[s];
-                if def.times.is_empty() {
-                    let dt = def.interval.expect("checked").sample(&mut self.rngs[s]);
-                    self.at(t + dt, Ev::Create(s));
-                }
                 let tok = self.tokens;
                 self.tokens += 1;
                 self.st[s].created += 1;
                 self.note("create", Some(s), None, Some(tok));
-                self.finish_token(s, tok);
+                // A blocked source stops creating (its token waits for space); it starts
+                // again, with a fresh interval, once the token is let into the buffer.
+                if self.finish_token(s, tok) {
+                    self.next_creation(s);
+                }
             }
             Ev::ProcessDone(s, tok) => {
                 self.note("processed", Some(s), None, Some(tok));
@@ -549,6 +554,15 @@ impl Simulation {
         true
     }
 
+    /// Schedules an interval source's next token.
+    pub(super) fn next_creation(&mut self, s: usize) {
+        let def = &self.m.stations[s];
+        if def.kind == StationKind::Source && def.times.is_empty() {
+            let dt = def.interval.expect("checked").sample(&mut self.rngs[s]);
+            self.at(self.now + dt, Ev::Create(s));
+        }
+    }
+
     pub(super) fn release_held(&mut self, s: usize) {
         let m = Arc::clone(&self.m);
         while let Some(&tok) = self.st[s].held.front() {
@@ -560,9 +574,13 @@ impl Simulation {
             self.st[s].output.push_back(tok);
             self.queue_changed(s);
             self.make_job(s, tok);
-            if m.stations[s].kind == StationKind::Machine {
-                self.st[s].busy -= 1;
-                self.start_processing(s);
+            match m.stations[s].kind {
+                StationKind::Machine => {
+                    self.st[s].busy -= 1;
+                    self.start_processing(s);
+                }
+                StationKind::Source => self.next_creation(s),
+                StationKind::Sink => {}
             }
         }
         if self.st[s].held.is_empty()
@@ -604,6 +622,7 @@ impl Simulation {
 
     pub(super) fn deliver(&mut self, b: usize, tok: usize) {
         let m = Arc::clone(&self.m);
+        self.st[b].incoming = self.st[b].incoming.saturating_sub(1);
         let def = &m.stations[b];
         match def.kind {
             StationKind::Sink => {
@@ -635,14 +654,20 @@ impl Simulation {
         let j = self.veh[v].job.expect("busy");
         let b = m.conn_to[self.jobs[j].conn];
         let def = &m.stations[b];
+        // Space for a token: the buffer's free places plus the machine's idle ones (so a
+        // machine without a buffer takes a token straight in), counting the tokens that other
+        // vehicles are unloading into it now.
+        let st = &self.st[b];
         let full = def.kind == StationKind::Machine
-            && def
-                .input_buffer
-                .is_some_and(|cap| self.st[b].input.len() >= cap as usize);
+            && def.input_buffer.is_some_and(|cap| {
+                let free = cap as usize + def.capacity.saturating_sub(st.busy) as usize;
+                st.input.len() + st.incoming as usize >= free
+            });
         if full {
             self.set_phase(v, Phase::Waiting);
             return;
         }
+        self.st[b].incoming += 1;
         self.set_phase(v, Phase::Unloading);
         let ut = m.vehicles[v].unload_time;
         self.at(self.now + ut, Ev::Unloaded(v));

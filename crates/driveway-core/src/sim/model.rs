@@ -21,6 +21,14 @@ impl Dist {
         }
     }
 
+    pub fn mean(&self) -> f64 {
+        match *self {
+            Dist::Fixed { value } => value,
+            Dist::Exponential { mean } => mean,
+            Dist::Uniform { min, max } => 0.5 * (min + max),
+        }
+    }
+
     pub(super) fn valid(&self) -> bool {
         match *self {
             Dist::Fixed { value } => value.is_finite() && value >= 0.0,
@@ -94,6 +102,50 @@ pub struct Station {
 }
 
 impl Station {
+    /// What is wrong with this station's times and counts, as (field, what), before anything
+    /// runs: every interval must let time advance, every time must be a finite, non-negative
+    /// number of seconds.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        if self.kind == StationKind::Source && self.interval.is_none() && self.times.is_empty() {
+            return Err(("interval", "a source needs an interval or times".into()));
+        }
+        if self.kind == StationKind::Machine && self.process.is_none() {
+            return Err(("process", "a machine needs a process time".into()));
+        }
+        if let Some(d) = self.interval {
+            if !d.valid() {
+                return Err((
+                    "interval",
+                    format!("{d:?} is not a valid time distribution"),
+                ));
+            }
+            // A source whose interval can only be 0 never lets the clock move.
+            if d.mean() <= 0.0 {
+                return Err(("interval", "must be longer than 0 s on average".into()));
+            }
+        }
+        if let Some(d) = self.process
+            && !d.valid()
+        {
+            return Err(("process", format!("{d:?} is not a valid time distribution")));
+        }
+        if let Some(t) = self.times.iter().find(|t| !(t.is_finite() && **t >= 0.0)) {
+            return Err(("times", format!("{t} is not a time >= 0 s")));
+        }
+        if self.capacity == 0 {
+            return Err(("capacity", "must be at least 1".into()));
+        }
+        if !self.position.iter().all(|v| v.is_finite()) {
+            return Err(("position", "must be finite".into()));
+        }
+        if let Some(p) = self.pickup
+            && !p.iter().all(|v| v.is_finite())
+        {
+            return Err(("pickup", "must be finite".into()));
+        }
+        Ok(())
+    }
+
     pub fn pickup_point(&self) -> DVec3 {
         DVec3::from(self.pickup.unwrap_or(self.position))
     }
@@ -136,14 +188,18 @@ pub trait Travel {
 pub enum ModelError {
     #[error("two stations have the same name")]
     DuplicateStation,
-    #[error("source '{0}' needs an interval or times")]
-    NoArrivals(String),
-    #[error("machine '{0}' needs a process time")]
-    NoProcessTime(String),
-    #[error("station '{0}': invalid time distribution")]
-    InvalidDistribution(String),
-    #[error("station '{0}': capacity must be >= 1 and position finite")]
-    InvalidStation(String),
+    #[error("[[station]] \"{station}\" {field}: {what}")]
+    InvalidStation {
+        station: String,
+        field: &'static str,
+        what: String,
+    },
+    #[error("[[vehicle]] \"{vehicle}\" {field}: {what}")]
+    InvalidVehicle {
+        vehicle: String,
+        field: &'static str,
+        what: String,
+    },
     #[error("connection from unknown station '{0}'")]
     UnknownFrom(String),
     #[error("connection to unknown station '{0}'")]
@@ -205,20 +261,22 @@ impl Model {
             return Err(ModelError::DuplicateStation);
         }
         for s in &stations {
-            match s.kind {
-                StationKind::Source if s.interval.is_none() && s.times.is_empty() => {
-                    return Err(ModelError::NoArrivals(s.name.clone()));
+            s.check()
+                .map_err(|(field, what)| ModelError::InvalidStation {
+                    station: s.name.clone(),
+                    field,
+                    what,
+                })?;
+        }
+        for v in &vehicles {
+            for (field, t) in [("load_time", v.load_time), ("unload_time", v.unload_time)] {
+                if !(t.is_finite() && t >= 0.0) {
+                    return Err(ModelError::InvalidVehicle {
+                        vehicle: v.name.clone(),
+                        field,
+                        what: format!("{t} is not a time >= 0 s"),
+                    });
                 }
-                StationKind::Machine if s.process.is_none() => {
-                    return Err(ModelError::NoProcessTime(s.name.clone()));
-                }
-                _ => {}
-            }
-            if s.interval.is_some_and(|d| !d.valid()) || s.process.is_some_and(|d| !d.valid()) {
-                return Err(ModelError::InvalidDistribution(s.name.clone()));
-            }
-            if s.capacity == 0 || !s.position.iter().all(|v| v.is_finite()) {
-                return Err(ModelError::InvalidStation(s.name.clone()));
             }
         }
         let vidx: HashMap<&str, usize> = vehicles

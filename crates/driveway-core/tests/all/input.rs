@@ -300,3 +300,51 @@ fn a_grid_over_the_span_budget_is_refused_with_a_cell_that_fits() {
     check_budget(&scene, &p, DEFAULT_MAX_SPANS, &rack).unwrap();
     assert!(fit > 0.1 && fit < 0.2, "{fit}");
 }
+
+#[test]
+fn every_time_and_count_of_the_flow_is_checked_with_its_table_field_and_line() {
+    let head = "[[object]]\nname = \"a\"\nmesh = \"a.obj\"\n\n";
+    let cases = [
+        (
+            "[[station]]\nname = \"src\"\nkind = \"source\"\nposition = [0.0, 0.0, 0.0]\ninterval = { dist = \"fixed\", value = 0.0 }\n",
+            "[[station]] \"src\" interval",
+        ),
+        (
+            "[[station]]\nname = \"src\"\nkind = \"source\"\nposition = [0.0, 0.0, 0.0]\ninterval = { dist = \"uniform\", min = 5.0, max = 1.0 }\n",
+            "[[station]] \"src\" interval",
+        ),
+        (
+            "[[station]]\nname = \"src\"\nkind = \"source\"\nposition = [0.0, 0.0, 0.0]\ntimes = [5.0, -1.0]\n",
+            "[[station]] \"src\" times",
+        ),
+        (
+            "[[station]]\nname = \"m\"\nkind = \"machine\"\nposition = [0.0, 0.0, 0.0]\nprocess = { dist = \"exponential\", mean = -3.0 }\n",
+            "[[station]] \"m\" process",
+        ),
+        (
+            "[[station]]\nname = \"m\"\nkind = \"machine\"\nposition = [0.0, 0.0, 0.0]\nprocess = { dist = \"fixed\", value = 3.0 }\ncapacity = 0\n",
+            "[[station]] \"m\" capacity",
+        ),
+        (
+            "[[vehicle]]\nname = \"fl\"\nclass = \"forklift\"\nload_time = -8.0\n",
+            "[[vehicle]] \"fl\" load_time",
+        ),
+        (
+            "[[vehicle]]\nname = \"fl\"\nclass = \"forklift\"\nunload_time = nan\n",
+            "[[vehicle]] \"fl\" unload_time",
+        ),
+        (
+            "[[connection]]\nfrom = \"a\"\nto = \"b\"\nvehicles = []\n",
+            "[[connection]] a -> b vehicles",
+        ),
+    ];
+    for (table, needle) in cases {
+        let e = Layout::parse(&format!("{head}{table}"), Path::new("plant.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("plant.toml:5:") && e.contains(needle),
+            "{needle}: {e}"
+        );
+    }
+}

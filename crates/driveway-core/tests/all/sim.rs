@@ -347,3 +347,125 @@ fn a_station_moved_mid_drive_is_where_the_rerouted_vehicle_goes() {
     assert!(r.failures.is_empty());
     assert_eq!(sim.vehicles()[0].position, DVec3::new(80.0, 0.0, 0.0));
 }
+
+#[test]
+fn the_queue_mean_is_the_time_average_of_the_queue() {
+    // One token at A at t = 100; the vehicle is 5 m away at 1 m/s and loads for 5 s, so the
+    // token sits in A's output buffer from 100 to 110: 10 s of a 200 s run is 0.05.
+    let mut a = station("A", StationKind::Source, 0.0);
+    a.times = vec![100.0];
+    let b = station("B", StationKind::Sink, 50.0);
+    let conn = Connection {
+        from: "A".into(),
+        to: "B".into(),
+        vehicles: vec!["fl".into()],
+    };
+    let model = Model::new(vec![a, b], vec![conn], vec![vehicle("fl", 5.0)]).unwrap();
+    let mut travel = Straight {
+        speed: vec![1.0],
+        blocked: Vec::new(),
+    };
+    let r = simulate(&model, &mut travel, &mut NearestIdle, 200.0, 1, false);
+    assert_eq!(r.tokens_delivered, 1);
+    let qa = r.stations[0].queue_mean;
+    assert!((qa - 0.05).abs() < 1e-9, "A's queue mean {qa}");
+    assert_eq!(r.stations[0].queue_max, 1);
+    assert!(
+        r.stations[1].queue_mean.abs() < 1e-9,
+        "{}",
+        r.stations[1].queue_mean
+    );
+    // A report taken while the token still waits counts the wait so far: 5 s of 105 s.
+    let mut sim = Simulation::new(std::sync::Arc::new(model), 1, false);
+    sim.advance(&mut travel, &mut NearestIdle, 105.0);
+    let q = sim.report().stations[0].queue_mean;
+    assert!((q - 5.0 / 105.0).abs() < 1e-9, "{q}");
+}
+
+/// Three forklifts bring one token each from S to machine M (capacity 1, `input_buffer`
+/// places, 1000 s a token), arriving at M a second apart: at 50, 51 and 52 s.
+fn three_forklifts_to_a_busy_machine(input_buffer: u32) -> (Model, Straight) {
+    let mut s = station("S", StationKind::Source, 0.0);
+    s.times = vec![0.0, 0.0, 0.0];
+    let mut m = station("M", StationKind::Machine, 45.0);
+    m.process = Some(Dist::Fixed { value: 1000.0 });
+    m.input_buffer = Some(input_buffer);
+    let conn = Connection {
+        from: "S".into(),
+        to: "M".into(),
+        vehicles: vec!["f0".into(), "f1".into(), "f2".into()],
+    };
+    let vehicles = vec![vehicle("f0", 0.0), vehicle("f1", -1.0), vehicle("f2", -2.0)];
+    let model = Model::new(vec![s, m], vec![conn], vehicles).unwrap();
+    let travel = Straight {
+        speed: vec![1.0; 3],
+        blocked: Vec::new(),
+    };
+    (model, travel)
+}
+
+fn unloads(r: &driveway_core::sim::Report) -> Vec<(String, f64)> {
+    r.log
+        .iter()
+        .filter(|e| e.event == "unload")
+        .map(|e| (e.vehicle.clone(), e.time))
+        .collect()
+}
+
+#[test]
+fn an_input_buffer_counts_the_tokens_being_unloaded_into_it() {
+    // f0 unloads 50-55 into the idle machine (busy 55-1055); f1 unloads 51-56 into the one
+    // buffer place; f2 arrives at 52 to a full buffer and waits until the machine takes the
+    // buffered token at 1055, then unloads 1055-1060. The buffer never holds two.
+    let (model, mut travel) = three_forklifts_to_a_busy_machine(1);
+    let r = simulate(&model, &mut travel, &mut NearestIdle, 2000.0, 1, true);
+    let u = unloads(&r);
+    let at = |v: &str| u.iter().find(|(n, _)| n == v).map(|(_, t)| *t);
+    assert_eq!(at("f0"), Some(55.0), "{u:?}");
+    assert_eq!(at("f1"), Some(56.0), "{u:?}");
+    assert_eq!(at("f2"), Some(1060.0), "{u:?}");
+    let f2 = r.vehicles.iter().find(|v| v.name == "f2").unwrap();
+    assert!((f2.waiting_s - 1003.0).abs() < 1e-9, "{}", f2.waiting_s);
+}
+
+#[test]
+fn a_machine_without_an_input_buffer_takes_tokens_straight_in() {
+    // input_buffer = 0: f0 unloads into the idle machine (busy 55-1055); f1 waits for it,
+    // unloads 1055-1060 (busy 1060-2060); f2 waits for that and unloads 2060-2065, instead
+    // of all of them waiting "for space" forever.
+    let (model, mut travel) = three_forklifts_to_a_busy_machine(0);
+    let r = simulate(&model, &mut travel, &mut NearestIdle, 4000.0, 1, true);
+    let times: Vec<f64> = unloads(&r).iter().map(|u| u.1).collect();
+    assert_eq!(times, vec![55.0, 1060.0, 2065.0], "{:?}", unloads(&r));
+    assert_eq!(r.stations[1].consumed + r.tokens_in_system, 3);
+}
+
+#[test]
+fn a_blocked_source_stops_creating_until_there_is_space() {
+    // A token every 10 s into an output buffer of 1, and the only vehicle crawls (20 m at
+    // 1 mm/s: it reaches the pick-up after the horizon): the first token fills the buffer at
+    // 10 s, the second waits (the source is blocked from then on) and no third is made.
+    // Blocked from 20 s to 1000 s.
+    let mut a = station("A", StationKind::Source, 0.0);
+    a.interval = Some(Dist::Fixed { value: 10.0 });
+    a.output_buffer = Some(1);
+    let b = station("B", StationKind::Sink, 50.0);
+    let conn = Connection {
+        from: "A".into(),
+        to: "B".into(),
+        vehicles: vec!["fl".into()],
+    };
+    let model = Model::new(vec![a, b], vec![conn], vec![vehicle("fl", 20.0)]).unwrap();
+    let mut travel = Straight {
+        speed: vec![0.001],
+        blocked: Vec::new(),
+    };
+    let r = simulate(&model, &mut travel, &mut NearestIdle, 1000.0, 1, false);
+    let s = &r.stations[0];
+    assert_eq!(s.created, 2, "tokens made by a blocked source");
+    assert!(
+        (s.blocked_s - 980.0).abs() < 1e-6,
+        "blocked {} s",
+        s.blocked_s
+    );
+}
