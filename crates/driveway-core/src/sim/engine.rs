@@ -200,8 +200,10 @@ impl Simulation {
             seq: 0,
             queue: BinaryHeap::new(),
             events: Vec::new(),
-            rngs: (0..m.stations.len() as u64)
-                .map(|i| Rng::new(seed, i + 1))
+            rngs: m
+                .stations
+                .iter()
+                .map(|s| Rng::for_station(seed, &s.name))
                 .collect(),
             st: vec![StationState::default(); m.stations.len()],
             veh: m

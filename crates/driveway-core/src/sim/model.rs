@@ -14,10 +14,15 @@ pub enum Dist {
 
 impl Dist {
     pub fn sample(&self, rng: &mut Rng) -> f64 {
+        use rand_distr::Distribution;
         match *self {
             Dist::Fixed { value } => value,
-            Dist::Exponential { mean } => -mean * (1.0 - rng.next_f64()).ln(),
-            Dist::Uniform { min, max } => min + (max - min) * rng.next_f64(),
+            Dist::Exponential { mean } => {
+                rand_distr::Exp::new(1.0 / mean).map_or(mean, |d| d.sample(&mut rng.0))
+            }
+            Dist::Uniform { min, max } => {
+                rand_distr::Uniform::new_inclusive(min, max).map_or(min, |d| d.sample(&mut rng.0))
+            }
         }
     }
 
@@ -40,24 +45,47 @@ impl Dist {
     }
 }
 
-/// Seeded random stream (SplitMix64): one per station, so adding a station does not change
-/// the others' samples.
+/// A seeded random stream (PCG64 from `rand_pcg`): one per station and purpose. Its whole
+/// state and stream selector come from (seed, stream) through a SplitMix64 seed sequence, so
+/// two streams are two generators, not one sequence read at two offsets.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(rand_pcg::Pcg64);
+
+/// One step of SplitMix64: a good mix of the bits of `x`.
+fn splitmix(x: &mut u64) -> u64 {
+    *x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *x;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
 
 impl Rng {
     pub fn new(seed: u64, stream: u64) -> Rng {
-        Rng(seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+        let mut x = seed;
+        let mut y = splitmix(&mut x) ^ stream;
+        let mut next = || splitmix(&mut y) as u128;
+        let state = (next() << 64) | next();
+        let selector = (next() << 64) | next();
+        Rng(rand_pcg::Pcg64::new(state, selector))
     }
+
+    /// The stream of a named station: a stable hash (FNV-1a) of its name, so adding,
+    /// removing or reordering stations does not change the others' samples.
+    pub fn for_station(seed: u64, name: &str) -> Rng {
+        let h = name.bytes().fold(0xCBF2_9CE4_8422_2325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01B3)
+        });
+        Rng::new(seed, h)
+    }
+
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        rand::Rng::next_u64(&mut self.0)
     }
+
+    /// Uniform on [0, 1).
     pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        rand::RngExt::random::<f64>(&mut self.0)
     }
 }
 
@@ -336,6 +364,39 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn streams_are_independent_generators_not_offsets_of_one_sequence() {
+        // The old streams `seed ^ stream * G` were one SplitMix sequence at other offsets: one
+        // station's k-th draw was another's (k + 2)-th, and seeds 0 and 2^63 tied them.
+        let draws = |seed: u64, stream: u64| {
+            let mut r = Rng::new(seed, stream);
+            (0..64).map(|_| r.next_u64()).collect::<Vec<u64>>()
+        };
+        for seed in [0u64, 1, 2, 1 << 63] {
+            let streams: Vec<Vec<u64>> = (1..5).map(|s| draws(seed, s)).collect();
+            for (i, a) in streams.iter().enumerate() {
+                for (j, b) in streams.iter().enumerate().filter(|(j, _)| *j != i) {
+                    for shift in 0..16 {
+                        let same = a.iter().zip(&b[shift..]).filter(|(x, y)| x == y).count();
+                        assert_eq!(
+                            same, 0,
+                            "seed {seed}: streams {i} and {j} at offset {shift}"
+                        );
+                    }
+                }
+            }
+        }
+        assert_ne!(draws(0, 1), draws(1 << 63, 1));
+        // A station's stream follows its name, not its place in the layout.
+        let mut a = Rng::for_station(5, "packaging");
+        let mut b = Rng::for_station(5, "packaging");
+        assert_eq!(a.next_u64(), b.next_u64());
+        assert_ne!(
+            Rng::for_station(5, "packaging").next_u64(),
+            Rng::for_station(5, "welding").next_u64()
+        );
+    }
 
     #[test]
     fn a_random_stream_is_reproducible_and_uniform_on_the_unit_interval() {

@@ -309,7 +309,9 @@ fn demo_factory_scenario_runs_eight_hours_on_real_paths() {
     );
     assert!(r.failures.is_empty(), "{:?}", r.failures);
     let delivered = |name: &str| r.stations.iter().find(|s| s.name == name).unwrap().consumed;
-    assert!(delivered("truck") > 100, "{:?}", r.stations);
+    // The welding robots make a token every 300 s on average: 96 expected in 8 h, standard
+    // deviation about 10 (Poisson); all but the last few reach the truck.
+    assert!(delivered("truck") > 66, "{:?}", r.stations);
     assert!(delivered("rush_desk") > 3, "{:?}", r.stations);
     let forklifts: Vec<_> = r
         .vehicles
