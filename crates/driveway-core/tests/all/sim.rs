@@ -471,3 +471,46 @@ fn a_blocked_source_stops_creating_until_there_is_space() {
         s.blocked_s
     );
 }
+
+#[test]
+fn adding_a_station_leaves_the_others_random_samples() {
+    let source = |name: &str, x: f64| {
+        let mut s = station(name, StationKind::Source, x);
+        s.interval = Some(Dist::Exponential { mean: 60.0 });
+        s
+    };
+    let b = station("B", StationKind::Sink, 50.0);
+    let conn = |from: &str, v: &str| Connection {
+        from: from.into(),
+        to: "B".into(),
+        vehicles: vec![v.into()],
+    };
+    let creations = |model: Model| {
+        let mut travel = Straight {
+            speed: vec![1.0; model.vehicles.len()],
+            blocked: Vec::new(),
+        };
+        let r = simulate(&model, &mut travel, &mut NearestIdle, 3600.0, 9, true);
+        r.log
+            .iter()
+            .filter(|e| e.event == "create" && e.station == "A")
+            .map(|e| e.time)
+            .collect::<Vec<f64>>()
+    };
+    let one = Model::new(
+        vec![source("A", 0.0), b.clone()],
+        vec![conn("A", "fa")],
+        vec![vehicle("fa", 0.0)],
+    )
+    .unwrap();
+    // Another source first in the list, with its own vehicle: A's arrivals stay the same.
+    let two = Model::new(
+        vec![source("Z", 10.0), source("A", 0.0), b],
+        vec![conn("Z", "fz"), conn("A", "fa")],
+        vec![vehicle("fz", 10.0), vehicle("fa", 0.0)],
+    )
+    .unwrap();
+    let (a1, a2) = (creations(one), creations(two));
+    assert!(a1.len() > 30, "{}", a1.len());
+    assert_eq!(a1, a2);
+}
