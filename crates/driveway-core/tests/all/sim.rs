@@ -514,3 +514,49 @@ fn adding_a_station_leaves_the_others_random_samples() {
     assert!(a1.len() > 30, "{}", a1.len());
     assert_eq!(a1, a2);
 }
+
+#[test]
+fn one_vehicle_serving_poisson_arrivals_agrees_with_m_d_1_and_littles_law() {
+    // Tokens arrive at A as a Poisson stream (mean 40 s apart); B stands at the same place,
+    // so a job is 10 s loading + 10 s unloading: one server, deterministic service D = 20 s,
+    // utilisation rho = 0.5. M/D/1 (Pollaczek-Khinchine): Wq = lambda D^2 / (2 (1 - rho))
+    // = 10 s. Little at A's output buffer: a token waits Wq, then 10 s of loading:
+    // L = lambda (Wq + 10) = 0.5.
+    let mut a = station("A", StationKind::Source, 0.0);
+    a.interval = Some(Dist::Exponential { mean: 40.0 });
+    let b = station("B", StationKind::Sink, 0.0);
+    let conn = Connection {
+        from: "A".into(),
+        to: "B".into(),
+        vehicles: vec!["fl".into()],
+    };
+    let mut fl = vehicle("fl", 0.0);
+    fl.load_time = 10.0;
+    fl.unload_time = 10.0;
+    let model = Model::new(vec![a, b], vec![conn], vec![fl]).unwrap();
+    let mut travel = Straight {
+        speed: vec![1.0],
+        blocked: Vec::new(),
+    };
+    let until = 4.0e6;
+    let r = simulate(&model, &mut travel, &mut NearestIdle, until, 3, false);
+    let c = &r.connections[0];
+    assert!(c.jobs > 90_000, "{}", c.jobs);
+    let (lambda, d) = (1.0 / 40.0, 20.0);
+    let rho = lambda * d;
+    let wq = lambda * d * d / (2.0 * (1.0 - rho));
+    assert!(
+        (c.waiting_mean_s - wq).abs() < 0.08 * wq,
+        "Wq {} against {wq}",
+        c.waiting_mean_s
+    );
+    let u = r.vehicles[0].utilisation;
+    assert!((u - rho).abs() < 0.02, "utilisation {u} against {rho}");
+    let l = r.stations[0].queue_mean;
+    let little = lambda * (wq + 10.0);
+    eprintln!(
+        "M/D/1: Wq {:.3} s (theory {wq}), utilisation {u:.4} ({rho}), L {l:.4} ({little}), {} jobs",
+        c.waiting_mean_s, c.jobs
+    );
+    assert!((l - little).abs() < 0.08 * little, "L {l} against {little}");
+}
