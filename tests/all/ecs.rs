@@ -291,8 +291,18 @@ fn a_single_edit_replans_at_once_and_the_finished_task_wakes_the_host() {
     app.world_mut().resource_mut::<Planning>().wake = Some(std::sync::Arc::new(move || {
         w.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
     }));
+    // The task stores its result, then wakes the host: the host may see the result first.
+    let wakes = |n: usize| {
+        let t = std::time::Instant::now();
+        while woken.load(std::sync::atomic::Ordering::SeqCst) < n
+            && t.elapsed() < Duration::from_secs(10)
+        {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        woken.load(std::sync::atomic::Ordering::SeqCst)
+    };
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));
-    assert_eq!(woken.load(std::sync::atomic::Ordering::SeqCst), 1);
+    assert_eq!(wakes(1), 1);
     move_truck(&mut app, TRUCK_DOCKED);
     app.update();
     assert!(
@@ -300,7 +310,7 @@ fn a_single_edit_replans_at_once_and_the_finished_task_wakes_the_host() {
         "an isolated edit starts its replan on the frame it arrives"
     );
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));
-    assert_eq!(woken.load(std::sync::atomic::Ordering::SeqCst), 2);
+    assert_eq!(wakes(2), 2);
     // Two moves in quick succession (a drag): the second waits out the debounce.
     let mut p = TRUCK_DOCKED;
     p.x += 1.0;
