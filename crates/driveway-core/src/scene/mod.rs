@@ -84,8 +84,8 @@ impl Scene {
         (world - self.origin).as_vec3()
     }
 
-    /// Builds a scene from world-space objects; drops non-finite, degenerate and exactly
-    /// repeated triangles (counted in `warnings`). Fails when nothing usable is left.
+    /// Builds a scene from world-space objects; drops non-finite and degenerate triangles
+    /// (counted in `warnings`). Fails when nothing usable is left.
     pub fn from_world_objects(
         objects: Vec<WorldObject>,
         vehicles: Vec<LayoutVehicle>,
@@ -93,13 +93,10 @@ impl Scene {
     ) -> Result<Scene> {
         let mut non_finite = 0usize;
         let mut degenerate = 0usize;
-        let mut duplicate = 0usize;
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut kept: Vec<(String, Role, Vec<[DVec3; 3]>)> = Vec::with_capacity(objects.len());
         for obj in objects {
             let mut tris = Vec::with_capacity(obj.triangles.len());
-            // CAD exports repeat faces: each copy would cost a rasterization and nothing else.
-            let mut seen = std::collections::HashSet::with_capacity(obj.triangles.len());
             for t in obj.triangles {
                 if !t.iter().all(|p| p.is_finite()) {
                     non_finite += 1;
@@ -108,10 +105,6 @@ impl Scene {
                 let area2 = (t[1] - t[0]).cross(t[2] - t[0]).length();
                 if area2 <= 1e-10 {
                     degenerate += 1;
-                    continue;
-                }
-                if !seen.insert(face_key(&t)) {
-                    duplicate += 1;
                     continue;
                 }
                 for p in &t {
@@ -132,12 +125,6 @@ impl Scene {
         if degenerate > 0 {
             warnings.push(format!(
                 "{}: skipped {degenerate} degenerate (zero-area) triangle(s)",
-                source.display()
-            ));
-        }
-        if duplicate > 0 {
-            warnings.push(format!(
-                "{}: skipped {duplicate} repeated triangle(s) (the same face twice in one object)",
                 source.display()
             ));
         }
@@ -193,7 +180,9 @@ impl Scene {
                         triangles: tris.into_iter().map(|t| t.map(|p| p.as_dvec3())).collect(),
                     })
                     .collect();
-                Scene::from_world_objects(objects, Vec::new(), path)
+                let mut scene = Scene::from_world_objects(objects, Vec::new(), path)?;
+                note_repeated(&mut scene.warnings, path, mesh.repeated);
+                Ok(scene)
             }
             _ => Err(InputError::file(
                 path,
@@ -216,6 +205,9 @@ pub struct WorldObject {
 #[derive(Debug, Clone, Default)]
 pub struct ObjMesh {
     pub objects: Vec<(String, Vec<Triangle>)>,
+    /// Faces dropped because their object already had them (CAD exports repeat faces; each
+    /// copy would cost a rasterization and nothing else).
+    pub repeated: usize,
 }
 
 /// Counts the newlines a BufRead has handed out, so a parse error can name its line.
@@ -288,13 +280,22 @@ fn first_bad_line(text: &str) -> Option<(usize, &'static str)> {
     None
 }
 
+/// Tells the user how many repeated faces a mesh lost.
+fn note_repeated(warnings: &mut Vec<String>, path: &Path, n: usize) {
+    if n > 0 {
+        warnings.push(format!(
+            "{}: skipped {n} repeated triangle(s) (the same face twice in one object)",
+            path.display()
+        ));
+    }
+}
+
 /// A face's corners as bits, starting from the smallest so that the same face listed from
 /// another corner (same winding) gives the same key; the opposite winding is another face.
-fn face_key(t: &[DVec3; 3]) -> [u64; 9] {
-    let bits = |p: DVec3| [p.x, p.y, p.z].map(f64::to_bits);
-    let c = [bits(t[0]), bits(t[1]), bits(t[2])];
+fn face_key(t: &Triangle) -> [u32; 9] {
+    let c = t.map(|p| [p.x, p.y, p.z].map(f32::to_bits));
     let first = (0..3).min_by_key(|&i| c[i]).unwrap_or(0);
-    let mut key = [0u64; 9];
+    let mut key = [0u32; 9];
     for k in 0..3 {
         key[3 * k..3 * k + 3].copy_from_slice(&c[(first + k) % 3]);
     }
@@ -379,10 +380,12 @@ impl ObjMesh {
             }
         };
         let mut objects = Vec::with_capacity(models.len());
+        let mut repeated = 0usize;
         for (i, m) in models.into_iter().enumerate() {
             let pos = &m.mesh.positions;
             let nverts = pos.len() / 3;
             let mut tris = Vec::with_capacity(m.mesh.indices.len() / 3);
+            let mut seen = std::collections::HashSet::with_capacity(m.mesh.indices.len() / 3);
             for f in m.mesh.indices.chunks_exact(3) {
                 if f.iter().any(|&i| i as usize >= nverts) {
                     return Err(InputError::file(
@@ -391,10 +394,15 @@ impl ObjMesh {
                         format!("object '{}': face index out of range", m.name),
                     ));
                 }
-                tris.push([f[0], f[1], f[2]].map(|i| {
+                let t = [f[0], f[1], f[2]].map(|i| {
                     let i = i as usize * 3;
                     Vec3::new(pos[i], pos[i + 1], pos[i + 2])
-                }));
+                });
+                if seen.insert(face_key(&t)) {
+                    tris.push(t);
+                } else {
+                    repeated += 1;
+                }
             }
             let name = if m.name.is_empty() || m.name == "unnamed_object" {
                 format!("object_{i}")
@@ -410,7 +418,7 @@ impl ObjMesh {
                 "no faces found: not a Wavefront OBJ mesh, or it holds no triangles",
             ));
         }
-        Ok(ObjMesh { objects })
+        Ok(ObjMesh { objects, repeated })
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -684,7 +692,18 @@ impl Layout {
                 triangles: tris,
             });
         }
-        Scene::from_world_objects(objects, self.vehicles.clone(), &self.path)
+        let mut scene = Scene::from_world_objects(objects, self.vehicles.clone(), &self.path)?;
+        let mut noted: Vec<PathBuf> = Vec::new();
+        for o in &self.objects {
+            let mesh_path = dir.join(&o.mesh);
+            if let Some(m) = cache.get(&mesh_path)
+                && !noted.contains(&mesh_path)
+            {
+                note_repeated(&mut scene.warnings, &mesh_path, m.repeated);
+                noted.push(mesh_path);
+            }
+        }
+        Ok(scene)
     }
 
     /// Serializes to TOML and writes atomically (temporary file, then rename).
