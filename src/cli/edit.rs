@@ -43,23 +43,28 @@ fn demo_layout() -> Result<driveway_core::scene::Layout> {
     driveway_core::scene::Layout::load(&dir.join("factory.toml"))
 }
 
+/// The layout the editor opens on, and why it is empty if it is: a layout (or a mesh of it)
+/// that cannot be opened still opens the editor, empty, with the error in a window, since
+/// from a desktop nobody reads stderr. The exit code stays 2.
+pub fn open_for_editing(p: &std::path::Path) -> (driveway_core::scene::Layout, Option<InputError>) {
+    match driveway_core::scene::Layout::load(p).and_then(|l| {
+        driveway_core::document::Document::new(l.clone())?;
+        Ok(l)
+    }) {
+        Ok(l) => (l, None),
+        Err(e) => {
+            let empty = driveway_core::scene::Layout {
+                path: p.to_path_buf(),
+                ..Default::default()
+            };
+            (empty, Some(e))
+        }
+    }
+}
+
 pub fn run(a: &EditArgs) -> Result<()> {
-    // A layout (or a mesh of it) that cannot be opened still opens the editor, empty, with
-    // the error in a window: from a desktop nobody reads stderr. The exit code stays 2.
     let (layout, open_error) = match &a.layout {
-        Some(p) => match driveway_core::scene::Layout::load(p).and_then(|l| {
-            driveway_core::document::Document::new(l.clone())?;
-            Ok(l)
-        }) {
-            Ok(l) => (l, None),
-            Err(e) => {
-                let empty = driveway_core::scene::Layout {
-                    path: p.clone(),
-                    ..Default::default()
-                };
-                (empty, Some(e))
-            }
-        },
+        Some(p) => open_for_editing(p),
         None => (demo_layout()?, None),
     };
     let camera = match &a.camera {

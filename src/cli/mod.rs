@@ -9,6 +9,8 @@ mod path;
 mod simulate;
 mod surface;
 
+pub use edit::open_for_editing;
+
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
 

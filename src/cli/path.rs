@@ -7,6 +7,7 @@ use driveway_core::error::{InputError, Result};
 use driveway_core::path::{PathError, PathResult};
 use driveway_core::pipeline::ms;
 use driveway_core::scene::Scene;
+use driveway_core::surface::{SeedError, nearest_drivable};
 use driveway_core::vehicle::Up;
 use glam::DVec3;
 use serde::Serialize;
@@ -159,6 +160,10 @@ pub fn run(a: &PathArgs) -> Result<()> {
                     let reason = PathError::StartNotPlaced {
                         point: from,
                         class: class.name.clone(),
+                        nearest: match e {
+                            SeedError::OutsideGrid => None,
+                            _ => nearest_drivable(&vox, &class, from),
+                        },
                         cause: e,
                     };
                     reports.push((PathResult::not_found(reason), from, to, ms(t)));

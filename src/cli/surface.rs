@@ -112,8 +112,12 @@ pub fn run(a: &SurfaceArgs) -> Result<()> {
         let p = res.plan.as_ref().map_err(|e| {
             let s = req.seed;
             let why = format!(
-                "{},{},{} is not on a driving surface for '{}': {e}",
-                s.x, s.y, s.z, req.class.name
+                "{},{},{} is not on a driving surface for '{}': {e}{}",
+                s.x,
+                s.y,
+                s.z,
+                req.class.name,
+                driveway_core::surface::nearest_note(s, res.nearest)
             );
             // Without --seed the point is the vehicle's home: name the layout's field.
             match a.seed {

@@ -158,8 +158,12 @@ fn planning_status(ui: &mut egui::Ui, p: &PanelState) {
             ui.colored_label(
                 egui::Color32::RED,
                 format!(
-                    "{}: home {:.2},{:.2},{:.2} is not on a driving surface: {e}",
-                    c.request.class.name, s.x, s.y, s.z
+                    "{}: home {:.2},{:.2},{:.2} is not on a driving surface: {e}{}",
+                    c.request.class.name,
+                    s.x,
+                    s.y,
+                    s.z,
+                    driveway_core::surface::nearest_note(s, c.nearest)
                 ),
             );
         }

@@ -192,20 +192,32 @@ fn negative_numbers_are_values_not_flags() {
 #[test]
 fn a_home_off_the_surface_names_the_layout_field_not_a_flag() {
     let dir = scratch("cli-home");
-    write(&dir, "floor.obj", CUBE);
-    let layout = write(
-        &dir,
-        "plant.toml",
-        "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\n\n[[vehicle]]\nname = \"fork\"\nclass = \"forklift\"\nhome = [50.0, 0.0, 50.0]\n",
-    );
-    let out = cli(&["surface", layout.to_str().unwrap(), "--vehicle", "fork"]);
-    assert_eq!(out.code, 2);
-    assert!(
-        out.stderr.contains("plant.toml") && out.stderr.contains("[[vehicle]] \"fork\" home"),
-        "{}",
-        out.stderr
-    );
-    assert!(!out.stderr.contains("--seed"), "{}", out.stderr);
+    // The floor and a 0.3 m wide shelf 1 m above it.
+    let shelf = "v 5 1 0\nv 5.3 1 0\nv 5.3 1 10\nv 5 1 10\nf 5 7 6\nf 5 8 7\n";
+    write(&dir, "floor.obj", format!("{CUBE}{shelf}"));
+    // Outside the 10 m floor; on the shelf, too narrow for a forklift.
+    for (home, says) in [
+        ("[50.0, 0.0, 50.0]", "outside the scene"),
+        ("[5.15, 1.0, 5.0]", "the nearest place it fits is "),
+    ] {
+        let layout = write(
+            &dir,
+            "plant.toml",
+            format!(
+                "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\n\n[[vehicle]]\nname = \"fork\"\nclass = \"forklift\"\nhome = {home}\n"
+            ),
+        );
+        let out = cli(&["surface", layout.to_str().unwrap(), "--vehicle", "fork"]);
+        assert_eq!(out.code, 2);
+        assert!(
+            out.stderr.contains("plant.toml")
+                && out.stderr.contains("[[vehicle]] \"fork\" home")
+                && out.stderr.contains(says),
+            "{}",
+            out.stderr
+        );
+        assert!(!out.stderr.contains("--seed"), "{}", out.stderr);
+    }
 }
 
 #[test]
@@ -252,4 +264,34 @@ fn a_scene_in_the_wrong_unit_names_its_file_and_the_true_size() {
         "{}",
         out.stderr
     );
+}
+
+/// What the editor opens on when the layout cannot be opened: an empty layout at that path and
+/// the message its window shows, naming the file (the window itself is checked by screenshot).
+#[test]
+fn a_layout_that_cannot_be_opened_opens_the_editor_empty_with_the_reason() {
+    let dir = scratch("cli-editor-open");
+    write(&dir, "floor.obj", CUBE);
+    for (name, text, says) in [
+        ("garbage.toml", "[[object]\nname = 3\n", "garbage.toml:1"),
+        (
+            "missing.toml",
+            "[[object]]\nname = \"floor\"\nmesh = \"nowhere.obj\"\n",
+            "nowhere.obj",
+        ),
+        ("empty.toml", "", "empty.toml"),
+    ] {
+        let p = write(&dir, name, text);
+        let (layout, error) = driveway::cli::open_for_editing(&p);
+        let e = error.expect("refused").to_string();
+        assert!(e.contains(says), "{name}: {e}");
+        assert!(layout.objects.is_empty() && layout.path == p, "{name}");
+    }
+    let good = write(
+        &dir,
+        "good.toml",
+        "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\n",
+    );
+    let (layout, error) = driveway::cli::open_for_editing(&good);
+    assert!(error.is_none() && layout.objects.len() == 1);
 }

@@ -4,7 +4,7 @@ use crate::error::InputError;
 use crate::path::NavGraph;
 use crate::rects::{FramedRects, framed_rects};
 use crate::scene::{Layout, MeshCache, Scene};
-use crate::surface::{DrivingSurface, SeedError, driving_surface};
+use crate::surface::{DrivingSurface, SeedError, driving_surface, nearest_drivable};
 use crate::vehicle::{Up, VehicleClass};
 use crate::voxel::{
     DEFAULT_MAX_SPANS, Resolution, VoxelParams, Voxels, check_budget, revoxelize, voxelize,
@@ -34,6 +34,8 @@ pub struct ClassPlan {
 pub struct ClassResult {
     pub request: ClassRequest,
     pub plan: Result<ClassPlan, SeedError>,
+    /// When the home or seed was refused: the nearest place the vehicle fits, if any is near.
+    pub nearest: Option<DVec3>,
 }
 
 #[derive(Debug, Clone)]
@@ -335,10 +337,17 @@ pub fn plan_reusing(
         .zip(plans)
         .map(|(req, job)| {
             let (plan, graph) = job.expect("every request planned");
+            let nearest = match &plan {
+                Err(SeedError::NoFloor | SeedError::NoFit) => {
+                    nearest_drivable(voxels_of(&req.class), &req.class, req.seed)
+                }
+                _ => None,
+            };
             (
                 ClassResult {
                     request: req.clone(),
                     plan,
+                    nearest,
                 },
                 graph,
             )
@@ -405,15 +414,16 @@ pub struct PlanOutput {
 }
 
 impl PlanOutput {
-    /// Why the vehicle called `name` has no surface, if it was planned and failed.
-    pub fn class_error(&self, name: &str) -> Option<SeedError> {
+    /// The result of the vehicle called `name` if it was planned and has no surface: why
+    /// (`plan`'s error) and where it would fit (`nearest`).
+    pub fn class_error(&self, name: &str) -> Option<&ClassResult> {
         let c = self
             .planned
             .as_ref()?
             .classes
             .iter()
             .find(|c| c.request.class.name == name)?;
-        c.plan.as_ref().err().cloned()
+        c.plan.is_err().then_some(c)
     }
 
     /// The class result, voxels and graph of the vehicle called `name`.

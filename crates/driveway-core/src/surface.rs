@@ -958,6 +958,82 @@ pub fn driving_surface(
     })
 }
 
+/// What to tell a planner about a refused point: where the vehicle would fit instead.
+pub fn nearest_note(point: DVec3, nearest: Option<DVec3>) -> String {
+    match nearest {
+        Some(n) => format!(
+            "; the nearest place it fits is {:.2},{:.2},{:.2} ({:.1} m away)",
+            n.x,
+            n.y,
+            n.z,
+            n.distance(point)
+        ),
+        None => format!("; it fits nowhere within {NEAREST_REACH} m"),
+    }
+}
+
+/// How far from a refused home or seed [`nearest_drivable`] looks (m, horizontally).
+pub const NEAREST_REACH: f32 = 25.0;
+
+/// The nearest place (world) where `class` fits and could start its driving surface, within
+/// [`NEAREST_REACH`] of `seed` horizontally: what a planner should move a home to when it is
+/// refused. Walkable regions are visited by their span nearest to the seed, so the search
+/// stops at the first region that cannot hold anything nearer; it runs on the error path only.
+pub fn nearest_drivable(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Option<DVec3> {
+    let rules = Rules::new(class, vox);
+    let feet = footholds(vox, &rules);
+    let p = vox.to_local(seed);
+    if !p.is_finite() {
+        return None;
+    }
+    let reach = (NEAREST_REACH / vox.cell).ceil() as i64;
+    let (cx, cz) = (
+        (p.x / vox.cell).floor() as i64,
+        (p.z / vox.cell).floor() as i64,
+    );
+    let (x0, x1) = ((cx - reach).max(0), (cx + reach).min(vox.nx as i64 - 1));
+    let (z0, z1) = ((cz - reach).max(0), (cz + reach).min(vox.nz as i64 - 1));
+    let mut near: Vec<(f32, u32)> = Vec::new();
+    for z in z0..=z1 {
+        for x in x0..=x1 {
+            for s in vox.column_spans(vox.column_index(x as u32, z as u32)) {
+                if stands(&feet, s) {
+                    near.push((vox.span_point(s).distance_squared(p), s as u32));
+                }
+            }
+        }
+    }
+    near.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut seen = vec![false; vox.spans.len()];
+    let mut lazy = LazyLinks::new(vox, &feet, &rules);
+    let r2 = rules.radius_cells * rules.radius_cells;
+    let mut best: Option<(f32, u32)> = None;
+    // Each region costs a clearance pass over the whole grid: a bounded number of them.
+    let mut regions = 0;
+    for &(d, root) in &near {
+        if seen[root as usize] {
+            continue;
+        }
+        if best.is_some_and(|(b, _)| d >= b) || regions == 16 {
+            break;
+        }
+        regions += 1;
+        let comp = component(root, &mut seen, &mut lazy);
+        let d2 =
+            (rules.radius_cells > 0.0).then(|| border_distance(vox, &rules, &comp, &lazy.links).0);
+        for &i in &comp {
+            let fits = d2
+                .as_ref()
+                .is_none_or(|d2| d2[i as usize] >= r2 * (1.0 - 1e-4));
+            let di = vox.span_point(i as usize).distance_squared(p);
+            if fits && best.is_none_or(|(b, j)| (di, i) < (b, j)) {
+                best = Some((di, i));
+            }
+        }
+    }
+    best.map(|(_, i)| vox.to_world(vox.span_point(i as usize)))
+}
+
 /// Distinct floor heights (world y) the surface reaches: heights of flat ground that
 /// holds at least 2 m² or 1% of the surface, clustered within 0.5 m.
 pub fn levels(vox: &Voxels, surf: &DrivingSurface) -> Vec<f64> {

@@ -85,9 +85,11 @@ impl PathTravel {
                 }
             }
             None => Err(match self.plan.class_error(name) {
-                Some(cause) => TravelError::NotPlaced {
+                Some(c) => TravelError::NotPlaced {
                     vehicle: name.clone(),
-                    cause,
+                    home: c.request.seed,
+                    cause: c.plan.as_ref().expect_err("a failed class").clone(),
+                    nearest: c.nearest,
                 },
                 None => TravelError::NoSurface {
                     vehicle: name.clone(),

@@ -111,11 +111,13 @@ pub enum PathError {
     #[error("the goal is not reachable from the start for '{class}'")]
     Unreachable { class: String },
     /// No surface grows from the start (the CLI grows one per start).
-    #[error("the start {:.2},{:.2},{:.2} is not on a '{class}' surface: {cause}", .point.x, .point.y, .point.z)]
+    #[error("the start {:.2},{:.2},{:.2} is not on a '{class}' surface: {cause}{}", .point.x, .point.y, .point.z, crate::surface::nearest_note(*.point, *.nearest))]
     StartNotPlaced {
         point: DVec3,
         class: String,
         cause: crate::surface::SeedError,
+        /// The nearest place the vehicle fits.
+        nearest: Option<DVec3>,
     },
     #[error("no driving surface for '{vehicle}'")]
     NoSurface { vehicle: String },

@@ -251,10 +251,12 @@ pub enum ModelError {
 pub enum TravelError {
     #[error(transparent)]
     Path(#[from] crate::path::PathError),
-    #[error("'{vehicle}' has no driving surface at its home: {cause}")]
+    #[error("'{vehicle}' has no driving surface at its home {:.2},{:.2},{:.2}: {cause}{}", .home.x, .home.y, .home.z, crate::surface::nearest_note(*.home, *.nearest))]
     NotPlaced {
         vehicle: String,
+        home: glam::DVec3,
         cause: crate::surface::SeedError,
+        nearest: Option<glam::DVec3>,
     },
     #[error("'{vehicle}' has no driving surface")]
     NoSurface { vehicle: String },

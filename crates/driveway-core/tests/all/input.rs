@@ -272,33 +272,40 @@ fn repeated_faces_are_dropped_and_reported() {
 #[test]
 fn a_grid_over_the_span_budget_is_refused_with_a_cell_that_fits() {
     use driveway_core::voxel::{DEFAULT_MAX_SPANS, check_budget, span_bound};
-    // A rack of 200 shelves of 50 x 50 m: 50 M spans at 0.1 m cells.
+    // Racks of 200 (19 KB, once 3 GB then an abort) and 2000 shelves of 50 x 50 m (213 KB,
+    // once never finished): 50 M and 500 M spans at 0.1 m cells.
     let dir = scratch("budget");
-    let rack = write(&dir, "rack.obj", stacked_quads(200, 50.0));
-    let scene = Scene::load(&rack).unwrap();
-    let (_, hi) = scene.local_bounds();
-    let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
-    let bound = span_bound(&scene, 0.1);
-    // The bound covers the spans voxelizing really makes (checked small: 0.5 m cells).
-    let coarse = VoxelParams::resolve(Resolution::Cell(0.5), None, hi).unwrap();
-    let vox = driveway_core::voxel::voxelize(&scene, &coarse, false);
-    assert!(span_bound(&scene, 0.5) >= vox.spans.len() as u64);
-    assert!(bound > DEFAULT_MAX_SPANS, "{bound}");
-    let e = check_budget(&scene, &params, DEFAULT_MAX_SPANS, &rack)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("rack.obj: ") && e.contains("--max-spans"), "{e}");
-    assert!(e.contains(&bound.to_string()), "{e}");
-    // The suggested cell is accepted.
-    let fit: f32 = e
-        .split("a cell of ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .and_then(|c| c.parse().ok())
-        .unwrap_or_else(|| panic!("no suggestion in: {e}"));
-    let p = VoxelParams::resolve(Resolution::Cell(fit), None, hi).unwrap();
-    check_budget(&scene, &p, DEFAULT_MAX_SPANS, &rack).unwrap();
-    assert!(fit > 0.1 && fit < 0.2, "{fit}");
+    for shelves in [200, 2000] {
+        let rack = write(&dir, "rack.obj", stacked_quads(shelves, 50.0));
+        let scene = Scene::load(&rack).unwrap();
+        let (_, hi) = scene.local_bounds();
+        let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+        let bound = span_bound(&scene, 0.1);
+        // The bound covers the spans voxelizing really makes (checked small: 0.5 m cells).
+        if shelves == 200 {
+            let coarse = VoxelParams::resolve(Resolution::Cell(0.5), None, hi).unwrap();
+            let vox = driveway_core::voxel::voxelize(&scene, &coarse, false);
+            assert!(span_bound(&scene, 0.5) >= vox.spans.len() as u64);
+        }
+        assert!(bound > DEFAULT_MAX_SPANS, "{bound}");
+        let e = check_budget(&scene, &params, DEFAULT_MAX_SPANS, &rack)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("rack.obj: ") && e.contains("--max-spans"), "{e}");
+        assert!(e.contains(&bound.to_string()), "{e}");
+        // The suggested cell is accepted.
+        let fit: f32 = e
+            .split("a cell of ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|c| c.parse().ok())
+            .unwrap_or_else(|| panic!("no suggestion in: {e}"));
+        let p = VoxelParams::resolve(Resolution::Cell(fit), None, hi).unwrap();
+        check_budget(&scene, &p, DEFAULT_MAX_SPANS, &rack).unwrap();
+        // At least sqrt(shelves * 50² / 50 M) m; the bound is conservative, not wild.
+        let least = 50.0 * (shelves as f32 / 50e6).sqrt();
+        assert!(fit >= least && fit < least * 1.6, "{shelves}: {fit}");
+    }
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! One hand-made scene per driving-surface rule.
 
 use crate::common::*;
-use driveway_core::pipeline::{ClassRequest, plan};
+use driveway_core::pipeline::{ClassRequest, plan, plan_class};
 use driveway_core::scene::Role;
 use driveway_core::scene::builder::SceneBuilder;
 use driveway_core::surface::{SeedError, levels};
@@ -223,6 +223,59 @@ fn wall_top_narrower_than_the_vehicle_and_box_bottoms_are_not_floors() {
         p.unwrap_err(),
         SeedError::NoFloor,
         "inside a closed machine"
+    );
+}
+
+/// A refused home comes with the nearest place the vehicle fits: itself accepted, and no
+/// cell of the surface grown from it nearer to the home.
+#[test]
+fn a_refused_home_names_the_nearest_place_that_fits() {
+    let mut b = SceneBuilder::new();
+    floor(&mut b, 10.0, 10.0);
+    b.cuboid("wall", Role::Static, d(5.0, 0.0, 0.0), d(5.3, 1.0, 10.0));
+    b.cuboid("closed", Role::Machine, d(1.0, 0.0, 6.0), d(3.0, 3.0, 9.0));
+    let c = Preset::Worker.class();
+    let r = c.radius() as f64;
+    let scene = b.build();
+    let vox = voxels(&scene, 0.1, false);
+    for (home, beside, below) in [
+        // On the wall top: the floor 1 m below, beside the wall, a radius from its face.
+        (d(5.15, 1.0, 5.0), 0.15 + r, 1.0),
+        // Inside the machine: the floor beside it, not its 3 m high top.
+        (d(2.0, 0.0, 7.5), 1.0 + r, 0.0),
+    ] {
+        // A cell's centre within a cell of the exact distance.
+        let (near, far) = (beside.hypot(below), (beside + 0.1).hypot(below));
+        let req = ClassRequest {
+            class: c.clone(),
+            seed: home,
+        };
+        let (_, hi) = scene.local_bounds();
+        let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+        let planned = plan(&scene, &params, &[req]);
+        let res = &planned.classes[0];
+        assert!(res.plan.is_err());
+        let n = res.nearest.expect("a place that fits");
+        let dist = n.distance(home);
+        assert!(n.y.abs() < 0.01, "{n} on the floor");
+        assert!(
+            dist >= near - 1e-3 && dist <= far,
+            "{home}: {n} is {dist} m away, expected about {near}"
+        );
+        let from_there = plan_class(&vox, &c, n).expect("the suggestion is accepted");
+        for q in reached_points(&vox, &from_there) {
+            assert!(q.distance(home) >= dist - 1e-3, "{q} is nearer than {n}");
+        }
+        let msg = driveway_core::surface::nearest_note(home, res.nearest);
+        assert!(
+            msg.contains(&format!("{:.2},{:.2},{:.2}", n.x, n.y, n.z)),
+            "{msg}"
+        );
+    }
+    // Far from anything drivable: said so.
+    assert_eq!(
+        driveway_core::surface::nearest_drivable(&vox, &c, d(60.0, 0.0, 60.0)),
+        None
     );
 }
 
