@@ -37,6 +37,7 @@ pub fn sim_vehicles(layout: &Layout) -> Result<Vec<SimVehicle>> {
                 home: DVec3::from(home),
                 load_time: v.load_time.unwrap_or(10.0),
                 unload_time: v.unload_time.unwrap_or(10.0),
+                breakdown: v.breakdown.clone(),
             })
         })
         .collect()

@@ -372,12 +372,28 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
             Preset::Worker => 5.0,
             _ => 15.0,
         }),
+        breakdown: None,
     };
     let layout = Layout {
         objects,
         vehicles: vec![
             vehicle("forklift_1", Preset::Forklift, lm.floor3_forklift_start),
-            vehicle("forklift_2", Preset::Forklift, lm.floor2_storage),
+            LayoutVehicle {
+                // An older truck: it fails now and then, and its repair takes a while.
+                breakdown: Some(crate::sim::Breakdown {
+                    mtbf: crate::sim::Dist::Weibull {
+                        shape: 1.5,
+                        scale: 4.0 * 3600.0,
+                    },
+                    mttr: crate::sim::Dist::Triangular {
+                        min: 300.0,
+                        mode: 600.0,
+                        max: 1800.0,
+                    },
+                    clock: crate::sim::FailureClock::Calendar,
+                }),
+                ..vehicle("forklift_2", Preset::Forklift, lm.floor2_storage)
+            },
             vehicle("worker_1", Preset::Worker, lm.worker_floor3),
             vehicle("packet", Preset::Packet, lm.belt_start),
             vehicle("agv_1", Preset::Agv, d(24.0, FLOOR_HEIGHTS[0], 11.0)),
@@ -405,6 +421,7 @@ fn scenario_stations(lm: &NamedPoints) -> Vec<crate::sim::Station> {
         input_buffer: None,
         output_buffer: None,
         pickup: None,
+        breakdown: None,
     };
     let [g, _, f3] = FLOOR_HEIGHTS;
     vec![
@@ -420,6 +437,15 @@ fn scenario_stations(lm: &NamedPoints) -> Vec<crate::sim::Station> {
             }),
             // Packets arrive on the belt; forklifts collect on the floor past its end.
             pickup: Some([42.5, f3, 12.0]),
+            // Jams: about every two hours of work, cleared in ten minutes or so.
+            breakdown: Some(crate::sim::Breakdown {
+                mtbf: Dist::Exponential { mean: 7200.0 },
+                mttr: Dist::Lognormal {
+                    mean: 600.0,
+                    sd: 300.0,
+                },
+                clock: crate::sim::FailureClock::Operating,
+            }),
             ..st("packaging", StationKind::Machine, lm.belt_end)
         },
         Station {

@@ -484,6 +484,9 @@ pub struct LayoutVehicle {
     pub load_time: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub unload_time: Option<f64>,
+    /// How it fails and is repaired (simulation); never when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub breakdown: Option<crate::sim::Breakdown>,
 }
 
 impl LayoutVehicle {
@@ -609,6 +612,13 @@ impl Layout {
                         ),
                     ));
                 }
+            }
+            if let Some(Err((field, what))) = v.breakdown.as_ref().map(|b| b.check()) {
+                return Err(InputError::file(
+                    path,
+                    line,
+                    format!("[[vehicle]] \"{}\" {field}: {what}", v.name),
+                ));
             }
         }
         // Every time and count of the material flow, before anything runs.

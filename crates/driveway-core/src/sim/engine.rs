@@ -2,10 +2,23 @@
 
 use super::*;
 
+/// What breaks down: a machine (station index) or a vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Unit {
+    Station(usize),
+    Vehicle(usize),
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Ev {
     Create(usize),
-    ProcessDone(usize, usize),
+    /// Station, token, and the station's processing epoch it was scheduled in: a breakdown
+    /// starts a new epoch, so the jobs it paused finish at their new times only.
+    ProcessDone(usize, usize, u64),
+    /// A failure falls due, scheduled in the unit's failure epoch (a stopped operating clock
+    /// starts a new one); then the end of its repair.
+    Fail(Unit, u64),
+    Repaired(Unit),
     /// Vehicle reached the pick-up, finished loading, reached the drop-off, finished unloading.
     /// Arrivals carry the number of the leg they end: a rerouted vehicle's old arrival
     /// is ignored.
@@ -37,6 +50,41 @@ pub(super) struct StationState {
     pub(super) last_change: f64,
     pub(super) created: u64,
     pub(super) consumed: u64,
+    /// Tokens being processed, with the time each is done (while the machine is down: the
+    /// time each has left).
+    pub(super) in_progress: Vec<(usize, f64)>,
+    pub(super) proc_epoch: u64,
+    pub(super) wear: Option<Wear>,
+}
+
+/// The failure state of a machine or vehicle with a breakdown.
+#[derive(Debug, Clone)]
+pub(super) struct Wear {
+    pub(super) rng: Rng,
+    /// Time to the next failure still to run (operating clock), and since when it runs.
+    pub(super) left: f64,
+    pub(super) running_since: Option<f64>,
+    pub(super) epoch: u64,
+    /// A vehicle's failure fell due on a job: it goes down when the job ends.
+    pub(super) pending: bool,
+    pub(super) down_since: Option<f64>,
+    pub(super) down_s: f64,
+    pub(super) breakdowns: u64,
+}
+
+impl Wear {
+    fn new(rng: Rng) -> Wear {
+        Wear {
+            rng,
+            left: 0.0,
+            running_since: None,
+            epoch: 0,
+            pending: false,
+            down_since: None,
+            down_s: 0.0,
+            breakdowns: 0,
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -56,6 +104,8 @@ pub(super) enum Phase {
     Unloading,
     /// Waiting at the drop-off for space in the input buffer.
     Waiting,
+    /// Broken down, out of the pool until repaired.
+    Down,
 }
 
 impl Phase {
@@ -67,6 +117,7 @@ impl Phase {
             Phase::Loaded => "driving loaded",
             Phase::Unloading => "unloading",
             Phase::Waiting => "waiting for space",
+            Phase::Down => "broken down",
         }
     }
 }
@@ -77,11 +128,13 @@ pub(super) struct VehicleState {
     pub(super) phase: Phase,
     pub(super) job: Option<usize>,
     pub(super) since: f64,
-    pub(super) time: [f64; 6],
+    /// Time per phase, in the order of [`Phase`].
+    pub(super) time: [f64; 7],
     pub(super) jobs: u64,
     pub(super) leg: Option<Leg>,
     pub(super) leg_no: u64,
     pub(super) heading: DVec3,
+    pub(super) wear: Option<Wear>,
 }
 
 /// Runs the model from t = 0 until `until` seconds.
@@ -205,7 +258,17 @@ impl Simulation {
                 .iter()
                 .map(|s| Rng::for_station(seed, &s.name))
                 .collect(),
-            st: vec![StationState::default(); m.stations.len()],
+            st: m
+                .stations
+                .iter()
+                .map(|s| StationState {
+                    wear: s
+                        .breakdown
+                        .as_ref()
+                        .map(|_| Wear::new(Rng::named(seed, &[&s.name, "breakdown"]))),
+                    ..StationState::default()
+                })
+                .collect(),
             veh: m
                 .vehicles
                 .iter()
@@ -214,11 +277,15 @@ impl Simulation {
                     phase: Phase::Idle,
                     job: None,
                     since: 0.0,
-                    time: [0.0; 6],
+                    time: [0.0; 7],
                     jobs: 0,
                     leg: None,
                     leg_no: 0,
                     heading: DVec3::X,
+                    wear: v
+                        .breakdown
+                        .as_ref()
+                        .map(|_| Wear::new(Rng::named(seed, &["vehicle", &v.name, "breakdown"]))),
                 })
                 .collect(),
             jobs: Vec::new(),
@@ -237,13 +304,27 @@ impl Simulation {
         for (s, def) in m.stations.iter().enumerate() {
             if def.kind == StationKind::Source {
                 if def.times.is_empty() {
-                    let t = def.interval.expect("checked").sample(&mut sim.rngs[s]);
+                    let t = def
+                        .interval
+                        .as_ref()
+                        .expect("checked")
+                        .sample(&mut sim.rngs[s]);
                     sim.at(t, Ev::Create(s));
                 } else {
                     for &t in &def.times {
                         sim.at(t, Ev::Create(s));
                     }
                 }
+            }
+        }
+        for s in 0..sim.st.len() {
+            if sim.st[s].wear.is_some() {
+                sim.next_failure(Unit::Station(s));
+            }
+        }
+        for v in 0..sim.veh.len() {
+            if sim.veh[v].wear.is_some() {
+                sim.next_failure(Unit::Vehicle(v));
             }
         }
         sim
@@ -431,11 +512,162 @@ impl Simulation {
             Phase::Loaded => 3,
             Phase::Unloading => 4,
             Phase::Waiting => 5,
+            Phase::Down => 6,
         };
         let vs = &mut self.veh[v];
         vs.time[idx(vs.phase)] += self.now - vs.since;
         vs.phase = p;
         vs.since = self.now;
+        self.work_changed(Unit::Vehicle(v));
+    }
+
+    fn wear(&mut self, u: Unit) -> Option<&mut Wear> {
+        match u {
+            Unit::Station(s) => self.st[s].wear.as_mut(),
+            Unit::Vehicle(v) => self.veh[v].wear.as_mut(),
+        }
+    }
+
+    fn breakdown(&self, u: Unit) -> Option<&Breakdown> {
+        match u {
+            Unit::Station(s) => self.m.stations[s].breakdown.as_ref(),
+            Unit::Vehicle(v) => self.m.vehicles[v].breakdown.as_ref(),
+        }
+    }
+
+    /// Whether the unit works now, as the operating clock counts: a machine processing, a
+    /// vehicle on a job.
+    fn at_work(&self, u: Unit) -> bool {
+        match u {
+            Unit::Station(s) => {
+                let st = &self.st[s];
+                !st.in_progress.is_empty()
+                    && st.wear.as_ref().is_some_and(|w| w.down_since.is_none())
+            }
+            Unit::Vehicle(v) => !matches!(self.veh[v].phase, Phase::Idle | Phase::Down),
+        }
+    }
+
+    /// Draws the time to the unit's next failure and starts its clock.
+    pub(super) fn next_failure(&mut self, u: Unit) {
+        let Some(b) = self.breakdown(u).cloned() else {
+            return;
+        };
+        let now = self.now;
+        let w = self.wear(u).expect("a unit with a breakdown has wear");
+        w.left = b.mtbf.sample(&mut w.rng);
+        w.epoch += 1;
+        w.running_since = None;
+        match b.clock {
+            FailureClock::Calendar => {
+                w.running_since = Some(now);
+                let (t, e) = (now + w.left, w.epoch);
+                self.at(t, Ev::Fail(u, e));
+            }
+            FailureClock::Operating => self.work_changed(u),
+        }
+    }
+
+    /// The operating clock runs while the unit is at work: start or stop it.
+    pub(super) fn work_changed(&mut self, u: Unit) {
+        if self
+            .breakdown(u)
+            .is_none_or(|b| b.clock != FailureClock::Operating)
+        {
+            return;
+        }
+        let working = self.at_work(u);
+        let now = self.now;
+        let w = self.wear(u).expect("a unit with a breakdown has wear");
+        if w.down_since.is_some() || w.pending {
+            return;
+        }
+        match (working, w.running_since) {
+            (true, None) => {
+                w.running_since = Some(now);
+                let (t, e) = (now + w.left, w.epoch);
+                self.at(t, Ev::Fail(u, e));
+            }
+            (false, Some(t0)) => {
+                w.left = (w.left - (now - t0)).max(0.0);
+                w.running_since = None;
+                // The failure scheduled while it ran is void.
+                w.epoch += 1;
+            }
+            _ => {}
+        }
+    }
+
+    /// A failure fell due: a machine goes down at once, a vehicle once its job is done.
+    fn fail_due(&mut self, u: Unit) {
+        let w = self.wear(u).expect("a unit with a breakdown has wear");
+        w.running_since = None;
+        w.epoch += 1;
+        match u {
+            Unit::Vehicle(v) if self.veh[v].phase != Phase::Idle => {
+                self.wear(u).expect("wear").pending = true;
+            }
+            _ => self.go_down(u),
+        }
+    }
+
+    fn go_down(&mut self, u: Unit) {
+        let b = self.breakdown(u).cloned().expect("a unit with a breakdown");
+        let now = self.now;
+        let w = self.wear(u).expect("wear");
+        w.pending = false;
+        w.down_since = Some(now);
+        w.breakdowns += 1;
+        let repair = b.mttr.sample(&mut w.rng);
+        self.at(now + repair, Ev::Repaired(u));
+        match u {
+            Unit::Station(s) => {
+                // Jobs in progress pause: keep the time each has left.
+                let st = &mut self.st[s];
+                st.proc_epoch += 1;
+                for (_, due) in &mut st.in_progress {
+                    *due -= now;
+                }
+                self.note("breakdown", Some(s), None, None);
+            }
+            Unit::Vehicle(v) => {
+                self.set_phase(v, Phase::Down);
+                self.note("breakdown", None, Some(v), None);
+            }
+        }
+    }
+
+    fn repaired(&mut self, u: Unit) {
+        let now = self.now;
+        let w = self.wear(u).expect("wear");
+        if let Some(t0) = w.down_since.take() {
+            w.down_s += now - t0;
+        }
+        // The next failure's clock starts with the work that resumes now.
+        self.next_failure(u);
+        match u {
+            Unit::Station(s) => {
+                self.note("repaired", Some(s), None, None);
+                let epoch = self.st[s].proc_epoch;
+                let paused: Vec<(usize, f64)> = self.st[s].in_progress.clone();
+                for (i, (tok, left)) in paused.into_iter().enumerate() {
+                    self.st[s].in_progress[i].1 = now + left;
+                    self.at(now + left, Ev::ProcessDone(s, tok, epoch));
+                }
+                self.start_processing(s);
+            }
+            Unit::Vehicle(v) => {
+                self.note("repaired", None, Some(v), None);
+                self.set_phase(v, Phase::Idle);
+            }
+        }
+    }
+
+    /// A vehicle's job ended (done or failed): it goes down now if a failure fell due on it.
+    fn job_ended(&mut self, v: usize) {
+        if self.veh[v].wear.as_ref().is_some_and(|w| w.pending) {
+            self.go_down(Unit::Vehicle(v));
+        }
     }
 
     /// Runs every event up to `until` (s) and moves the clock there.
@@ -472,13 +704,23 @@ impl Simulation {
                     self.next_creation(s);
                 }
             }
-            Ev::ProcessDone(s, tok) => {
+            Ev::ProcessDone(s, _, e) if e != self.st[s].proc_epoch => return true,
+            Ev::ProcessDone(s, tok, _) => {
                 self.note("processed", Some(s), None, Some(tok));
+                self.st[s].in_progress.retain(|&(t, _)| t != tok);
                 if self.finish_token(s, tok) {
                     self.st[s].busy -= 1;
                     self.start_processing(s);
                 }
+                self.work_changed(Unit::Station(s));
             }
+            Ev::Fail(u, e) => {
+                if self.wear(u).is_none_or(|w| w.epoch != e) {
+                    return true;
+                }
+                self.fail_due(u);
+            }
+            Ev::Repaired(u) => self.repaired(u),
             // An arrival planned before the vehicle was rerouted.
             Ev::AtPickup(v, n) | Ev::AtDropoff(v, n) if n != self.veh[v].leg_no => return true,
             Ev::AtPickup(v, _) => {
@@ -522,6 +764,7 @@ impl Simulation {
                 self.note("unload", Some(b), Some(v), Some(job.token));
                 self.veh[v].jobs += 1;
                 self.set_phase(v, Phase::Idle);
+                self.job_ended(v);
                 self.deliver(b, job.token);
             }
         }
@@ -560,7 +803,11 @@ impl Simulation {
     pub(super) fn next_creation(&mut self, s: usize) {
         let def = &self.m.stations[s];
         if def.kind == StationKind::Source && def.times.is_empty() {
-            let dt = def.interval.expect("checked").sample(&mut self.rngs[s]);
+            let dt = def
+                .interval
+                .as_ref()
+                .expect("checked")
+                .sample(&mut self.rngs[s]);
             self.at(self.now + dt, Ev::Create(s));
         }
     }
@@ -641,14 +888,25 @@ impl Simulation {
     pub(super) fn start_processing(&mut self, s: usize) {
         let m = Arc::clone(&self.m);
         let def = &m.stations[s];
-        while self.st[s].busy < def.capacity && !self.st[s].input.is_empty() {
+        let down = self.st[s]
+            .wear
+            .as_ref()
+            .is_some_and(|w| w.down_since.is_some());
+        while !down && self.st[s].busy < def.capacity && !self.st[s].input.is_empty() {
             let tok = self.st[s].input.pop_front().expect("non-empty");
             self.queue_changed(s);
             self.st[s].busy += 1;
-            let dt = def.process.expect("checked").sample(&mut self.rngs[s]);
+            let dt = def
+                .process
+                .as_ref()
+                .expect("checked")
+                .sample(&mut self.rngs[s]);
             self.note("process", Some(s), None, Some(tok));
-            self.at(self.now + dt, Ev::ProcessDone(s, tok));
+            let (done, epoch) = (self.now + dt, self.st[s].proc_epoch);
+            self.st[s].in_progress.push((tok, done));
+            self.at(done, Ev::ProcessDone(s, tok, epoch));
         }
+        self.work_changed(Unit::Station(s));
     }
 
     pub(super) fn try_unload(&mut self, v: usize) {
@@ -696,6 +954,7 @@ impl Simulation {
         );
         self.veh[v].job = None;
         self.set_phase(v, Phase::Idle);
+        self.job_ended(v);
     }
 
     pub(super) fn dispatch(&mut self, travel: &mut dyn Travel, policy: &mut dyn Policy) {

@@ -3,45 +3,268 @@
 
 use super::*;
 
-/// A time distribution (seconds).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// A time distribution (seconds). In a layout: `{ dist = "exponential", mean = 300 }`.
+/// Every sample is a time >= 0: the normal is truncated at 0 (drawn again below it), the
+/// others cannot go below.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "dist", rename_all = "lowercase", deny_unknown_fields)]
 pub enum Dist {
-    Fixed { value: f64 },
-    Exponential { mean: f64 },
-    Uniform { min: f64, max: f64 },
+    Fixed {
+        value: f64,
+    },
+    Exponential {
+        mean: f64,
+    },
+    Uniform {
+        min: f64,
+        max: f64,
+    },
+    Triangular {
+        min: f64,
+        mode: f64,
+        max: f64,
+    },
+    /// Truncated at 0; `mean` and `sd` are those of the untruncated normal.
+    Normal {
+        mean: f64,
+        sd: f64,
+    },
+    /// Given by the mean and standard deviation of the times themselves (not of their log).
+    Lognormal {
+        mean: f64,
+        sd: f64,
+    },
+    Gamma {
+        shape: f64,
+        scale: f64,
+    },
+    /// The sum of `k` exponential phases: a gamma of integer shape `k`, with this mean.
+    Erlang {
+        k: u32,
+        mean: f64,
+    },
+    Weibull {
+        shape: f64,
+        scale: f64,
+    },
+    /// One of `values`, with probability proportional to its weight (equal when absent).
+    Empirical {
+        values: Vec<f64>,
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        weights: Vec<f64>,
+    },
 }
+
+/// Tries of the truncated normal before giving up: with a mean >= 0 each is accepted with
+/// probability >= 1/2, so this many fail about once in 10^19 draws.
+const NORMAL_TRIES: usize = 64;
 
 impl Dist {
     pub fn sample(&self, rng: &mut Rng) -> f64 {
         use rand_distr::Distribution;
-        match *self {
-            Dist::Fixed { value } => value,
-            Dist::Exponential { mean } => {
-                rand_distr::Exp::new(1.0 / mean).map_or(mean, |d| d.sample(&mut rng.0))
+        let r = &mut rng.0;
+        let x = match self {
+            &Dist::Fixed { value } => value,
+            &Dist::Exponential { mean } => {
+                rand_distr::Exp::new(1.0 / mean).map_or(mean, |d| d.sample(r))
             }
-            Dist::Uniform { min, max } => {
-                rand_distr::Uniform::new_inclusive(min, max).map_or(min, |d| d.sample(&mut rng.0))
+            &Dist::Uniform { min, max } => {
+                rand_distr::Uniform::new_inclusive(min, max).map_or(min, |d| d.sample(r))
             }
-        }
+            &Dist::Triangular { min, mode, max } => {
+                rand_distr::Triangular::new(min, max, mode).map_or(mode, |d| d.sample(r))
+            }
+            &Dist::Normal { mean, sd } => match rand_distr::Normal::new(mean, sd) {
+                Ok(d) => (0..NORMAL_TRIES)
+                    .map(|_| d.sample(r))
+                    .find(|&x| x >= 0.0)
+                    .unwrap_or(0.0),
+                Err(_) => mean,
+            },
+            &Dist::Lognormal { mean, sd } => {
+                rand_distr::LogNormal::from_mean_cv(mean, sd / mean).map_or(mean, |d| d.sample(r))
+            }
+            &Dist::Gamma { shape, scale } => {
+                rand_distr::Gamma::new(shape, scale).map_or(shape * scale, |d| d.sample(r))
+            }
+            &Dist::Erlang { k, mean } => {
+                let k = k as f64;
+                rand_distr::Gamma::new(k, mean / k).map_or(mean, |d| d.sample(r))
+            }
+            &Dist::Weibull { shape, scale } => {
+                rand_distr::Weibull::new(scale, shape).map_or(scale, |d| d.sample(r))
+            }
+            Dist::Empirical { values, weights } => {
+                if weights.is_empty() {
+                    let i = rand::RngExt::random_range(r, 0..values.len().max(1));
+                    values.get(i).copied().unwrap_or(0.0)
+                } else {
+                    rand_distr::weighted::WeightedIndex::new(weights)
+                        .map_or(0.0, |w| values[w.sample(r)])
+                }
+            }
+        };
+        x.max(0.0)
     }
 
+    /// The mean of the samples (of the truncated normal for `normal`).
     pub fn mean(&self) -> f64 {
-        match *self {
-            Dist::Fixed { value } => value,
-            Dist::Exponential { mean } => mean,
-            Dist::Uniform { min, max } => 0.5 * (min + max),
+        match self {
+            &Dist::Fixed { value } => value,
+            &Dist::Exponential { mean } | &Dist::Lognormal { mean, .. } => mean,
+            &Dist::Erlang { mean, .. } => mean,
+            &Dist::Uniform { min, max } => 0.5 * (min + max),
+            &Dist::Triangular { min, mode, max } => (min + mode + max) / 3.0,
+            &Dist::Normal { mean, sd } => {
+                if sd == 0.0 {
+                    return mean.max(0.0);
+                }
+                // E[X | X >= 0] = mean + sd * phi(a) / (1 - Phi(a)), a = -mean / sd.
+                let a = -mean / sd;
+                let phi = (-0.5 * a * a).exp() / (2.0 * std::f64::consts::PI).sqrt();
+                let tail = 0.5 * libm::erfc(a / std::f64::consts::SQRT_2);
+                mean + sd * phi / tail
+            }
+            &Dist::Gamma { shape, scale } => shape * scale,
+            &Dist::Weibull { shape, scale } => scale * libm::tgamma(1.0 + 1.0 / shape),
+            Dist::Empirical { values, weights } => {
+                if weights.is_empty() {
+                    values.iter().sum::<f64>() / values.len().max(1) as f64
+                } else {
+                    let total: f64 = weights.iter().sum();
+                    values.iter().zip(weights).map(|(v, w)| v * w).sum::<f64>() / total
+                }
+            }
         }
     }
 
-    pub(super) fn valid(&self) -> bool {
-        match *self {
-            Dist::Fixed { value } => value.is_finite() && value >= 0.0,
-            Dist::Exponential { mean } => mean.is_finite() && mean > 0.0,
-            Dist::Uniform { min, max } => {
-                min.is_finite() && max.is_finite() && 0.0 <= min && min <= max
+    /// What is wrong with the parameters, if anything: every sample must be a finite time.
+    pub fn check(&self) -> Result<(), String> {
+        let time = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v} is not a time >= 0 s"))
+            }
+        };
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v} must be a number > 0"))
+            }
+        };
+        match self {
+            &Dist::Fixed { value } => time("value", value),
+            &Dist::Exponential { mean } => positive("mean", mean),
+            &Dist::Uniform { min, max } => {
+                time("min", min)?;
+                time("max", max)?;
+                if min > max {
+                    return Err(format!("min = {min} is larger than max = {max}"));
+                }
+                Ok(())
+            }
+            &Dist::Triangular { min, mode, max } => {
+                time("min", min)?;
+                time("mode", mode)?;
+                time("max", max)?;
+                if !(min <= mode && mode <= max) {
+                    return Err(format!(
+                        "needs min <= mode <= max, not {min}, {mode}, {max}"
+                    ));
+                }
+                Ok(())
+            }
+            &Dist::Normal { mean, sd } => {
+                // A mean below 0 would reject most draws of the truncated normal.
+                time("mean", mean)?;
+                time("sd", sd)
+            }
+            &Dist::Lognormal { mean, sd } => {
+                positive("mean", mean)?;
+                time("sd", sd)
+            }
+            &Dist::Gamma { shape, scale } | &Dist::Weibull { shape, scale } => {
+                positive("shape", shape)?;
+                positive("scale", scale)
+            }
+            &Dist::Erlang { k, mean } => {
+                if k == 0 {
+                    return Err("k must be at least 1".into());
+                }
+                positive("mean", mean)
+            }
+            Dist::Empirical { values, weights } => {
+                if values.is_empty() {
+                    return Err("values is empty".into());
+                }
+                for &v in values {
+                    time("a value", v)?;
+                }
+                if weights.is_empty() {
+                    return Ok(());
+                }
+                if weights.len() != values.len() {
+                    return Err(format!(
+                        "{} weights for {} values",
+                        weights.len(),
+                        values.len()
+                    ));
+                }
+                if let Some(w) = weights.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+                    return Err(format!("weight {w} must be a number >= 0"));
+                }
+                if weights.iter().sum::<f64>() <= 0.0 {
+                    return Err("the weights add up to 0".into());
+                }
+                Ok(())
             }
         }
+    }
+}
+
+/// What a breakdown's time between failures counts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FailureClock {
+    /// Time at work: a machine processing, a vehicle on a job (driving, loading, waiting).
+    #[default]
+    Operating,
+    /// Every second of the run, at work or not.
+    Calendar,
+}
+
+/// How a machine or vehicle fails and is repaired: `[station.breakdown]` or
+/// `[vehicle.breakdown]` in a layout.
+///
+/// A machine that fails stops at once: its jobs in progress pause for the repair and then
+/// finish the time they had left; it takes no new job while down, though vehicles still
+/// unload into its input buffer. A vehicle that fails on a job finishes that job first and
+/// then drops out of the pool where it is until repaired; an idle one drops out at once.
+/// After each repair the time to the next failure is drawn afresh.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Breakdown {
+    /// Time between failures (s).
+    pub mtbf: Dist,
+    /// Time to repair (s).
+    pub mttr: Dist,
+    #[serde(default)]
+    pub clock: FailureClock,
+}
+
+impl Breakdown {
+    /// What is wrong, as (field, what): failures must be apart by more than 0 s on average.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        self.mtbf.check().map_err(|e| ("breakdown.mtbf", e))?;
+        if self.mtbf.mean() <= 0.0 {
+            return Err((
+                "breakdown.mtbf",
+                "must be longer than 0 s on average".into(),
+            ));
+        }
+        self.mttr.check().map_err(|e| ("breakdown.mttr", e))
     }
 }
 
@@ -73,9 +296,20 @@ impl Rng {
     /// The stream of a named station: a stable hash (FNV-1a) of its name, so adding,
     /// removing or reordering stations does not change the others' samples.
     pub fn for_station(seed: u64, name: &str) -> Rng {
-        let h = name.bytes().fold(0xCBF2_9CE4_8422_2325u64, |h, b| {
-            (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01B3)
-        });
+        Rng::named(seed, &[name])
+    }
+
+    /// The stream named by `parts` (a station's or vehicle's name and a purpose, say), by a
+    /// stable hash of the parts, each closed by a byte no UTF-8 text contains.
+    pub fn named(seed: u64, parts: &[&str]) -> Rng {
+        let fnv = |h: u64, b: u8| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01B3);
+        let mut h = 0xCBF2_9CE4_8422_2325u64;
+        for (i, p) in parts.iter().enumerate() {
+            if i > 0 {
+                h = fnv(h, 0xFF);
+            }
+            h = p.bytes().fold(h, fnv);
+        }
         Rng::new(seed, h)
     }
 
@@ -127,6 +361,9 @@ pub struct Station {
     /// belt is emptied from the floor).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pickup: Option<[f64; 3]>,
+    /// Machines: how it fails and is repaired; never when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub breakdown: Option<Breakdown>,
 }
 
 impl Station {
@@ -140,28 +377,27 @@ impl Station {
         if self.kind == StationKind::Machine && self.process.is_none() {
             return Err(("process", "a machine needs a process time".into()));
         }
-        if let Some(d) = self.interval {
-            if !d.valid() {
-                return Err((
-                    "interval",
-                    format!("{d:?} is not a valid time distribution"),
-                ));
-            }
+        if let Some(d) = &self.interval {
+            d.check().map_err(|e| ("interval", e))?;
             // A source whose interval can only be 0 never lets the clock move.
             if d.mean() <= 0.0 {
                 return Err(("interval", "must be longer than 0 s on average".into()));
             }
         }
-        if let Some(d) = self.process
-            && !d.valid()
-        {
-            return Err(("process", format!("{d:?} is not a valid time distribution")));
+        if let Some(d) = &self.process {
+            d.check().map_err(|e| ("process", e))?;
         }
         if let Some(t) = self.times.iter().find(|t| !(t.is_finite() && **t >= 0.0)) {
             return Err(("times", format!("{t} is not a time >= 0 s")));
         }
         if self.capacity == 0 {
             return Err(("capacity", "must be at least 1".into()));
+        }
+        if let Some(b) = &self.breakdown {
+            if self.kind != StationKind::Machine {
+                return Err(("breakdown", "only machines and vehicles break down".into()));
+            }
+            b.check()?;
         }
         if !self.position.iter().all(|v| v.is_finite()) {
             return Err(("position", "must be finite".into()));
@@ -200,6 +436,7 @@ pub struct SimVehicle {
     pub home: DVec3,
     pub load_time: f64,
     pub unload_time: f64,
+    pub breakdown: Option<Breakdown>,
 }
 
 /// Travel time of a vehicle between two points, or why it cannot go.
@@ -307,6 +544,13 @@ impl Model {
                         what: format!("{t} is not a time >= 0 s"),
                     });
                 }
+            }
+            if let Some(Err((field, what))) = v.breakdown.as_ref().map(Breakdown::check) {
+                return Err(ModelError::InvalidVehicle {
+                    vehicle: v.name.clone(),
+                    field,
+                    what,
+                });
             }
         }
         let vidx: HashMap<&str, usize> = vehicles
@@ -418,29 +662,177 @@ mod tests {
         assert!((var - 1.0 / 12.0).abs() < 0.004, "{var}");
     }
 
+    /// Sample mean and variance of every distribution against its formulas (mean within five
+    /// standard errors, variance within 6%), every sample a time >= 0, and the same seed
+    /// giving the same samples.
     #[test]
-    fn distributions_sample_their_mean_and_refuse_nonsense() {
-        let mut r = Rng::new(3, 1);
-        let n = 20_000;
-        let mean = |d: Dist, r: &mut Rng| (0..n).map(|_| d.sample(r)).sum::<f64>() / n as f64;
-        assert_eq!(Dist::Fixed { value: 4.0 }.sample(&mut r), 4.0);
-        let e = mean(Dist::Exponential { mean: 30.0 }, &mut r);
-        assert!((e - 30.0).abs() < 4.0 * 30.0 / (n as f64).sqrt(), "{e}");
-        let u = mean(
-            Dist::Uniform {
-                min: 10.0,
-                max: 20.0,
-            },
-            &mut r,
-        );
-        assert!((u - 15.0).abs() < 0.2, "{u}");
-        for bad in [
-            Dist::Fixed { value: -1.0 },
-            Dist::Exponential { mean: 0.0 },
-            Dist::Uniform { min: 5.0, max: 1.0 },
-            Dist::Fixed { value: f64::NAN },
+    fn distributions_sample_their_mean_and_variance_and_refuse_nonsense() {
+        let g = libm::tgamma;
+        let cases: Vec<(Dist, f64, f64)> = vec![
+            (Dist::Fixed { value: 4.0 }, 4.0, 0.0),
+            (Dist::Exponential { mean: 30.0 }, 30.0, 900.0),
+            (
+                Dist::Uniform {
+                    min: 10.0,
+                    max: 20.0,
+                },
+                15.0,
+                100.0 / 12.0,
+            ),
+            (
+                Dist::Triangular {
+                    min: 10.0,
+                    mode: 12.0,
+                    max: 30.0,
+                },
+                52.0 / 3.0,
+                (100.0 + 144.0 + 900.0 - 120.0 - 300.0 - 360.0) / 18.0,
+            ),
+            // Hand values of the normal truncated at 0: mean 1, sd 2 gives a mean of
+            // 1 + 2 r = 2.0183 and a variance of 4 (1 - 0.5 r - r^2) = 1.9447, where
+            // r = phi(0.5) / Phi(0.5) = 0.35207 / 0.69146 = 0.50916.
+            (Dist::Normal { mean: 1.0, sd: 2.0 }, 2.0183, 1.9447),
+            (
+                Dist::Normal {
+                    mean: 100.0,
+                    sd: 10.0,
+                },
+                100.0,
+                100.0,
+            ),
+            (
+                Dist::Lognormal {
+                    mean: 50.0,
+                    sd: 20.0,
+                },
+                50.0,
+                400.0,
+            ),
+            (
+                Dist::Gamma {
+                    shape: 2.5,
+                    scale: 4.0,
+                },
+                10.0,
+                40.0,
+            ),
+            (Dist::Erlang { k: 3, mean: 60.0 }, 60.0, 1200.0),
+            (
+                Dist::Weibull {
+                    shape: 1.5,
+                    scale: 100.0,
+                },
+                100.0 * g(1.0 + 1.0 / 1.5),
+                1e4 * (g(1.0 + 2.0 / 1.5) - g(1.0 + 1.0 / 1.5).powi(2)),
+            ),
+            (
+                Dist::Empirical {
+                    values: vec![10.0, 20.0, 60.0],
+                    weights: vec![1.0, 2.0, 1.0],
+                },
+                27.5,
+                (0.25 * 100.0 + 0.5 * 400.0 + 0.25 * 3600.0) - 27.5 * 27.5,
+            ),
+            (
+                Dist::Empirical {
+                    values: vec![1.0, 3.0],
+                    weights: Vec::new(),
+                },
+                2.0,
+                1.0,
+            ),
+        ];
+        let n = 40_000;
+        for (d, mean, var) in cases {
+            d.check().unwrap();
+            assert!(
+                (d.mean() - mean).abs() < 1e-3 * mean,
+                "{d:?}: mean() {}",
+                d.mean()
+            );
+            let mut r = Rng::new(3, 1);
+            let xs: Vec<f64> = (0..n).map(|_| d.sample(&mut r)).collect();
+            let mut again = Rng::new(3, 1);
+            assert_eq!(d.sample(&mut again), xs[0]);
+            assert!(xs.iter().all(|x| x.is_finite() && *x >= 0.0), "{d:?}");
+            let m = xs.iter().sum::<f64>() / n as f64;
+            let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64;
+            assert!(
+                (m - mean).abs() <= 5.0 * (var / n as f64).sqrt() + 1e-12,
+                "{d:?}: sample mean {m}, expected {mean}"
+            );
+            assert!(
+                (v - var).abs() <= 0.06 * var + 1e-12,
+                "{d:?}: variance {v}, expected {var}"
+            );
+        }
+        for (bad, says) in [
+            (Dist::Fixed { value: -1.0 }, "value = -1"),
+            (Dist::Exponential { mean: 0.0 }, "mean = 0"),
+            (Dist::Uniform { min: 5.0, max: 1.0 }, "larger than max"),
+            (Dist::Fixed { value: f64::NAN }, "NaN"),
+            (
+                Dist::Triangular {
+                    min: 1.0,
+                    mode: 5.0,
+                    max: 4.0,
+                },
+                "min <= mode <= max",
+            ),
+            (
+                Dist::Normal {
+                    mean: -1.0,
+                    sd: 1.0,
+                },
+                "mean = -1",
+            ),
+            (Dist::Lognormal { mean: 0.0, sd: 1.0 }, "mean = 0"),
+            (
+                Dist::Gamma {
+                    shape: 0.0,
+                    scale: 1.0,
+                },
+                "shape = 0",
+            ),
+            (Dist::Erlang { k: 0, mean: 1.0 }, "k must be"),
+            (
+                Dist::Weibull {
+                    shape: 1.0,
+                    scale: f64::INFINITY,
+                },
+                "scale = inf",
+            ),
+            (
+                Dist::Empirical {
+                    values: vec![],
+                    weights: vec![],
+                },
+                "empty",
+            ),
+            (
+                Dist::Empirical {
+                    values: vec![1.0],
+                    weights: vec![1.0, 2.0],
+                },
+                "2 weights for 1",
+            ),
+            (
+                Dist::Empirical {
+                    values: vec![1.0, 2.0],
+                    weights: vec![0.0, 0.0],
+                },
+                "add up to 0",
+            ),
+            (
+                Dist::Empirical {
+                    values: vec![1.0, -2.0],
+                    weights: vec![],
+                },
+                "-2",
+            ),
         ] {
-            assert!(!bad.valid(), "{bad:?}");
+            let e = bad.check().expect_err("refused");
+            assert!(e.contains(says), "{bad:?}: {e}");
         }
     }
 }

@@ -20,6 +20,9 @@ pub struct VehicleStats {
     pub loading_unloading_s: f64,
     pub waiting_s: f64,
     pub idle_s: f64,
+    /// Broken down (see [`Breakdown`]): neither idle nor busy.
+    pub down_s: f64,
+    pub breakdowns: u64,
     pub utilisation: f64,
     pub jobs: u64,
 }
@@ -44,6 +47,8 @@ pub struct StationStats {
     pub queue_mean: f64,
     pub queue_max: usize,
     pub blocked_s: f64,
+    pub down_s: f64,
+    pub breakdowns: u64,
 }
 
 /// A job that could not be done, with the reason (never dropped silently).
@@ -89,6 +94,15 @@ impl Simulation {
             let p = s.veh[v].phase;
             s.set_phase(v, p);
         }
+        let wear =
+            s.st.iter_mut()
+                .filter_map(|x| x.wear.as_mut())
+                .chain(s.veh.iter_mut().filter_map(|x| x.wear.as_mut()));
+        for w in wear {
+            if let Some(t0) = w.down_since.take() {
+                w.down_s += until - t0;
+            }
+        }
         s.finish_report(until, s.tokens as u64)
     }
 
@@ -108,6 +122,8 @@ impl Simulation {
                     loading_unloading_s: s.time[2] + s.time[4],
                     loaded_s: s.time[3],
                     waiting_s: s.time[5],
+                    down_s: s.time[6],
+                    breakdowns: s.wear.as_ref().map_or(0, |w| w.breakdowns),
                     utilisation: if until > 0.0 { busy / until } else { 0.0 },
                     jobs: s.jobs,
                 }
@@ -167,6 +183,8 @@ impl Simulation {
                 },
                 queue_max: s.queue_max,
                 blocked_s: s.blocked,
+                down_s: s.wear.as_ref().map_or(0.0, |w| w.down_s),
+                breakdowns: s.wear.as_ref().map_or(0, |w| w.breakdowns),
             })
             .collect();
         Report {

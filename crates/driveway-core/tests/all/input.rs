@@ -344,6 +344,22 @@ fn every_time_and_count_of_the_flow_is_checked_with_its_table_field_and_line() {
             "[[connection]]\nfrom = \"a\"\nto = \"b\"\nvehicles = []\n",
             "[[connection]] a -> b vehicles",
         ),
+        (
+            "[[station]]\nname = \"m\"\nkind = \"machine\"\nposition = [0.0, 0.0, 0.0]\nprocess = { dist = \"triangular\", min = 5.0, mode = 9.0, max = 7.0 }\n",
+            "[[station]] \"m\" process: needs min <= mode <= max",
+        ),
+        (
+            "[[station]]\nname = \"m\"\nkind = \"machine\"\nposition = [0.0, 0.0, 0.0]\nprocess = { dist = \"empirical\", values = [1.0, 2.0], weights = [1.0] }\n",
+            "[[station]] \"m\" process: 1 weights for 2 values",
+        ),
+        (
+            "[[station]]\nname = \"m\"\nkind = \"machine\"\nposition = [0.0, 0.0, 0.0]\nprocess = { dist = \"fixed\", value = 3.0 }\n[station.breakdown]\nmtbf = { dist = \"fixed\", value = 0.0 }\nmttr = { dist = \"exponential\", mean = 60.0 }\n",
+            "[[station]] \"m\" breakdown.mtbf: must be longer than 0 s",
+        ),
+        (
+            "[[vehicle]]\nname = \"fl\"\nclass = \"forklift\"\nbreakdown = { mtbf = { dist = \"weibull\", shape = 1.5, scale = 3600.0 }, mttr = { dist = \"lognormal\", mean = -5.0, sd = 1.0 } }\n",
+            "[[vehicle]] \"fl\" breakdown.mttr: mean = -5",
+        ),
     ];
     for (table, needle) in cases {
         let e = Layout::parse(&format!("{head}{table}"), Path::new("plant.toml"))

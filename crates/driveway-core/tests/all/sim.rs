@@ -2,8 +2,8 @@
 //! the demo factory's scenario on real paths.
 
 use driveway_core::sim::{
-    Connection, Dist, EarliestCompletion, Fifo, Model, NearestIdle, Policy, SimVehicle, Simulation,
-    Station, StationKind, Travel, TravelError, simulate,
+    Breakdown, Connection, Dist, EarliestCompletion, FailureClock, Fifo, Model, NearestIdle,
+    Policy, Report, SimVehicle, Simulation, Station, StationKind, Travel, TravelError, simulate,
 };
 use glam::DVec3;
 use proptest::prelude::*;
@@ -39,6 +39,7 @@ fn station(name: &str, kind: StationKind, x: f64) -> Station {
         input_buffer: None,
         output_buffer: None,
         pickup: None,
+        breakdown: None,
     }
 }
 
@@ -48,6 +49,7 @@ fn vehicle(name: &str, x: f64) -> SimVehicle {
         home: DVec3::new(x, 0.0, 0.0),
         load_time: 5.0,
         unload_time: 5.0,
+        breakdown: None,
     }
 }
 
@@ -169,6 +171,22 @@ fn bad_models_are_refused_with_a_reason() {
 
 /// Random n-to-n configuration: sources, machines, sinks, connections with random vehicle
 /// sets; some vehicle/station pairs unreachable.
+fn random_breakdown(rng: &mut driveway_core::sim::Rng) -> Breakdown {
+    Breakdown {
+        mtbf: Dist::Exponential {
+            mean: 100.0 + rng.next_f64() * 900.0,
+        },
+        mttr: Dist::Exponential {
+            mean: 10.0 + rng.next_f64() * 200.0,
+        },
+        clock: if rng.next_f64() < 0.5 {
+            FailureClock::Operating
+        } else {
+            FailureClock::Calendar
+        },
+    }
+}
+
 fn config() -> impl Strategy<Value = (Model, Vec<f64>, Vec<(usize, DVec3)>)> {
     (1usize..4, 0usize..3, 1usize..3, 1usize..5, any::<u64>()).prop_map(|(ns, nm, nk, nv, bits)| {
         let mut rng = driveway_core::sim::Rng::new(bits, 99);
@@ -198,6 +216,9 @@ fn config() -> impl Strategy<Value = (Model, Vec<f64>, Vec<(usize, DVec3)>)> {
                 s.input_buffer = Some(1 + (rng.next_u64() % 3) as u32);
                 s.output_buffer = Some(1 + (rng.next_u64() % 3) as u32);
             }
+            if rng.next_f64() < 0.4 {
+                s.breakdown = Some(random_breakdown(&mut rng));
+            }
             stations.push(s);
         }
         for i in 0..nk {
@@ -208,7 +229,13 @@ fn config() -> impl Strategy<Value = (Model, Vec<f64>, Vec<(usize, DVec3)>)> {
             ));
         }
         let vehicles: Vec<SimVehicle> = (0..nv)
-            .map(|i| vehicle(&format!("v{i}"), rng.next_f64() * 80.0))
+            .map(|i| {
+                let mut v = vehicle(&format!("v{i}"), rng.next_f64() * 80.0);
+                if rng.next_f64() < 0.3 {
+                    v.breakdown = Some(random_breakdown(&mut rng));
+                }
+                v
+            })
             .collect();
         let froms: Vec<usize> = (0..ns + nm).collect();
         let tos: Vec<usize> = (ns..ns + nm + nk).collect();
@@ -257,16 +284,41 @@ proptest! {
     fn no_vehicle_holds_two_jobs_and_every_token_is_accounted_for((model, speed, blocked) in config(), seed in any::<u64>()) {
         let mut t = Straight { speed, blocked };
         let r = simulate(&model, &mut t, &mut NearestIdle, 5_000.0, seed, true);
-        // Per vehicle, jobs alternate: assign, then unload or failed, never two assigns.
+        // Per vehicle, jobs alternate: assign, then unload or failed, never two assigns;
+        // a vehicle breaks down only between jobs and takes none until repaired.
         for v in &model.vehicles {
-            let mut holding = false;
+            let (mut holding, mut down) = (false, false);
             for e in r.log.iter().filter(|e| e.vehicle == v.name) {
                 match e.event.as_str() {
                     "assign" => {
                         prop_assert!(!holding, "{} took a second job at {}", v.name, e.time);
+                        prop_assert!(!down, "{} took a job while down at {}", v.name, e.time);
                         holding = true;
                     }
                     "unload" | "failed" => holding = false,
+                    "breakdown" => {
+                        prop_assert!(!holding && !down, "{} broke down on a job", v.name);
+                        down = true;
+                    }
+                    "repaired" => down = false,
+                    _ => {}
+                }
+            }
+        }
+        // A machine starts nothing while down; its breakdowns and repairs alternate.
+        for s in &model.stations {
+            let mut down = false;
+            for e in r.log.iter().filter(|e| e.station == s.name && e.vehicle.is_empty()) {
+                match e.event.as_str() {
+                    "process" => prop_assert!(!down, "{} started a job while down", s.name),
+                    "breakdown" => {
+                        prop_assert!(!down);
+                        down = true;
+                    }
+                    "repaired" => {
+                        prop_assert!(down);
+                        down = false;
+                    }
                     _ => {}
                 }
             }
@@ -276,7 +328,8 @@ proptest! {
         prop_assert_eq!(r.tokens_failed as usize, r.failures.len());
         for v in &r.vehicles {
             prop_assert!(v.utilisation >= 0.0 && v.utilisation <= 1.0 + 1e-9);
-            let sum = v.loaded_s + v.empty_s + v.loading_unloading_s + v.waiting_s + v.idle_s;
+            let sum = v.loaded_s + v.empty_s + v.loading_unloading_s + v.waiting_s + v.idle_s
+                + v.down_s;
             prop_assert!((sum - 5_000.0).abs() < 1e-6, "time adds up: {}", sum);
         }
     }
@@ -559,4 +612,330 @@ fn one_vehicle_serving_poisson_arrivals_agrees_with_m_d_1_and_littles_law() {
         c.waiting_mean_s, c.jobs
     );
     assert!((l - little).abs() < 0.08 * little, "L {l} against {little}");
+}
+
+fn fixed(value: f64) -> Dist {
+    Dist::Fixed { value }
+}
+
+/// Three tokens (two at t = 0, one at t = 500) through a machine that processes for 100 s
+/// and breaks down for 50 s by `breakdown`; the vehicles take no time.
+fn breaking_machine(breakdown: Breakdown) -> Report {
+    let mut a = station("A", StationKind::Source, 0.0);
+    a.times = vec![0.0, 0.0, 500.0];
+    let mut m = station("M", StationKind::Machine, 0.0);
+    m.process = Some(fixed(100.0));
+    m.breakdown = Some(breakdown);
+    let k = station("K", StationKind::Sink, 0.0);
+    let conns = vec![
+        Connection {
+            from: "A".into(),
+            to: "M".into(),
+            vehicles: vec!["in".into()],
+        },
+        Connection {
+            from: "M".into(),
+            to: "K".into(),
+            vehicles: vec!["out".into()],
+        },
+    ];
+    let quick = |name: &str| SimVehicle {
+        load_time: 0.0,
+        unload_time: 0.0,
+        ..vehicle(name, 0.0)
+    };
+    let model = Model::new(vec![a, m, k], conns, vec![quick("in"), quick("out")]).unwrap();
+    let mut t = Straight {
+        speed: vec![1.0, 1.0],
+        blocked: Vec::new(),
+    };
+    simulate(&model, &mut t, &mut NearestIdle, 1000.0, 1, true)
+}
+
+fn times_of(r: &Report, event: &str, who: &str) -> Vec<f64> {
+    r.log
+        .iter()
+        .filter(|e| e.event == event && (e.station == who || e.vehicle == who))
+        .map(|e| e.time)
+        .collect()
+}
+
+#[test]
+fn a_machine_breakdown_pauses_its_job_for_the_repair() {
+    // Calendar clock, a failure every 250 s, 50 s to repair: tokens 1 and 2 are done at 100
+    // and 200; it fails idle at 250 (repaired 300), then at 550 with token 3 (started at 500)
+    // 50 s from done: token 3 is done at 600 + 50 = 650; it fails again at 850 (repaired 900).
+    let r = breaking_machine(Breakdown {
+        mtbf: fixed(250.0),
+        mttr: fixed(50.0),
+        clock: FailureClock::Calendar,
+    });
+    assert_eq!(times_of(&r, "processed", "M"), [100.0, 200.0, 650.0]);
+    assert_eq!(times_of(&r, "breakdown", "M"), [250.0, 550.0, 850.0]);
+    assert_eq!(times_of(&r, "repaired", "M"), [300.0, 600.0, 900.0]);
+    let m = &r.stations[1];
+    assert_eq!((m.breakdowns, m.down_s), (3, 150.0));
+    // Operating clock, 120 s of work between failures: token 2 (started at 100) is paused at
+    // 120 with 80 s left and done at 170 + 80 = 250; the clock then stands at 80 of 120 s
+    // while the machine waits; token 3 (500) is paused at 540 with 60 s left, done at 650.
+    let r = breaking_machine(Breakdown {
+        mtbf: fixed(120.0),
+        mttr: fixed(50.0),
+        clock: FailureClock::Operating,
+    });
+    assert_eq!(times_of(&r, "processed", "M"), [100.0, 250.0, 650.0]);
+    assert_eq!(times_of(&r, "breakdown", "M"), [120.0, 540.0]);
+    let m = &r.stations[1];
+    assert_eq!((m.breakdowns, m.down_s), (2, 100.0));
+    assert_eq!(r.tokens_delivered, 3);
+}
+
+/// `a_to_b` (a token every 200 s, B 50 m away at 1 m/s, 5 s to load and to unload) with a
+/// vehicle that breaks down.
+fn a_to_b_breaking(breakdown: Breakdown) -> Report {
+    let (model, _, mut travel) = a_to_b();
+    let mut vehicles = model.vehicles.clone();
+    vehicles[0].breakdown = Some(breakdown);
+    let model = Model::new(model.stations.clone(), model.connections.clone(), vehicles).unwrap();
+    simulate(&model, &mut travel, &mut NearestIdle, 1000.0, 1, true)
+}
+
+#[test]
+fn a_broken_vehicle_finishes_its_job_then_drops_out_until_repaired() {
+    // Calendar clock, failures 300 s apart, 150 s to repair. Job 1 (200) is done at 260;
+    // it fails idle at 300 and is back at 450, so token 2 (400) waits 50 s: done at 560.
+    // Next failure 750 (idle, back at 900): token 3 (600) done at 710; token 4 (800) waits
+    // 100 s and is still under way at 1000.
+    let r = a_to_b_breaking(Breakdown {
+        mtbf: fixed(300.0),
+        mttr: fixed(150.0),
+        clock: FailureClock::Calendar,
+    });
+    assert_eq!(times_of(&r, "unload", "fl"), [260.0, 560.0, 710.0]);
+    assert_eq!(times_of(&r, "breakdown", "fl"), [300.0, 750.0]);
+    let v = &r.vehicles[0];
+    assert_eq!((v.breakdowns, v.down_s), (2, 300.0));
+    let c = &r.connections[0];
+    assert!((c.waiting_mean_s - 50.0 / 3.0).abs() < 1e-9, "{c:?}");
+    // Operating clock, 30 s of work between failures, 100 s to repair: every job's failure
+    // falls due on the way and the vehicle goes down where the job ends. Job 1: 200-260,
+    // down to 360. Job 2: 400-510, down to 610. Token 3 (600) waits 10 s: 610-720, down to
+    // 820. Token 4 (800) waits 20 s: 820-930, down past the end (70 s of it in the run).
+    let r = a_to_b_breaking(Breakdown {
+        mtbf: fixed(30.0),
+        mttr: fixed(100.0),
+        clock: FailureClock::Operating,
+    });
+    assert_eq!(times_of(&r, "unload", "fl"), [260.0, 510.0, 720.0, 930.0]);
+    assert_eq!(
+        times_of(&r, "breakdown", "fl"),
+        [260.0, 510.0, 720.0, 930.0]
+    );
+    let v = &r.vehicles[0];
+    assert_eq!((v.breakdowns, v.down_s), (4, 370.0));
+    assert!((v.utilisation - 0.39).abs() < 1e-9, "{v:?}");
+    let sum = v.loaded_s + v.empty_s + v.loading_unloading_s + v.waiting_s + v.idle_s + v.down_s;
+    assert!((sum - 1000.0).abs() < 1e-9);
+    assert!((r.connections[0].waiting_mean_s - 7.5).abs() < 1e-9);
+}
+
+#[test]
+fn breakdowns_are_checked_with_their_field() {
+    let bad = |b: Breakdown| {
+        let mut m = station("M", StationKind::Machine, 0.0);
+        m.process = Some(fixed(1.0));
+        m.breakdown = Some(b);
+        m.check().unwrap_err()
+    };
+    let (field, what) = bad(Breakdown {
+        mtbf: fixed(0.0),
+        mttr: fixed(5.0),
+        clock: FailureClock::Calendar,
+    });
+    assert_eq!(field, "breakdown.mtbf");
+    assert!(what.contains("longer than 0 s"), "{what}");
+    let (field, _) = bad(Breakdown {
+        mtbf: fixed(10.0),
+        mttr: Dist::Normal {
+            mean: -1.0,
+            sd: 1.0,
+        },
+        clock: FailureClock::Calendar,
+    });
+    assert_eq!(field, "breakdown.mttr");
+    let mut src = station("S", StationKind::Source, 0.0);
+    src.interval = Some(fixed(10.0));
+    src.breakdown = Some(Breakdown {
+        mtbf: fixed(10.0),
+        mttr: fixed(1.0),
+        clock: FailureClock::Operating,
+    });
+    assert_eq!(src.check().unwrap_err().0, "breakdown");
+}
+
+/// Mean and 99% confidence half-width of `xs` by 20 batch means (Student t, 19 degrees of
+/// freedom): the batches of a long run are nearly independent where single waits are not.
+fn batch_ci(xs: &[f64]) -> (f64, f64) {
+    const BATCHES: usize = 20;
+    const T_99_19: f64 = 2.861;
+    let per = xs.len() / BATCHES;
+    let means: Vec<f64> = (0..BATCHES)
+        .map(|b| xs[b * per..(b + 1) * per].iter().sum::<f64>() / per as f64)
+        .collect();
+    let m = means.iter().sum::<f64>() / BATCHES as f64;
+    let var = means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (BATCHES - 1) as f64;
+    (m, T_99_19 * (var / BATCHES as f64).sqrt())
+}
+
+/// Per token, the time from its `from` event to its `to` event at the station or vehicle.
+fn waits(r: &Report, from: &str, to: &str, at: &str) -> Vec<f64> {
+    let mut start = std::collections::HashMap::new();
+    let mut out = Vec::new();
+    for e in &r.log {
+        let Some(tok) = e.token else { continue };
+        if e.event == from && (e.station == at || at.is_empty()) {
+            start.insert(tok, e.time);
+        } else if e.event == to
+            && (e.station == at || at.is_empty())
+            && let Some(t0) = start.remove(&tok)
+        {
+            out.push(e.time - t0);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_machine_fed_by_poisson_arrivals_with_exponential_service_agrees_with_m_m_1() {
+    // Arrivals 40 s apart on average, service 20 s on average, both exponential, vehicles
+    // that take no time: the machine is an M/M/1 queue with rho = 0.5, Wq = rho / (mu -
+    // lambda) = 20 s and Lq = rho^2 / (1 - rho) = 0.5.
+    let mut a = station("A", StationKind::Source, 0.0);
+    a.interval = Some(Dist::Exponential { mean: 40.0 });
+    let mut m = station("M", StationKind::Machine, 0.0);
+    m.process = Some(Dist::Exponential { mean: 20.0 });
+    let k = station("K", StationKind::Sink, 0.0);
+    let conns = vec![
+        Connection {
+            from: "A".into(),
+            to: "M".into(),
+            vehicles: vec!["in".into()],
+        },
+        Connection {
+            from: "M".into(),
+            to: "K".into(),
+            vehicles: vec!["out".into()],
+        },
+    ];
+    let quick = |name: &str| SimVehicle {
+        load_time: 0.0,
+        unload_time: 0.0,
+        ..vehicle(name, 0.0)
+    };
+    let model = Model::new(vec![a, m, k], conns, vec![quick("in"), quick("out")]).unwrap();
+    let mut t = Straight {
+        speed: vec![1.0, 1.0],
+        blocked: Vec::new(),
+    };
+    let until = 2.0e6;
+    let r = simulate(&model, &mut t, &mut NearestIdle, until, 11, true);
+    let wq = waits(&r, "unload", "process", "M");
+    assert!(wq.len() > 45_000, "{}", wq.len());
+    let (mean, half) = batch_ci(&wq);
+    eprintln!(
+        "M/M/1: Wq {mean:.2} +- {half:.2} s (theory 20), Lq {:.4} (0.5)",
+        r.stations[1].queue_mean
+    );
+    assert!((mean - 20.0).abs() < half, "Wq {mean} +- {half} misses 20");
+    assert!(half < 2.0, "a useful interval: {half}");
+    // Lq, and Little's law between the time average and the waits.
+    let lq = r.stations[1].queue_mean;
+    let lambda = wq.len() as f64 / until;
+    assert!((lq - 0.5).abs() < 0.5 * half / 20.0 + 0.01, "Lq {lq}");
+    assert!(
+        (lq - lambda * mean).abs() < 0.01 * lq,
+        "Little: {lq} against {}",
+        lambda * mean
+    );
+}
+
+#[test]
+fn earliest_completion_gives_short_jobs_non_preemptive_priority_as_cobham_says() {
+    // One vehicle; short jobs A1 -> B1 (10 s: loading and unloading) every 60 s, long ones
+    // A2 -> B2 (50 s: 40 s more driving) every 200 s, both Poisson. `earliest` always takes
+    // a waiting short job first: non-preemptive priority. Cobham: W0 = sum lambda S^2 / 2 =
+    // (100 / 60 + 2500 / 200) / 2 = 7.083 s, rho1 = 1/6, rho = 5/12, so short jobs wait
+    // W0 / (1 - rho1) = 8.50 s and long ones W0 / ((1 - rho1) (1 - rho)) = 14.57 s. Oldest
+    // first (`nearest` here) gives both Pollaczek-Khinchine's W0 / (1 - rho) = 12.14 s.
+    struct Priority;
+    impl Travel for Priority {
+        fn time(&mut self, _: usize, _: DVec3, to: DVec3) -> Result<f64, TravelError> {
+            Ok(if to.x == 3.0 { 40.0 } else { 0.0 })
+        }
+    }
+    let source = |name: &str, x: f64, mean: f64| {
+        let mut s = station(name, StationKind::Source, x);
+        s.interval = Some(Dist::Exponential { mean });
+        s
+    };
+    let stations = vec![
+        source("A1", 0.0, 60.0),
+        source("A2", 1.0, 200.0),
+        station("B1", StationKind::Sink, 2.0),
+        station("B2", StationKind::Sink, 3.0),
+    ];
+    let conn = |from: &str, to: &str| Connection {
+        from: from.into(),
+        to: to.into(),
+        vehicles: vec!["fl".into()],
+    };
+    let fl = SimVehicle {
+        load_time: 5.0,
+        unload_time: 5.0,
+        ..vehicle("fl", 0.0)
+    };
+    let model = Model::new(stations, vec![conn("A1", "B1"), conn("A2", "B2")], vec![fl]).unwrap();
+    let w0 = (100.0 / 60.0 + 2500.0 / 200.0) / 2.0;
+    let (rho1, rho) = (10.0 / 60.0, 10.0 / 60.0 + 50.0 / 200.0);
+    let policies: [(&mut dyn Policy, [f64; 2]); 2] = [
+        (
+            &mut EarliestCompletion,
+            [w0 / (1.0 - rho1), w0 / ((1.0 - rho1) * (1.0 - rho))],
+        ),
+        (&mut NearestIdle, [w0 / (1.0 - rho); 2]),
+    ];
+    for (policy, theory) in policies {
+        let r = simulate(&model, &mut Priority, policy, 3.0e6, 5, true);
+        for (class, sink) in ["B1", "B2"].iter().enumerate() {
+            // Creation to assignment, for the tokens delivered to this sink.
+            let delivered: std::collections::HashSet<usize> = r
+                .log
+                .iter()
+                .filter(|e| e.event == "unload" && e.station == *sink)
+                .filter_map(|e| e.token)
+                .collect();
+            let mut created = std::collections::HashMap::new();
+            let mut w = Vec::new();
+            for e in &r.log {
+                match (e.event.as_str(), e.token) {
+                    ("create", Some(t)) => {
+                        created.insert(t, e.time);
+                    }
+                    ("assign", Some(t)) if delivered.contains(&t) => w.push(e.time - created[&t]),
+                    _ => {}
+                }
+            }
+            let (mean, half) = batch_ci(&w);
+            eprintln!(
+                "class {sink}: W {mean:.2} +- {half:.2} s (theory {:.2})",
+                theory[class]
+            );
+            assert!(
+                (mean - theory[class]).abs() < half,
+                "{sink}: {mean} +- {half} misses {}",
+                theory[class]
+            );
+            assert!(half < 0.1 * theory[class], "a useful interval: {half}");
+        }
+    }
 }
