@@ -33,6 +33,10 @@ pub struct EditArgs {
     /// are shown where they are then.
     #[arg(long, value_name = "SECONDS")]
     pub sim_time: Option<f64>,
+    /// Run the whole simulation for this many hours at the start and show its statistics
+    /// and Gantt chart (the screenshot waits for them).
+    #[arg(long, value_name = "HOURS")]
+    pub whole_run: Option<f64>,
 }
 
 /// The demo factory written to a per-user scratch folder (it is generated, not stored).
@@ -120,6 +124,14 @@ pub fn run(a: &EditArgs) -> Result<()> {
         ));
     }
     let sim_time = a.sim_time;
+    if let Some(h) = a.whole_run
+        && !(h.is_finite() && h > 0.0 && h <= 168.0)
+    {
+        return Err(InputError::arg(
+            "--whole-run",
+            format!("{h}: expected hours > 0, at most 168"),
+        ));
+    }
     crate::editor::run(
         layout,
         crate::editor::EditorOptions {
@@ -130,6 +142,7 @@ pub fn run(a: &EditArgs) -> Result<()> {
             routes,
             then_move,
             sim_time,
+            whole_run: a.whole_run,
             open_error: open_error.as_ref().map(|e| e.to_string()),
         },
     );

@@ -73,6 +73,7 @@ where
             layout: None,
             screenshot: None,
             sim_time: None,
+            whole_run: None,
             frames: 10,
             cut: None,
             camera: None,

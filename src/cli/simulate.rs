@@ -114,16 +114,28 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
         report.tokens_in_system,
         report.tokens_failed
     );
+    let down = |s: f64, n: u64| {
+        if n > 0 {
+            format!(
+                "  down {s:.0} s ({n} breakdown{})",
+                if n == 1 { "" } else { "s" }
+            )
+        } else {
+            String::new()
+        }
+    };
     for v in &report.vehicles {
         println!(
-            "  {:<12} utilisation {:>5.1}%  loaded {:>7.0} s  empty {:>7.0} s  load/unload {:>6.0} s  idle {:>7.0} s  {} jobs",
+            "  {:<12} utilisation {:>5.1}%  loaded {:>7.0} s  empty {:>7.0} s  load/unload {:>6.0} s  waiting {:>5.0} s  idle {:>7.0} s  {} jobs{}",
             v.name,
             v.utilisation * 100.0,
             v.loaded_s,
             v.empty_s,
             v.loading_unloading_s,
+            v.waiting_s,
             v.idle_s,
-            v.jobs
+            v.jobs,
+            down(v.down_s, v.breakdowns)
         );
     }
     for c in &report.connections {
@@ -145,8 +157,12 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     }
     for s in &report.stations {
         println!(
-            "  station {:<16} queue mean {:.2} max {}  blocked {:.0} s",
-            s.name, s.queue_mean, s.queue_max, s.blocked_s
+            "  station {:<16} queue mean {:.2} max {}  blocked {:.0} s{}",
+            s.name,
+            s.queue_mean,
+            s.queue_max,
+            s.blocked_s,
+            down(s.down_s, s.breakdowns)
         );
     }
     for f in &report.failures {

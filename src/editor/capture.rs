@@ -13,6 +13,7 @@ pub(super) struct CapturePlugin {
     pub(super) frames: u32,
     pub(super) then_move: Option<(String, [f64; 3])>,
     pub(super) sim_time: Option<f64>,
+    pub(super) whole_run: Option<f64>,
 }
 
 impl Plugin for CapturePlugin {
@@ -27,7 +28,8 @@ impl Plugin for CapturePlugin {
             settle: 3,
         })
         .insert_resource(ScriptedSim(self.sim_time))
-        .add_systems(Update, (capture, scripted_simulation));
+        .insert_resource(ScriptedRun(self.whole_run))
+        .add_systems(Update, (capture, scripted_simulation, scripted_whole_run));
     }
 }
 
@@ -53,6 +55,8 @@ pub(super) struct PlanOnScreen<'w> {
     view: Res<'w, View>,
     doc: Res<'w, Document>,
     ready: Res<'w, RendererReady>,
+    dialogs: Res<'w, files::Dialogs>,
+    run: Res<'w, ScriptedRun>,
 }
 
 /// What a scripted run sends: its move, the exit, and frames.
@@ -69,8 +73,11 @@ pub(super) fn capture(
     state: PlanOnScreen,
     mut out: CaptureOutputs,
 ) {
-    let planned =
-        !state.planning.busy() && state.view.drawn_generation == Some(state.planning.generation);
+    // A scripted whole run must have reported too.
+    let planned = !state.planning.busy()
+        && state.view.drawn_generation == Some(state.planning.generation)
+        && state.run.0.is_none()
+        && state.dialogs.simulation.is_none();
     // The scripted move waits, as a user's drag would, until the first plan is drawn and
     // the renderer has compiled every pipeline: until then meshes whose shaders are still
     // compiling are left out of frames, which makes frames cheap and the timing flattering.
@@ -147,6 +154,21 @@ pub(super) fn is_blank(image: &Image) -> bool {
         .block_copy_size(None)
         .unwrap_or(4) as usize;
     data.len() < px || data.chunks_exact(px).all(|p| p == &data[..px])
+}
+
+/// `--whole-run`: the hours of the whole run to start once, at the start.
+#[derive(Resource)]
+pub(super) struct ScriptedRun(pub(super) Option<f64>);
+
+pub(super) fn scripted_whole_run(
+    mut script: ResMut<ScriptedRun>,
+    doc: Res<Document>,
+    mut dialogs: ResMut<files::Dialogs>,
+) {
+    if let Some(hours) = script.0.take() {
+        dialogs.sim_hours = hours;
+        dialogs.simulation = Some(panels::spawn_simulation(doc.layout.clone(), hours));
+    }
 }
 
 /// `--sim-time`: where the simulation is shown once the plan is on screen.

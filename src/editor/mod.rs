@@ -46,6 +46,9 @@ pub struct EditorOptions {
     pub then_move: Option<(String, [f64; 3])>,
     /// Once planned, start the simulation paused at this simulation time (s).
     pub sim_time: Option<f64>,
+    /// Run the whole simulation for this many hours at start (its statistics and Gantt
+    /// chart shown); the screenshot waits for it.
+    pub whole_run: Option<f64>,
     /// The layout given could not be opened: say so in a window (the editor starts empty).
     pub open_error: Option<String>,
 }
@@ -124,7 +127,7 @@ impl Plugin for EditorPlugin {
             on_screen_generation: None,
             levels: Vec::new(),
             cut_chosen: o.cut.is_some(),
-            sim_open: o.sim_time.is_some(),
+            sim_open: o.sim_time.is_some() || o.whole_run.is_some(),
             open_error: o.open_error.clone(),
         })
         .add_plugins((
@@ -138,6 +141,7 @@ impl Plugin for EditorPlugin {
                 frames: o.frames,
                 then_move: o.then_move.clone(),
                 sim_time: o.sim_time,
+                whole_run: o.whole_run,
             },
             panels::PanelsPlugin,
             live::LiveModelsPlugin,

@@ -376,15 +376,33 @@ fn simulation(ui: &mut egui::Ui, p: &mut PanelState) {
         r.tokens_in_system,
         r.tokens_failed
     ));
+    let down = |s: f64, n: u64| {
+        if n > 0 {
+            format!(" · down {:.0} min ({n}×)", s / 60.0)
+        } else {
+            String::new()
+        }
+    };
     for v in &r.vehicles {
         ui.horizontal(|ui| {
             ui.label(format!("{:<12}", v.name));
             ui.add(egui::ProgressBar::new(v.utilisation as f32).text(format!(
-                "{:.0}% · {} jobs",
+                "{:.0}% · {} jobs{}",
                 v.utilisation * 100.0,
-                v.jobs
+                v.jobs,
+                down(v.down_s, v.breakdowns)
             )));
         });
+    }
+    for s in r.stations.iter().filter(|s| s.breakdowns > 0) {
+        ui.label(format!(
+            "{}: {} breakdown{}, down {:.0} min ({:.1}% of the run)",
+            s.name,
+            s.breakdowns,
+            if s.breakdowns == 1 { "" } else { "s" },
+            s.down_s / 60.0,
+            100.0 * s.down_s / r.until_s.max(1.0)
+        ));
     }
     for c in &r.connections {
         ui.label(format!(
@@ -519,26 +537,49 @@ fn quit_window(ctx: &egui::Context, p: &mut PanelState) {
         });
 }
 
-/// Each vehicle's activity over the run: busy from assignment to unloading (or failure).
+/// Each vehicle's activity over the run: busy from assignment to unloading (green, red when
+/// the job failed), broken down (orange); below, each machine that broke down: processing
+/// (blue) and down (orange).
 pub(super) fn gantt(ui: &mut egui::Ui, report: &driveway_core::sim::Report) {
+    const DOWN: egui::Color32 = egui::Color32::from_rgb(230, 140, 30);
+    let machines: Vec<&str> = report
+        .stations
+        .iter()
+        .filter(|s| s.breakdowns > 0)
+        .map(|s| s.name.as_str())
+        .collect();
+    let rows = report.vehicles.len() + machines.len();
     let width = ui.available_width().max(100.0);
     let row = 14.0;
     let (rect, _) = ui.allocate_exact_size(
-        egui::vec2(width, row * report.vehicles.len() as f32 + 4.0),
+        egui::vec2(width, row * rows as f32 + 4.0),
         egui::Sense::hover(),
     );
     let painter = ui.painter_at(rect);
     let x = |t: f64| rect.left() + 70.0 + (width - 72.0) * (t / report.until_s.max(1.0)) as f32;
-    for (i, v) in report.vehicles.iter().enumerate() {
-        let y0 = rect.top() + i as f32 * row;
+    let bar = |y0: f32, from: f64, to: f64, color| {
+        painter.rect_filled(
+            egui::Rect::from_min_max(
+                egui::pos2(x(from), y0 + 2.0),
+                egui::pos2(x(to).max(x(from) + 1.0), y0 + row - 2.0),
+            ),
+            0.0,
+            color,
+        );
+    };
+    let label = |y0: f32, name: &str| {
         painter.text(
             egui::pos2(rect.left(), y0 + row * 0.5),
             egui::Align2::LEFT_CENTER,
-            &v.name,
+            name,
             egui::FontId::proportional(10.0),
             egui::Color32::LIGHT_GRAY,
         );
-        let mut start = None;
+    };
+    for (i, v) in report.vehicles.iter().enumerate() {
+        let y0 = rect.top() + i as f32 * row;
+        label(y0, &v.name);
+        let (mut start, mut broke) = (None, None);
         for e in report.log.iter().filter(|e| e.vehicle == v.name) {
             match e.event.as_str() {
                 "assign" => start = Some(e.time),
@@ -549,18 +590,51 @@ pub(super) fn gantt(ui: &mut egui::Ui, report: &driveway_core::sim::Report) {
                         } else {
                             egui::Color32::from_rgb(60, 170, 90)
                         };
-                        painter.rect_filled(
-                            egui::Rect::from_min_max(
-                                egui::pos2(x(s), y0 + 2.0),
-                                egui::pos2(x(e.time).max(x(s) + 1.0), y0 + row - 2.0),
-                            ),
-                            0.0,
-                            color,
-                        );
+                        bar(y0, s, e.time, color);
+                    }
+                }
+                "breakdown" => broke = Some(e.time),
+                "repaired" => {
+                    if let Some(s) = broke.take() {
+                        bar(y0, s, e.time, DOWN);
                     }
                 }
                 _ => {}
             }
+        }
+        if let Some(s) = broke {
+            bar(y0, s, report.until_s, DOWN);
+        }
+    }
+    for (i, name) in machines.iter().enumerate() {
+        let y0 = rect.top() + (report.vehicles.len() + i) as f32 * row;
+        label(y0, name);
+        let mut working = std::collections::HashMap::new();
+        let (mut broke, mut downs) = (None, Vec::new());
+        // Machine events only (a vehicle's unload there names the station too).
+        for e in report
+            .log
+            .iter()
+            .filter(|e| e.station == *name && e.vehicle.is_empty())
+        {
+            match e.event.as_str() {
+                "process" => {
+                    working.insert(e.token, e.time);
+                }
+                "processed" => {
+                    if let Some(s) = working.remove(&e.token) {
+                        bar(y0, s, e.time, egui::Color32::from_rgb(70, 120, 210));
+                    }
+                }
+                "breakdown" => broke = Some(e.time),
+                "repaired" => downs.extend(broke.take().map(|s| (s, e.time))),
+                _ => {}
+            }
+        }
+        downs.extend(broke.map(|s| (s, report.until_s)));
+        // On top: a paused job's bar spans its machine's repair.
+        for (s, t) in downs {
+            bar(y0, s, t, DOWN);
         }
     }
 }

@@ -295,3 +295,72 @@ fn a_layout_that_cannot_be_opened_opens_the_editor_empty_with_the_reason() {
     let (layout, error) = driveway::cli::open_for_editing(&good);
     assert!(error.is_none() && layout.objects.len() == 1);
 }
+
+/// The README's example run is what `simulate` prints on the committed demo factory (its
+/// time in ms aside), and the committed demo factory is what `driveway factory` writes.
+/// `DRIVEWAY_BLESS=1 cargo test readme_example` rewrites the README's block.
+#[test]
+fn the_readme_example_is_what_simulate_prints_on_the_committed_demo() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = scratch("readme-factory");
+    let out = cli(&["factory", "--out", dir.to_str().unwrap()]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let committed = root.join("assets/factory");
+    for entry in walk(&dir) {
+        let rel = entry.strip_prefix(&dir).unwrap();
+        let ours = std::fs::read(committed.join(rel)).unwrap_or_default();
+        assert!(
+            ours == std::fs::read(&entry).unwrap(),
+            "assets/factory/{} differs from what `driveway factory` writes: run it",
+            rel.display()
+        );
+    }
+    let command = "simulate assets/factory/factory.toml --until 28800";
+    let layout = committed.join("factory.toml");
+    let out = cli(&["simulate", layout.to_str().unwrap(), "--until", "28800"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let mut block = format!("    $ driveway {command}\n");
+    for line in out.stdout.lines() {
+        block += &format!("    {line}\n");
+    }
+    // The run's wall time is the one figure that changes from run to run.
+    let timeless = |s: &str| {
+        let Some(i) = s.find("simulated in ") else {
+            return s.to_string();
+        };
+        let rest = &s[i + "simulated in ".len()..];
+        let j = rest.find(" ms").unwrap_or(0);
+        format!("{}simulated in _{}", &s[..i], &rest[j..])
+    };
+    let readme_path = root.join("README.md");
+    let readme = std::fs::read_to_string(&readme_path).unwrap();
+    let (begin, end) = (
+        "<!-- simulate example: begin -->\n",
+        "<!-- simulate example: end -->",
+    );
+    let start = readme.find(begin).expect("README has the example block") + begin.len();
+    let stop = start + readme[start..].find(end).expect("the block ends");
+    if std::env::var_os("DRIVEWAY_BLESS").is_some() {
+        let new = format!("{}{block}{}", &readme[..start], &readme[stop..]);
+        std::fs::write(&readme_path, new).unwrap();
+        return;
+    }
+    assert_eq!(
+        timeless(&readme[start..stop]),
+        timeless(&block),
+        "the README's example is stale: DRIVEWAY_BLESS=1 cargo test readme_example"
+    );
+}
+
+fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
