@@ -795,6 +795,7 @@ impl Simulation {
         }
         self.st[s].output.push_back(tok);
         self.queue_changed(s);
+        self.note("output", Some(s), None, Some(tok));
         self.make_job(s, tok);
         true
     }
@@ -822,6 +823,7 @@ impl Simulation {
             self.st[s].held.pop_front();
             self.st[s].output.push_back(tok);
             self.queue_changed(s);
+            self.note("output", Some(s), None, Some(tok));
             self.make_job(s, tok);
             match m.stations[s].kind {
                 StationKind::Machine => {
@@ -845,6 +847,7 @@ impl Simulation {
             self.st[s].output.remove(pos);
             self.st[s].claimed -= 1;
             self.queue_changed(s);
+            self.note("collected", Some(s), None, Some(tok));
         }
         self.release_held(s);
     }

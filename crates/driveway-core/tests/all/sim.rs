@@ -323,6 +323,34 @@ proptest! {
                 }
             }
         }
+        // Little's law on its sample path, at every station: the time-average queue is the
+        // time tokens spent in its input and output buffers (by the log) over the run.
+        for (i, s) in model.stations.iter().enumerate() {
+            let mut since = std::collections::HashMap::new();
+            let mut total = 0.0;
+            for e in r.log.iter().filter(|e| e.station == s.name) {
+                let Some(tok) = e.token else { continue };
+                let into_input = e.event == "unload" && s.kind == StationKind::Machine;
+                match e.event.as_str() {
+                    "output" => {
+                        since.insert(tok, e.time);
+                    }
+                    _ if into_input => {
+                        since.insert(tok, e.time);
+                    }
+                    "process" | "collected" => {
+                        let t0 = since.remove(&tok);
+                        prop_assert!(t0.is_some(), "{}: token {} left a queue it never entered", s.name, tok);
+                        total += e.time - t0.unwrap_or(e.time);
+                    }
+                    _ => {}
+                }
+            }
+            total += since.values().map(|t0| 5_000.0 - t0).sum::<f64>();
+            let mean = total / 5_000.0;
+            prop_assert!((r.stations[i].queue_mean - mean).abs() < 1e-9 * (1.0 + mean),
+                "{}: queue mean {} against {} from the log", s.name, r.stations[i].queue_mean, mean);
+        }
         prop_assert_eq!(r.tokens_created, r.tokens_delivered + r.tokens_in_system + r.tokens_failed,
             "created = delivered + in system + reported failed");
         prop_assert_eq!(r.tokens_failed as usize, r.failures.len());
