@@ -157,7 +157,7 @@ impl VehicleArgs {
             .map(|name| {
                 let (class, home) = if let Some(v) = scene.vehicles.iter().find(|v| &v.name == name)
                 {
-                    (v.vehicle_class().apply(&o), v.home.map(DVec3::from))
+                    (scene.class_of(v).apply(&o), v.home.map(DVec3::from))
                 } else if let Some(p) = Preset::parse(name) {
                     (p.class().apply(&o), None)
                 } else {

@@ -85,7 +85,7 @@ impl Document {
             .vehicles
             .iter()
             .find(|v| v.name == name)
-            .map(|v| v.vehicle_class())
+            .map(|v| self.layout.class_of(v))
     }
 
     /// Applies an edit to the layout and its history; false when nothing changed (it names

@@ -21,3 +21,4 @@ pub mod surface;
 pub mod transport;
 pub mod vehicle;
 pub mod voxel;
+pub mod zone;

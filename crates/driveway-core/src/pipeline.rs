@@ -457,7 +457,7 @@ pub fn class_requests(layout: &Layout) -> Vec<ClassRequest> {
         .iter()
         .filter_map(|v| {
             Some(ClassRequest {
-                class: v.vehicle_class(),
+                class: layout.class_of(v),
                 seed: DVec3::from(v.home?),
             })
         })

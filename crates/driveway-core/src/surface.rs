@@ -477,11 +477,18 @@ fn closest_on_segment(p: Vec2, a: Vec2, b: Vec2) -> Vec2 {
 /// Height and ceiling of each span the class can stand on (faces up within the slope limit,
 /// headroom for its height); NaN for the others, so a test on height differences alone
 /// passes them over. Eight bytes a span: the link search reads little else.
-fn footholds(vox: &Voxels, r: &Rules) -> Vec<[f32; 2]> {
+fn footholds(vox: &Voxels, r: &Rules, class: &VehicleClass) -> Vec<[f32; 2]> {
     vox.spans
         .par_iter()
-        .map(|s| {
-            if s.normal.y >= r.min_normal_y && s.ceiling - s.height >= r.height {
+        .enumerate()
+        .map(|(i, s)| {
+            // A cell in a forbidden zone is no floor for it: its edge keeps the clearance
+            // radius as a drop does, so no part of the vehicle enters.
+            let no_go = || {
+                let p = vox.to_world(vox.span_point(i));
+                class.no_go.iter().any(|z| z.contains(p))
+            };
+            if s.normal.y >= r.min_normal_y && s.ceiling - s.height >= r.height && !no_go() {
                 [s.height, s.ceiling]
             } else {
                 [f32::NAN; 2]
@@ -861,7 +868,7 @@ pub fn driving_surface(
     seed: DVec3,
 ) -> Result<DrivingSurface, SeedError> {
     let rules = Rules::new(class, vox);
-    let feet = footholds(vox, &rules);
+    let feet = footholds(vox, &rules, class);
     let local = vox.to_local(seed);
     let n = vox.spans.len();
     let mut seen = vec![false; n];
@@ -981,7 +988,7 @@ pub const NEAREST_REACH: f32 = 25.0;
 /// stops at the first region that cannot hold anything nearer; it runs on the error path only.
 pub fn nearest_drivable(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Option<DVec3> {
     let rules = Rules::new(class, vox);
-    let feet = footholds(vox, &rules);
+    let feet = footholds(vox, &rules, class);
     let p = vox.to_local(seed);
     if !p.is_finite() {
         return None;
@@ -1147,7 +1154,7 @@ mod tests {
         let vox = voxelize(&scene, &params, false);
         for class in [Preset::Forklift.class(), Preset::Worker.class()] {
             let rules = Rules::new(&class, &vox);
-            let feet = footholds(&vox, &rules);
+            let feet = footholds(&vox, &rules, &class);
             let root =
                 snap_point(&vox, vox.to_local(d(1.0, 0.0, 1.0)), |s| stands(&feet, s)).unwrap();
             let run = |until_eager: usize| {

@@ -68,6 +68,7 @@ impl Preset {
             max_step,
             speed,
             up,
+            no_go: Vec::new(),
         }
     }
 }
@@ -88,6 +89,9 @@ pub struct VehicleClass {
     /// Travel speed (m/s).
     pub speed: f32,
     pub up: Up,
+    /// Forbidden zones that apply to it: their cells are not on its surface.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub no_go: Vec<crate::zone::Zone>,
 }
 
 /// Optional per-field overrides of a preset (from the command line or a layout).

@@ -400,6 +400,7 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
         ],
         stations: scenario_stations(&lm),
         connections: scenario_connections(),
+        zones: Vec::new(),
         path: PathBuf::new(),
     };
     layout.save(&dir.join("factory.toml"))

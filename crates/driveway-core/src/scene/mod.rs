@@ -58,11 +58,18 @@ pub struct Scene {
     pub triangles: Vec<Triangle>,
     pub objects: Vec<SceneObject>,
     pub vehicles: Vec<LayoutVehicle>,
+    /// The layout's traffic zones.
+    pub zones: Vec<crate::zone::Zone>,
     /// Skipped input (non-finite or degenerate triangles), for the user to see.
     pub warnings: Vec<String>,
 }
 
 impl Scene {
+    /// The class of one of the layout's vehicles, with the forbidden zones that apply to it.
+    pub fn class_of(&self, v: &LayoutVehicle) -> VehicleClass {
+        crate::zone::class_in(v, &self.zones)
+    }
+
     /// Local bounds (min is zero up to rounding).
     pub fn local_bounds(&self) -> (Vec3, Vec3) {
         let mut lo = Vec3::splat(f32::INFINITY);
@@ -157,6 +164,7 @@ impl Scene {
             triangles,
             objects: objs,
             vehicles,
+            zones: Vec::new(),
             warnings,
         })
     }
@@ -440,6 +448,9 @@ pub struct Layout {
     /// Transport connections between stations, served by vehicles.
     #[serde(default, rename = "connection", skip_serializing_if = "Vec::is_empty")]
     pub connections: Vec<crate::sim::Connection>,
+    /// Traffic zones: forbidden areas (and, read and checked, one-way and speed rules).
+    #[serde(default, rename = "zone", skip_serializing_if = "Vec::is_empty")]
+    pub zones: Vec<crate::zone::Zone>,
     /// Where the layout was read from; mesh paths are relative to its folder.
     #[serde(skip)]
     pub path: PathBuf,
@@ -527,6 +538,11 @@ fn table_line(text: &str, table: &str, index: usize) -> Option<usize> {
 }
 
 impl Layout {
+    /// The class of one of its vehicles, with the forbidden zones that apply to it.
+    pub fn class_of(&self, v: &LayoutVehicle) -> VehicleClass {
+        crate::zone::class_in(v, &self.zones)
+    }
+
     pub fn load(path: &Path) -> Result<Layout> {
         let bytes = crate::io::read_input(path, "a TOML layout", MAX_LAYOUT_BYTES)?;
         let text = String::from_utf8(bytes).map_err(|e| {
@@ -621,6 +637,17 @@ impl Layout {
                 ));
             }
         }
+        for (i, z) in layout.zones.iter().enumerate() {
+            let known =
+                |n: &str| layout.vehicles.iter().any(|v| v.name == n) || Preset::parse(n).is_some();
+            z.check(known).map_err(|(field, what)| {
+                InputError::file(
+                    path,
+                    table_line(text, "zone", i),
+                    format!("[[zone]] \"{}\" {field}: {what}", z.name),
+                )
+            })?;
+        }
         // Every time and count of the material flow, before anything runs.
         for (i, st) in layout.stations.iter().enumerate() {
             st.check().map_err(|(field, what)| {
@@ -703,6 +730,7 @@ impl Layout {
             });
         }
         let mut scene = Scene::from_world_objects(objects, self.vehicles.clone(), &self.path)?;
+        scene.zones = self.zones.clone();
         let mut noted: Vec<PathBuf> = Vec::new();
         for o in &self.objects {
             let mesh_path = dir.join(&o.mesh);

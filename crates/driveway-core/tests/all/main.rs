@@ -11,3 +11,4 @@ mod properties;
 mod rects;
 mod rules;
 mod sim;
+mod zones;
