@@ -27,6 +27,7 @@ impl Plugin for SceneViewPlugin {
                 rebuild_overlays.after(crate::ecs::PlanningSet),
                 apply_cut,
                 draw_paths,
+                draw_zones,
             ),
         );
     }
@@ -503,5 +504,58 @@ pub(super) fn draw_paths(routes: Res<Routes>, view: Res<View>, mut gizmos: Gizmo
     }
     if let Some(s) = view.route_start {
         gizmos.sphere(Isometry3d::from_translation(s.as_vec3()), 0.3, red);
+    }
+}
+
+/// The layout's traffic zones as outlines: red where forbidden, blue with an arrow where
+/// one-way, amber with a speed limit, grey otherwise.
+pub(super) fn draw_zones(doc: Res<crate::ecs::Document>, mut gizmos: Gizmos) {
+    for z in &doc.layout.zones {
+        let color = if z.forbidden {
+            Color::srgb(0.9, 0.1, 0.2)
+        } else if z.direction.is_some() {
+            Color::srgb(0.2, 0.4, 0.95)
+        } else if z.speed_limit.is_some() {
+            Color::srgb(0.95, 0.65, 0.1)
+        } else {
+            Color::srgb(0.6, 0.6, 0.6)
+        };
+        let (centre, floor) = if let (Some(lo), Some(hi)) = (z.min, z.max) {
+            let (lo, hi) = (DVec3::from(lo).as_vec3(), DVec3::from(hi).as_vec3());
+            gizmos.cube(
+                Transform::from_translation((lo + hi) * 0.5).with_scale(hi - lo),
+                color,
+            );
+            ((lo + hi) * 0.5, lo.y.max(0.0))
+        } else if let (Some(poly), Some([y0, y1])) = (&z.polygon, z.y) {
+            let ring = |y: f64| {
+                poly.iter()
+                    .chain(poly.first())
+                    .map(move |c| Vec3::new(c[0] as f32, y as f32, c[1] as f32))
+            };
+            gizmos.linestrip(ring(y0), color);
+            gizmos.linestrip(ring(y1), color);
+            for c in poly {
+                let (x, zz) = (c[0] as f32, c[1] as f32);
+                gizmos.line(
+                    Vec3::new(x, y0 as f32, zz),
+                    Vec3::new(x, y1 as f32, zz),
+                    color,
+                );
+            }
+            let n = poly.len() as f32;
+            let (sx, sz) = poly
+                .iter()
+                .fold((0.0, 0.0), |a, c| (a.0 + c[0], a.1 + c[1]));
+            let c = Vec3::new(sx as f32 / n, ((y0 + y1) * 0.5) as f32, sz as f32 / n);
+            (c, y0 as f32)
+        } else {
+            continue;
+        };
+        if let Some([dx, dz]) = z.direction {
+            let d = Vec3::new(dx as f32, 0.0, dz as f32).normalize_or_zero() * 2.0;
+            let at = Vec3::new(centre.x, floor + 0.15, centre.z);
+            gizmos.arrow(at - d, at + d, color);
+        }
     }
 }
