@@ -485,8 +485,10 @@ fn footholds(vox: &Voxels, r: &Rules, class: &VehicleClass) -> Vec<[f32; 2]> {
             // A cell in a forbidden zone is no floor for it: its edge keeps the clearance
             // radius as a drop does, so no part of the vehicle enters.
             let no_go = || {
-                let p = vox.to_world(vox.span_point(i));
-                class.no_go.iter().any(|z| z.contains(p))
+                !class.no_go.is_empty() && {
+                    let p = vox.to_world(vox.span_point(i));
+                    class.no_go.iter().any(|z| z.contains(p))
+                }
             };
             if s.normal.y >= r.min_normal_y && s.ceiling - s.height >= r.height && !no_go() {
                 [s.height, s.ceiling]
