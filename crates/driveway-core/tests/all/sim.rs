@@ -654,6 +654,13 @@ fn breaking_machine(breakdown: Breakdown) -> Report {
     let mut m = station("M", StationKind::Machine, 0.0);
     m.process = Some(fixed(100.0));
     m.breakdown = Some(breakdown);
+    let (model, mut t) = source_machine_sink(a, m);
+    simulate(&model, &mut t, &mut NearestIdle, 1000.0, 1, true)
+}
+
+/// Source `a` feeding machine `m` at one place, emptied into a sink there, each leg by its
+/// own vehicle that takes no time: the machine's queue is all there is to wait in.
+fn source_machine_sink(a: Station, m: Station) -> (Model, Straight) {
     let k = station("K", StationKind::Sink, 0.0);
     let conns = vec![
         Connection {
@@ -673,11 +680,11 @@ fn breaking_machine(breakdown: Breakdown) -> Report {
         ..vehicle(name, 0.0)
     };
     let model = Model::new(vec![a, m, k], conns, vec![quick("in"), quick("out")]).unwrap();
-    let mut t = Straight {
+    let t = Straight {
         speed: vec![1.0, 1.0],
         blocked: Vec::new(),
     };
-    simulate(&model, &mut t, &mut NearestIdle, 1000.0, 1, true)
+    (model, t)
 }
 
 fn times_of(r: &Report, event: &str, who: &str) -> Vec<f64> {
@@ -842,29 +849,7 @@ fn a_machine_fed_by_poisson_arrivals_with_exponential_service_agrees_with_m_m_1(
     a.interval = Some(Dist::Exponential { mean: 40.0 });
     let mut m = station("M", StationKind::Machine, 0.0);
     m.process = Some(Dist::Exponential { mean: 20.0 });
-    let k = station("K", StationKind::Sink, 0.0);
-    let conns = vec![
-        Connection {
-            from: "A".into(),
-            to: "M".into(),
-            vehicles: vec!["in".into()],
-        },
-        Connection {
-            from: "M".into(),
-            to: "K".into(),
-            vehicles: vec!["out".into()],
-        },
-    ];
-    let quick = |name: &str| SimVehicle {
-        load_time: 0.0,
-        unload_time: 0.0,
-        ..vehicle(name, 0.0)
-    };
-    let model = Model::new(vec![a, m, k], conns, vec![quick("in"), quick("out")]).unwrap();
-    let mut t = Straight {
-        speed: vec![1.0, 1.0],
-        blocked: Vec::new(),
-    };
+    let (model, mut t) = source_machine_sink(a, m);
     let until = 2.0e6;
     let r = simulate(&model, &mut t, &mut NearestIdle, until, 11, true);
     let wq = waits(&r, "unload", "process", "M");
