@@ -94,11 +94,8 @@ impl Simulation {
             let p = s.veh[v].phase;
             s.set_phase(v, p);
         }
-        let wear =
-            s.st.iter_mut()
-                .filter_map(|x| x.wear.as_mut())
-                .chain(s.veh.iter_mut().filter_map(|x| x.wear.as_mut()));
-        for w in wear {
+        // A vehicle's down time is its phase time; a machine's is counted here.
+        for w in s.st.iter_mut().filter_map(|x| x.wear.as_mut()) {
             if let Some(t0) = w.down_since.take() {
                 w.down_s += until - t0;
             }
