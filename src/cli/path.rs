@@ -186,7 +186,7 @@ pub fn run(a: &PathArgs) -> Result<()> {
             from: r3(*from),
             to: r3(*to),
             length_m: round(r.length_m, 4),
-            time_s: round(r.length_m / class.speed as f64, 3),
+            time_s: round(r.time_s, 3),
             points: r.points.iter().map(|&p| r3(p)).collect(),
             reason: r.reason.as_ref().map(|e| e.to_string()),
             timings_ms: PathTimings {

@@ -457,13 +457,10 @@ fn routes(ui: &mut egui::Ui, p: &mut PanelState) {
     let mut remove = None;
     for (i, (req, res)) in p.routes.requests.iter().zip(&p.routes.results).enumerate() {
         ui.horizontal(|ui| {
-            let speed = p.doc.vehicle_class(&req.vehicle).map_or(1.0, |c| c.speed);
             if res.found {
                 ui.label(format!(
                     "{}: {:.1} m, {:.0} s",
-                    req.vehicle,
-                    res.length_m,
-                    res.length_m / speed as f64
+                    req.vehicle, res.length_m, res.time_s
                 ));
             } else {
                 let why = res

@@ -81,6 +81,11 @@ pub struct FramedRects {
     pub portals: Vec<Portal>,
     /// Portals leaving rectangle r: `portals[portal_index[r]..portal_index[r + 1]]`.
     pub portal_index: Vec<u32>,
+    /// Per rectangle, its lane rule (an index into the surface's `lanes.rules`): a rectangle
+    /// never straddles a lane's border.
+    pub rect_rule: Vec<u16>,
+    /// The surface's lane rules.
+    pub rules: Vec<crate::zone::LaneRule>,
 }
 
 impl FramedRects {
@@ -105,6 +110,7 @@ pub fn framed_rects(vox: &Voxels, surf: &DrivingSurface) -> FramedRects {
     let n = vox.spans.len();
     let mut span_rect = vec![NONE; n];
     let mut rects: Vec<FramedRect> = Vec::new();
+    let mut rect_rule = Vec::new();
     let links = &surf.links;
     for c in 0..(vox.nx as usize * vox.nz as usize) {
         for s in vox.column_spans(c) {
@@ -114,8 +120,10 @@ pub fn framed_rects(vox: &Voxels, surf: &DrivingSurface) -> FramedRects {
             let sp = vox.spans[s];
             let (gx, gz) = gradient(sp.normal, vox.cell);
             let (x0, z0) = vox.span_cell(s);
+            let rule = surf.lanes.rule(s);
             let fits = |t: u32, i: u32, k: u32, span_rect: &[u32]| -> bool {
-                if t == NONE || span_rect[t as usize] != NONE {
+                if t == NONE || span_rect[t as usize] != NONE || surf.lanes.rule(t as usize) != rule
+                {
                     return false;
                 }
                 let ts = &vox.spans[t as usize];
@@ -163,6 +171,7 @@ pub fn framed_rects(vox: &Voxels, surf: &DrivingSurface) -> FramedRects {
                 depth += 1;
                 prev = next;
             }
+            rect_rule.push(rule);
             rects.push(FramedRect {
                 x0,
                 z0,
@@ -180,6 +189,8 @@ pub fn framed_rects(vox: &Voxels, surf: &DrivingSurface) -> FramedRects {
         span_rect,
         portals,
         portal_index,
+        rect_rule,
+        rules: surf.lanes.rules.clone(),
     }
 }
 

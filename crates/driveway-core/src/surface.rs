@@ -13,6 +13,7 @@
 //! 4. A flood over the remaining links from the seed gives the driving surface.
 
 use crate::vehicle::VehicleClass;
+use crate::zone::{LaneMap, LaneRule};
 use crate::voxel::Voxels;
 use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
@@ -36,6 +37,8 @@ pub struct DrivingSurface {
     pub cells: usize,
     /// The nearest border of each span within two cells of the clearance radius.
     pub border: BorderField,
+    /// One-way and speed rules of the cells inside the class's lanes.
+    pub lanes: LaneMap,
 }
 
 /// Where the border lies from the spans near it: what lets a path use the part of a cell
@@ -957,6 +960,7 @@ pub fn driving_surface(
                 }
             }
         });
+    let lanes = lane_map(vox, class, &reached);
     Ok(DrivingSurface {
         class: class.clone(),
         seed: start,
@@ -964,7 +968,43 @@ pub fn driving_surface(
         links,
         cells,
         border,
+        lanes,
     })
+}
+
+/// The lane rule of each reached span: the set of the class's lanes holding its centre.
+fn lane_map(vox: &Voxels, class: &VehicleClass, reached: &[bool]) -> LaneMap {
+    if class.lanes.is_empty() {
+        return LaneMap::default();
+    }
+    let masks: Vec<u64> = reached
+        .par_iter()
+        .enumerate()
+        .map(|(i, &r)| {
+            if !r {
+                return 0;
+            }
+            let p = vox.to_world(vox.span_point(i));
+            class
+                .lanes
+                .iter()
+                .enumerate()
+                .filter(|(_, z)| z.contains(p))
+                .fold(0u64, |m, (k, _)| m | 1 << k)
+        })
+        .collect();
+    let mut ids: std::collections::HashMap<u64, u16> = std::collections::HashMap::from([(0, 0)]);
+    let mut rules = vec![LaneRule::free()];
+    let rule_of = masks
+        .iter()
+        .map(|&m| {
+            *ids.entry(m).or_insert_with(|| {
+                rules.push(LaneRule::of(&class.lanes, m, class.speed));
+                (rules.len() - 1) as u16
+            })
+        })
+        .collect();
+    LaneMap { rule_of, rules }
 }
 
 /// What to tell a planner about a refused point: where the vehicle would fit instead.

@@ -4,19 +4,19 @@
 use crate::error::{InputError, Result};
 use crate::pipeline::{PlanOutput, replan};
 use crate::scene::{Layout, MeshCache};
-use crate::sim::{SimVehicle, Travel, TravelError};
+use crate::sim::{Body, Route, SimVehicle, Travel, TravelError};
 use crate::voxel::Resolution;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::sync::Arc;
 
-type Route = std::result::Result<(f64, Arc<Vec<DVec3>>), TravelError>;
+type Found = std::result::Result<(f64, Arc<Route>), TravelError>;
 
 pub struct PathTravel {
     plan: Arc<PlanOutput>,
-    /// Per simulation vehicle: its class name and speed.
-    vehicles: Vec<(String, f64)>,
-    cache: HashMap<(usize, [u64; 6]), Route>,
+    /// Per simulation vehicle: its name.
+    vehicles: Vec<String>,
+    cache: HashMap<(usize, [u64; 6]), Found>,
 }
 
 /// The layout's vehicles as the simulation sees them; each needs a home.
@@ -38,6 +38,14 @@ pub fn sim_vehicles(layout: &Layout) -> Result<Vec<SimVehicle>> {
                 load_time: v.load_time.unwrap_or(10.0),
                 unload_time: v.unload_time.unwrap_or(10.0),
                 breakdown: v.breakdown.clone(),
+                body: Some({
+                    let c = v.vehicle_class();
+                    Body {
+                        length: c.length as f64,
+                        width: c.width as f64,
+                        height: c.height as f64,
+                    }
+                }),
             })
         })
         .collect()
@@ -64,23 +72,27 @@ impl PathTravel {
             vehicles: layout
                 .vehicles
                 .iter()
-                .map(|v| (v.name.clone(), v.vehicle_class().speed as f64))
+                .map(|v| v.name.clone())
                 .collect(),
             cache: HashMap::new(),
         }
     }
 
-    fn route(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Route {
+    fn find(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Found {
         let key = [from.x, from.y, from.z, to.x, to.y, to.z].map(f64::to_bits);
         if let Some(r) = self.cache.get(&(vehicle, key)) {
             return r.clone();
         }
-        let (name, speed) = &self.vehicles[vehicle];
+        let name = &self.vehicles[vehicle];
         let r = match self.plan.vehicle(name) {
             Some((p, vox, g)) => {
                 let r = g.find_path(vox, &p.surface, from, to);
                 if r.found {
-                    Ok((r.length_m / speed, Arc::new(r.points)))
+                    let route = Route {
+                        points: r.points,
+                        times: r.times,
+                    };
+                    Ok((r.time_s, Arc::new(route)))
                 } else {
                     Err(r.reason.map_or(TravelError::NoPath, TravelError::Path))
                 }
@@ -112,13 +124,13 @@ impl Travel for PathTravel {
         if from.distance(to) < 1e-6 {
             return Ok(0.0);
         }
-        self.route(vehicle, from, to).map(|r| r.0)
+        self.find(vehicle, from, to).map(|r| r.0)
     }
 
-    fn path(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Option<Arc<Vec<DVec3>>> {
+    fn route(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Option<Arc<Route>> {
         if from.distance(to) < 1e-6 {
             return None;
         }
-        self.route(vehicle, from, to).ok().map(|r| r.1)
+        self.find(vehicle, from, to).ok().map(|r| r.1)
     }
 }

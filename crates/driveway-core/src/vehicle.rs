@@ -69,6 +69,7 @@ impl Preset {
             speed,
             up,
             no_go: Vec::new(),
+            lanes: Vec::new(),
         }
     }
 }
@@ -92,6 +93,9 @@ pub struct VehicleClass {
     /// Forbidden zones that apply to it: their cells are not on its surface.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub no_go: Vec<crate::zone::Zone>,
+    /// One-way and speed-limit zones that apply to it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lanes: Vec<crate::zone::Zone>,
 }
 
 /// Optional per-field overrides of a preset (from the command line or a layout).

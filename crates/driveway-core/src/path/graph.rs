@@ -92,7 +92,15 @@ impl NavGraph {
             span_rect: rects.span_rect.clone(),
             rect_part: Vec::new(),
             landmarks: Landmarks::default(),
+            rect_rule: Vec::new(),
+            rules: Vec::new(),
+            directed: false,
         };
+        if rects.rules.len() > 1 {
+            g.rect_rule = rects.rect_rule.clone();
+            g.rules = rects.rules.clone();
+            g.directed = g.rules.iter().any(|r| !r.one_way.is_empty());
+        }
         g.rect_part = g.parts();
         g.landmarks = g.choose_landmarks(LANDMARKS);
         g
@@ -125,8 +133,36 @@ impl NavGraph {
         part
     }
 
-    /// Dijkstra over the whole graph from one node.
-    pub(super) fn distances_from(&self, src: u32) -> Vec<f32> {
+    /// Cost of the straight move a -> b inside rectangle `r`: its length times the rule's
+    /// slowness, infinite against a one-way direction.
+    #[inline]
+    pub(super) fn hop(&self, r: u32, a: Vec3, b: Vec3) -> f32 {
+        if self.rules.is_empty() {
+            return a.distance(b);
+        }
+        let rule = &self.rules[self.rect_rule[r as usize] as usize];
+        if !rule.allows(Vec2::new(b.x - a.x, b.z - a.z)) {
+            return f32::INFINITY;
+        }
+        a.distance(b) * rule.slowness
+    }
+
+    /// Names of the one-way zones on the surface.
+    pub(super) fn one_way_zones(&self) -> Vec<String> {
+        let mut z: Vec<String> = self
+            .rules
+            .iter()
+            .filter(|r| !r.one_way.is_empty())
+            .flat_map(|r| r.zones.iter().cloned())
+            .collect();
+        z.sort();
+        z.dedup();
+        z
+    }
+
+    /// Dijkstra over the whole graph from one node (to it, along reversed moves, when
+    /// `reverse`).
+    pub(super) fn distances_from(&self, src: u32, reverse: bool) -> Vec<f32> {
         let n = self.nodes.len();
         let mut d = vec![f32::INFINITY; n];
         let mut via = vec![NONE; n];
@@ -150,7 +186,12 @@ impl NavGraph {
                     if done[mi] {
                         continue;
                     }
-                    let c = du + pu.distance(pm);
+                    let c = du
+                        + if reverse {
+                            self.hop(piece, pm, pu)
+                        } else {
+                            self.hop(piece, pu, pm)
+                        };
                     if c < d[mi] {
                         d[mi] = c;
                         via[mi] = piece;
@@ -175,11 +216,15 @@ impl NavGraph {
                 .max_by(|&a, &b| d[a].total_cmp(&d[b]))
                 .unwrap_or(0) as u32
         };
-        let mut first = farthest(&self.distances_from(0));
+        let mut first = farthest(&self.distances_from(0, false));
         let mut tables: Vec<Vec<f32>> = Vec::new();
+        let mut backs: Vec<Vec<f32>> = Vec::new();
         let mut nearest = vec![f32::INFINITY; n];
         for _ in 0..k.min(n) {
-            let d = self.distances_from(first);
+            let d = self.distances_from(first, false);
+            if self.directed {
+                backs.push(self.distances_from(first, true));
+            }
             for (m, &x) in nearest.iter_mut().zip(&d) {
                 // Unreached nodes (other components) count as farthest.
                 *m = m.min(if x.is_finite() { x } else { f32::MAX });
@@ -200,7 +245,13 @@ impl NavGraph {
                 dist[v * k + l] = t[v];
             }
         }
-        Landmarks { k, dist }
+        let mut back = vec![0.0; if self.directed { n * k } else { 0 }];
+        for (l, t) in backs.iter().enumerate() {
+            for v in 0..n {
+                back[v * k + l] = t[v];
+            }
+        }
+        Landmarks { k, dist, back }
     }
 
     pub fn node_count(&self) -> usize {

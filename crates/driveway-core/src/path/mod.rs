@@ -17,6 +17,8 @@ use crate::order::TotalOrd;
 use crate::rects::{FramedRect, FramedRects};
 use crate::surface::{DX, DZ, DrivingSurface, NONE, TILE, snap_point};
 use crate::voxel::Voxels;
+use crate::vehicle::VehicleClass;
+use crate::zone::{LaneRule, Zone};
 use glam::{DVec3, Vec2, Vec3};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -73,6 +75,11 @@ pub struct NavGraph {
     /// at once instead of exploring everything the start reaches.
     rect_part: Vec<u32>,
     landmarks: Landmarks,
+    /// Lane rule of each rectangle and the rules; empty when the vehicle has no lanes.
+    rect_rule: Vec<u16>,
+    rules: Vec<LaneRule>,
+    /// Some rule is one-way: costs differ by direction.
+    directed: bool,
 }
 
 /// Graph distances from a few far-apart nodes (ALT): by the triangle inequality
@@ -83,6 +90,8 @@ struct Landmarks {
     k: usize,
     /// `dist[v * k + l]`: from landmark `l` to node `v`, infinite when unreachable.
     dist: Vec<f32>,
+    /// On a directed graph, `back[v * k + l]`: from node `v` to landmark `l`; empty otherwise.
+    back: Vec<f32>,
 }
 
 /// How many landmarks the heuristic uses.
@@ -95,6 +104,10 @@ pub struct PathResult {
     /// World points from the snapped start to the snapped goal.
     pub points: Vec<DVec3>,
     pub length_m: f64,
+    /// Travel time at the vehicle's speed and the speed limits on the way (s).
+    pub time_s: f64,
+    /// Time from the start at each of `points` (s).
+    pub times: Vec<f64>,
     pub reason: Option<PathError>,
 }
 
@@ -110,6 +123,8 @@ pub enum PathError {
     },
     #[error("the goal is not reachable from the start for '{class}'")]
     Unreachable { class: String },
+    #[error("the goal is reachable for '{class}' only against the one-way zone(s) {}", .zones.iter().map(|z| format!("'{z}'")).collect::<Vec<_>>().join(", "))]
+    AgainstOneWay { class: String, zones: Vec<String> },
     /// No surface grows from the start (the CLI grows one per start).
     #[error("the start {:.2},{:.2},{:.2} is not on a '{class}' surface: {cause}{}", .point.x, .point.y, .point.z, crate::surface::nearest_note(*.point, *.nearest))]
     StartNotPlaced {
@@ -129,6 +144,8 @@ impl PathResult {
             found: false,
             points: Vec::new(),
             length_m: 0.0,
+            time_s: 0.0,
+            times: Vec::new(),
             reason: Some(reason),
         }
     }

@@ -3,6 +3,49 @@
 
 use super::*;
 
+/// The path cut where it enters or leaves a speed-limited lane, with the time at each point:
+/// each piece at the lowest of the vehicle's speed and the limits of the lanes holding it.
+pub(super) fn timed(class: &VehicleClass, points: Vec<DVec3>) -> (Vec<DVec3>, Vec<f64>) {
+    let speed = class.speed as f64;
+    let limited: Vec<&Zone> = class
+        .lanes
+        .iter()
+        .filter(|z| z.speed_limit.is_some_and(|v| v < speed))
+        .collect();
+    let mut out = Vec::with_capacity(points.len());
+    let mut times = Vec::with_capacity(points.len());
+    let Some(&first) = points.first() else {
+        return (out, times);
+    };
+    out.push(first);
+    times.push(0.0);
+    let mut t = 0.0;
+    for w in points.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let mut cuts = vec![0.0, 1.0];
+        for z in &limited {
+            for [u, v] in z.clip(a, b) {
+                cuts.extend([u, v]);
+            }
+        }
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup_by(|x, y| (*x - *y).abs() < 1e-9);
+        for c in cuts.windows(2) {
+            let mid = a.lerp(b, (c[0] + c[1]) * 0.5);
+            let v = limited
+                .iter()
+                .filter(|z| z.contains(mid))
+                .filter_map(|z| z.speed_limit)
+                .fold(speed, f64::min);
+            let q = a.lerp(b, c[1]);
+            t += a.lerp(b, c[0]).distance(q) / v;
+            out.push(q);
+            times.push(t);
+        }
+    }
+    (out, times)
+}
+
 impl NavGraph {
     /// Local 3D point of `p` (x, z) on rectangle `r`, clamped into its box of cell centres.
     pub(super) fn on_rect(&self, r: u32, p: Vec2) -> Vec3 {
@@ -45,15 +88,25 @@ impl NavGraph {
             Ok(v) => v,
             Err(e) => return PathResult::not_found(e),
         };
-        let pieces = match self.corridor(rs, ps, rg, pg) {
+        let (pieces, hops) = match self.corridor(rs, ps, rg, pg) {
             Some(p) => p,
             None => {
-                return PathResult::not_found(PathError::Unreachable {
-                    class: surf.class.name.clone(),
-                });
+                let class = surf.class.name.clone();
+                let reason = if self.directed
+                    && self.rect_part[rs as usize] == self.rect_part[rg as usize]
+                {
+                    PathError::AgainstOneWay {
+                        class,
+                        zones: self.one_way_zones(),
+                    }
+                } else {
+                    PathError::Unreachable { class }
+                };
+                return PathResult::not_found(reason);
             }
         };
-        let mut local = self.straighten(&pieces, ps, pg);
+        let straight = self.straighten(&pieces, ps, pg);
+        let mut local = straight.clone();
         // A second pass sees past the first one's new corners; it only pays when the first
         // one cut something.
         for _ in 0..2 {
@@ -70,21 +123,67 @@ impl NavGraph {
         }
 
         let local = self.tighten(vox, surf, local);
-
-        let points: Vec<DVec3> = local.iter().map(|&p| vox.to_world(p)).collect();
+        // Straightening knows the pieces, not the lanes: where a shortcut runs against a
+        // one-way rule, or through a slow zone the wave went round, the funnel's path, or
+        // else the wave's own hops (each obeys the rule of the rectangle it crosses), stands.
+        let world = |l: &[Vec3]| l.iter().map(|&p| vox.to_world(p)).collect::<Vec<DVec3>>();
+        let (points, times) = if self.rules.is_empty() {
+            timed(&surf.class, world(&local))
+        } else {
+            [local, straight, simplify(hops)]
+                .into_iter()
+                .enumerate()
+                .filter(|(i, l)| *i == 2 || !self.directed || self.obeys_one_way(vox, surf, l))
+                .map(|(_, l)| timed(&surf.class, world(&l)))
+                .min_by(|a, b| a.1.last().unwrap_or(&0.0).total_cmp(b.1.last().unwrap_or(&0.0)))
+                .expect("the hops always stand")
+        };
         let length_m = points.windows(2).map(|w| w[0].distance(w[1])).sum();
         PathResult {
             found: true,
             points,
             length_m,
+            time_s: times.last().copied().unwrap_or(0.0),
+            times,
             reason: None,
         }
     }
 
-    /// A* over gate end points; returns the sequence of pieces the best path runs through.
-    pub(super) fn corridor(&self, rs: u32, ps: Vec3, rg: u32, pg: Vec3) -> Option<Vec<u32>> {
-        if rs == rg {
-            return Some(vec![rs]);
+    /// Whether every motion along the local path obeys the one-way rule of the surface
+    /// cells it crosses (sampled a quarter cell apart, ends excluded: they lie on borders).
+    pub fn obeys_one_way(&self, vox: &Voxels, surf: &DrivingSurface, path: &[Vec3]) -> bool {
+        let cell = vox.cell;
+        path.windows(2).all(|w| {
+            let d = Vec2::new(w[1].x - w[0].x, w[1].z - w[0].z);
+            let len = d.length();
+            if len < 1e-6 {
+                return true;
+            }
+            let steps = (len / (cell * 0.25)).ceil() as usize;
+            (0..steps).all(|i| {
+                let p = w[0].lerp(w[1], (i as f32 + 0.5) / steps as f32);
+                let Some((cx, cz)) = vox.cell_of(p.x, p.z) else {
+                    return true;
+                };
+                match layer_span(vox, surf, cx as i64, cz as i64, p.y) {
+                    Some(s) => surf.lanes.rules[surf.lanes.rule(s as usize) as usize].allows(d),
+                    None => true,
+                }
+            })
+        })
+    }
+
+    /// A* over gate end points; returns the sequence of pieces the best path runs through
+    /// and the gate nodes it hops between.
+    pub(super) fn corridor(
+        &self,
+        rs: u32,
+        ps: Vec3,
+        rg: u32,
+        pg: Vec3,
+    ) -> Option<(Vec<u32>, Vec<Vec3>)> {
+        if rs == rg && self.hop(rs, ps, pg).is_finite() {
+            return Some((vec![rs], vec![ps, pg]));
         }
         if self.rect_part[rs as usize] != self.rect_part[rg as usize] {
             return None;
@@ -107,39 +206,76 @@ impl NavGraph {
                     closed: false,
                 };
                 let mut heap = BinaryHeap::new();
-                // Landmark distances of the goal point, through the nodes of its rectangle.
+                // Landmark distances of the goal point, through the nodes of its rectangle:
+                // from each landmark to it, and (directed graphs) from it to each landmark.
                 let k = self.landmarks.k;
                 let ld = &self.landmarks.dist;
+                let lb = &self.landmarks.back;
                 let mut goal_d = [f32::INFINITY; LANDMARKS];
+                let mut goal_b = [f32::INFINITY; LANDMARKS];
                 for &(m, pm) in &self.piece_nodes[rg as usize] {
-                    let e = pm.distance(pg);
+                    let e = self.hop(rg, pm, pg);
                     for (l, gd) in goal_d[..k].iter_mut().enumerate() {
                         *gd = gd.min(ld[m as usize * k + l] + e);
                     }
-                }
-                // Every node the wave meets is in the goal's part, so it reaches exactly the
-                // landmarks the goal reaches.
-                let mut valid = [0usize; LANDMARKS];
-                let mut nv = 0;
-                for (l, gd) in goal_d[..k].iter().enumerate() {
-                    if gd.is_finite() {
-                        valid[nv] = l;
-                        nv += 1;
+                    if self.directed {
+                        let e = self.hop(rg, pg, pm);
+                        for (l, gb) in goal_b[..k].iter_mut().enumerate() {
+                            *gb = gb.min(lb[m as usize * k + l] + e);
+                        }
                     }
                 }
+                // Every node the wave meets is in the goal's part, so on an undirected graph
+                // it reaches exactly the landmarks the goal reaches. On a directed one
+                // d(v, goal) >= d(L, goal) - d(L, v) and >= d(v, L) - d(goal, L).
+                let valid = |t: &[f32; LANDMARKS]| {
+                    let mut v = [0usize; LANDMARKS];
+                    let mut nv = 0;
+                    for (l, d) in t[..k].iter().enumerate() {
+                        if d.is_finite() {
+                            v[nv] = l;
+                            nv += 1;
+                        }
+                    }
+                    (v, nv)
+                };
+                let (vf, nf) = valid(&goal_d);
+                let (vb, nb) = if self.directed {
+                    valid(&goal_b)
+                } else {
+                    ([0; LANDMARKS], 0)
+                };
+                let directed = self.directed;
                 let h = |m: usize, pm: Vec3| {
                     let dm = &ld[m * k..m * k + k];
                     let mut best = pm.distance(pg);
-                    for &l in &valid[..nv] {
-                        best = best.max((goal_d[l] - dm[l]).abs());
+                    if directed {
+                        for &l in &vf[..nf] {
+                            best = best.max(goal_d[l] - dm[l]);
+                        }
+                        let bm = &lb[m * k..m * k + k];
+                        for &l in &vb[..nb] {
+                            best = best.max(bm[l] - goal_b[l]);
+                        }
+                    } else {
+                        for &l in &vf[..nf] {
+                            best = best.max((goal_d[l] - dm[l]).abs());
+                        }
                     }
                     best
                 };
                 for &(m, pm) in &self.piece_nodes[rs as usize] {
+                    let c = self.hop(rs, ps, pm);
+                    if !c.is_finite() {
+                        continue;
+                    }
                     let st = &mut state[m as usize];
+                    if st.stamp == now && st.g <= c {
+                        continue;
+                    }
                     *st = fresh;
                     st.h = h(m as usize, pm);
-                    st.g = ps.distance(pm);
+                    st.g = c;
                     st.via = rs;
                     heap.push(Reverse((TotalOrd(st.g + st.h), m)));
                 }
@@ -161,7 +297,7 @@ impl NavGraph {
                             continue;
                         }
                         if piece == rg {
-                            let c = gu + pu.distance(pg);
+                            let c = gu + self.hop(piece, pu, pg);
                             let sg = &mut state[n];
                             if c < sg.g {
                                 sg.g = c;
@@ -181,7 +317,7 @@ impl NavGraph {
                             if st.closed {
                                 continue;
                             }
-                            let c = gu + pu.distance(pm);
+                            let c = gu + self.hop(piece, pu, pm);
                             if c < st.g {
                                 if st.h.is_nan() {
                                     st.h = h(m as usize, pm);
@@ -201,27 +337,32 @@ impl NavGraph {
                     return None;
                 }
                 let mut seq = vec![rg];
+                let mut hops = vec![pg];
                 let mut cur = g[n].parent;
                 while cur != NONE {
                     seq.push(self.node_strip[cur as usize]);
                     seq.push(g[cur as usize].via);
+                    hops.push(self.nodes[cur as usize]);
                     cur = g[cur as usize].parent;
                 }
-                Some(seq)
+                hops.push(ps);
+                Some((seq, hops))
             })
-            .map(|mut seq| {
+            .map(|(mut seq, mut hops)| {
                 seq.reverse();
+                hops.reverse();
                 seq.dedup();
-                // Drop excursions that come straight back (X, Y, X -> X).
+                // Drop excursions that come straight back (X, Y, X -> X); on a directed
+                // graph such a detour may be the only way round a one-way rule.
                 let mut out: Vec<u32> = Vec::with_capacity(seq.len());
                 for p in seq {
-                    if out.len() >= 2 && out[out.len() - 2] == p {
+                    if !self.directed && out.len() >= 2 && out[out.len() - 2] == p {
                         out.pop();
                     } else if out.last() != Some(&p) {
                         out.push(p);
                     }
                 }
-                out
+                (out, hops)
             })
     }
 }

@@ -26,6 +26,8 @@ pub(super) enum Ev {
     Loaded(usize),
     AtDropoff(usize, u64),
     Unloaded(usize),
+    /// A vehicle that stood in another's way has moved aside (home or to a free place).
+    AtHome(usize, u64),
 }
 
 #[derive(Debug, Clone, Default)]
@@ -135,6 +137,19 @@ pub(super) struct VehicleState {
     pub(super) leg_no: u64,
     pub(super) heading: DVec3,
     pub(super) wear: Option<Wear>,
+    /// Time stopped for other vehicles on finished drives (s).
+    pub(super) traffic_wait: f64,
+    /// A drive that cannot start yet: others stand in its way.
+    pub(super) stall: Option<Stall>,
+    /// Where it drives to park, out of another's way.
+    pub(super) parking: Option<DVec3>,
+}
+
+/// A vehicle waiting to start a drive that others block for now.
+#[derive(Debug, Clone)]
+pub(super) struct Stall {
+    pub(super) to: DVec3,
+    pub(super) since: f64,
 }
 
 /// Runs the model from t = 0 until `until` seconds.
@@ -151,13 +166,17 @@ pub fn simulate(
     sim.report()
 }
 
-/// One drive of a vehicle: along `points` from `t0` to `t1` at constant speed.
+/// One drive of a vehicle: along `points`, reaching each at its time in `times`, linearly
+/// in between (a point repeated is a wait).
 #[derive(Debug, Clone)]
 pub struct Leg {
     pub t0: f64,
     pub t1: f64,
     pub points: Arc<Vec<DVec3>>,
+    pub times: Arc<Vec<f64>>,
     pub loaded: bool,
+    /// Where it stops for other vehicles, as time intervals.
+    pub waits: Vec<[f64; 2]>,
 }
 
 impl Leg {
@@ -168,45 +187,36 @@ impl Leg {
     }
 
     /// Position, horizontal direction and climb (rise per horizontal metre) at time `t`.
+    /// While it waits it faces the way it goes on (or, at the end, the way it came).
     pub fn pose(&self, t: f64) -> (DVec3, DVec3, f64) {
         let p = &self.points;
-        let total: f64 = p.windows(2).map(|w| w[0].distance(w[1])).sum();
-        let f = if self.t1 > self.t0 {
-            ((t - self.t0) / (self.t1 - self.t0)).clamp(0.0, 1.0)
-        } else {
-            1.0
-        };
-        let mut left = total * f;
+        let ts = &self.times;
         let heading = |a: DVec3, b: DVec3| {
             let d = DVec3::new(b.x - a.x, 0.0, b.z - a.z);
-            if d.length() > 1e-9 {
-                d.normalize()
-            } else {
-                DVec3::X
-            }
+            (d.length() > 1e-9).then(|| d.normalize())
         };
         let climb = |a: DVec3, b: DVec3| {
             let run = DVec3::new(b.x - a.x, 0.0, b.z - a.z).length();
             if run > 1e-6 { (b.y - a.y) / run } else { 0.0 }
         };
-        for w in p.windows(2) {
-            let l = w[0].distance(w[1]);
-            if left <= l && l > 0.0 {
-                return (
-                    w[0].lerp(w[1], left / l),
-                    heading(w[0], w[1]),
-                    climb(w[0], w[1]),
-                );
-            }
-            left -= l;
-        }
         let n = p.len();
-        let dir = if n >= 2 {
-            heading(p[n - 2], p[n - 1])
+        // The piece holding t: the last one that starts by then.
+        let i = ts.partition_point(|&x| x <= t).clamp(1, n.max(2) - 1) - 1;
+        if n < 2 {
+            return (p.first().copied().unwrap_or_default(), DVec3::X, 0.0);
+        }
+        let (a, b) = (p[i], p[i + 1]);
+        let span = ts[i + 1] - ts[i];
+        let f = if span > 0.0 {
+            ((t - ts[i]) / span).clamp(0.0, 1.0)
         } else {
-            DVec3::X
+            1.0
         };
-        (p[n - 1], dir, 0.0)
+        let dir = heading(a, b)
+            .or_else(|| (i + 1..n - 1).find_map(|k| heading(p[k], p[k + 1])))
+            .or_else(|| (0..i).rev().find_map(|k| heading(p[k], p[k + 1])))
+            .unwrap_or(DVec3::X);
+        (a.lerp(b, f), dir, climb(a, b))
     }
 }
 
@@ -221,6 +231,8 @@ pub struct VehicleView {
     pub climb: f64,
     pub activity: &'static str,
     pub loaded: bool,
+    /// Stopped for other vehicles right now.
+    pub traffic_wait: bool,
 }
 
 /// A running simulation: advance it step by step (the editor) or in one go ([`simulate`]).
@@ -244,6 +256,8 @@ pub struct Simulation {
     pub(super) count: u64,
     pub(super) seed: u64,
     pub(super) tokens: usize,
+    /// The vehicles' committed motions, when they see each other.
+    pub(super) traffic: Option<Traffic>,
 }
 
 impl Simulation {
@@ -282,6 +296,9 @@ impl Simulation {
                     leg: None,
                     leg_no: 0,
                     heading: DVec3::X,
+                    traffic_wait: 0.0,
+                    stall: None,
+                    parking: None,
                     wear: v
                         .breakdown
                         .as_ref()
@@ -298,6 +315,13 @@ impl Simulation {
             count: 0,
             seed,
             tokens: 0,
+            traffic: (m.traffic && m.vehicles.iter().any(|v| v.body.is_some())).then(|| {
+                Traffic::new(
+                    m.vehicles.iter().map(|v| v.body).collect(),
+                    &m.vehicles.iter().map(|v| v.home).collect::<Vec<_>>(),
+                    m.record_trajectories,
+                )
+            }),
             m,
         };
         let m = Arc::clone(&sim.m);
@@ -355,16 +379,49 @@ impl Simulation {
                     Some(l) if matches!(v.phase, Phase::Empty | Phase::Loaded) => l.pose(self.now),
                     _ => (v.pos, v.heading, 0.0),
                 };
+                let driving = matches!(v.phase, Phase::Empty | Phase::Loaded);
+                let traffic_wait = driving
+                    && (v.stall.is_some()
+                        || v.leg.as_ref().is_some_and(|l| {
+                            l.waits.iter().any(|w| w[0] <= self.now && self.now < w[1])
+                        }));
                 VehicleView {
                     name: def.name.clone(),
                     position,
                     heading,
                     climb,
-                    activity: v.phase.name(),
+                    traffic_wait,
+                    activity: if traffic_wait {
+                        "waiting for traffic"
+                    } else {
+                        v.phase.name()
+                    },
                     loaded: matches!(v.phase, Phase::Loaded | Phase::Unloading | Phase::Waiting),
                 }
             })
             .collect()
+    }
+
+    /// Every vehicle's motion up to now (with [`Model::record_trajectories`]): a row at
+    /// each start and end of a straight motion and of a stop; empty without traffic.
+    pub fn trajectories(&self) -> Vec<TrajectoryRow> {
+        let names: Vec<String> = self.m.vehicles.iter().map(|v| v.name.clone()).collect();
+        self.traffic
+            .as_ref()
+            .map_or_else(Vec::new, |t| t.trajectories(&names, self.now))
+    }
+
+    /// Time vehicle `v` has stopped for other vehicles up to now (s).
+    pub(super) fn traffic_wait(&self, v: usize) -> f64 {
+        let s = &self.veh[v];
+        let now = self.now;
+        let leg = s.leg.as_ref().map_or(0.0, |l| {
+            l.waits
+                .iter()
+                .map(|w| (w[1].min(now) - w[0]).max(0.0))
+                .sum::<f64>()
+        });
+        s.traffic_wait + leg + s.stall.as_ref().map_or(0.0, |st| now - st.since)
     }
 
     /// The leg vehicle `v` is driving now, if it is driving.
@@ -376,6 +433,8 @@ impl Simulation {
     }
 
     /// Starts a drive of vehicle `v` to `to`; on arrival `arrive` (numbered with the leg) runs.
+    /// With traffic the drive is planned round the others' motions; when vehicles stand in
+    /// its way for good, idle ones are sent home, or it waits (a stall) for them to move.
     pub(super) fn drive(
         &mut self,
         travel: &mut dyn Travel,
@@ -384,25 +443,214 @@ impl Simulation {
         to: DVec3,
         dt: f64,
     ) {
+        let route = travel.route(v, from, to).unwrap_or_else(|| {
+            Arc::new(Route {
+                points: vec![from, to],
+                times: vec![0.0, dt],
+            })
+        });
+        let Some(tr) = self.traffic.as_mut().filter(|t| t.body(v).is_some()) else {
+            let times = route.times.iter().map(|t| self.now + t).collect();
+            self.start_leg(v, route.points.clone(), times, Vec::new());
+            return;
+        };
+        match tr.plan(v, self.now, &route.points, &route.times) {
+            Ok(p) => self.start_leg(v, p.points, p.times, p.waits),
+            Err(b) => {
+                // Idle vehicles in the way go home, or to a free place off this drive's way,
+                // then the drive is tried again.
+                let mut moved = false;
+                for &u in &b.by {
+                    moved |= self.send_aside(travel, u, v, &route.points);
+                }
+                let again = if moved {
+                    let tr = self.traffic.as_mut().expect("traffic");
+                    tr.plan(v, self.now, &route.points, &route.times)
+                } else {
+                    Err(b)
+                };
+                match again {
+                    Ok(p) => self.start_leg(v, p.points, p.times, p.waits),
+                    Err(b) => self.stall(v, to, b),
+                }
+            }
+        }
+    }
+
+    fn start_leg(&mut self, v: usize, points: Vec<DVec3>, times: Vec<f64>, waits: Vec<[f64; 2]>) {
         let loaded = self.veh[v].phase == Phase::Loaded;
-        let points = travel
-            .path(v, from, to)
-            .unwrap_or_else(|| Arc::new(vec![from, to]));
+        let aside = self.veh[v].parking.is_some();
+        let now = self.now;
         let vs = &mut self.veh[v];
+        if !aside && let Some(s) = vs.stall.take() {
+            vs.traffic_wait += now - s.since;
+        }
         vs.leg_no += 1;
+        let (t0, t1) = (times[0], *times.last().expect("a point"));
         vs.leg = Some(Leg {
-            t0: self.now,
-            t1: self.now + dt,
-            points,
+            t0,
+            t1,
+            points: Arc::new(points),
+            times: Arc::new(times),
             loaded,
+            waits,
         });
         let n = vs.leg_no;
-        let ev = if loaded {
+        let ev = if aside {
+            Ev::AtHome(v, n)
+        } else if loaded {
             Ev::AtDropoff(v, n)
         } else {
             Ev::AtPickup(v, n)
         };
-        self.at(self.now + dt, ev);
+        self.at(t1, ev);
+    }
+
+    /// Sends idle vehicle `u`, which stands in the way of vehicle `v`'s drive along `way`,
+    /// home, or else to the nearest free place clear of that way (rings of places round it
+    /// on its surface). False when it cannot move.
+    fn send_aside(&mut self, travel: &mut dyn Travel, u: usize, v: usize, way: &[DVec3]) -> bool {
+        let Some(tr) = self.traffic.as_ref() else {
+            return false;
+        };
+        let (Some(bu), Some(bv)) = (tr.body(u), tr.body(v)) else {
+            return false;
+        };
+        // Idle, or stalled itself (it yields, then tries again from there).
+        let vs = &self.veh[u];
+        let stalled = vs.stall.is_some() && vs.parking.is_none();
+        if !(vs.phase == Phase::Idle || stalled) {
+            return false;
+        }
+        let here = vs.pos;
+        // Clear of the way: the two bodies' circles apart, with the gap.
+        let reach = 0.5 * (bu.length.hypot(bu.width) + bv.length.hypot(bv.width)) + 0.5;
+        let clear = |c: DVec3| {
+            way.windows(2).all(|w| {
+                let (a, b) = (w[0], w[1]);
+                let d = b - a;
+                let t = if d.length_squared() > 0.0 {
+                    ((c - a).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let q = a + d * t;
+                let h = bu.height.max(bv.height);
+                (c.y - q.y).abs() >= h || DVec3::new(c.x - q.x, 0.0, c.z - q.z).length() >= reach
+            })
+        };
+        // Home first, then rings round it at the heights of the layout's homes and stations
+        // (the floors it may be near), nearest first.
+        let mut heights: Vec<f64> = std::iter::once(here.y)
+            .chain(self.m.vehicles.iter().map(|v| v.home.y))
+            .chain(self.m.stations.iter().map(|s| s.position[1]))
+            .collect();
+        heights.sort_by(|a, b| (a - here.y).abs().total_cmp(&(b - here.y).abs()));
+        heights.dedup_by(|a, b| (*a - *b).abs() < 0.05);
+        let mut places = vec![self.m.vehicles[u].home];
+        for r in [3.0, 5.0, 8.0, 12.0, 18.0, 25.0, 35.0] {
+            for &y in &heights {
+                for k in 0..12 {
+                    let a = k as f64 * std::f64::consts::TAU / 12.0;
+                    places.push(DVec3::new(here.x + r * a.cos(), y, here.z + r * a.sin()));
+                }
+            }
+        }
+        for to in places {
+            if to.distance(here) < 1e-3 || !clear(to) {
+                continue;
+            }
+            let Ok(dt) = travel.time(u, here, to) else {
+                continue;
+            };
+            let route = travel.route(u, here, to).unwrap_or_else(|| {
+                Arc::new(Route {
+                    points: vec![here, to],
+                    times: vec![0.0, dt],
+                })
+            });
+            // The place the path found (snapped onto the surface) must be clear too.
+            if !route.points.last().is_some_and(|&e| clear(e)) {
+                continue;
+            }
+            let now = self.now;
+            let tr = self.traffic.as_mut().expect("traffic");
+            if let Ok(p) = tr.plan(u, now, &route.points, &route.times) {
+                self.note(if stalled { "yield" } else { "park" }, None, Some(u), None);
+                if !stalled {
+                    self.set_phase(u, Phase::Empty);
+                }
+                self.veh[u].parking = Some(*p.points.last().expect("a point"));
+                self.start_leg(u, p.points, p.times, p.waits);
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Vehicle `v` cannot start its drive to `to` yet. When everything in its way stands
+    /// for good (idle with nowhere to move, or stalled itself), its job fails, naming them.
+    fn stall(&mut self, v: usize, to: DVec3, b: traffic::Blocked) {
+        let m = Arc::clone(&self.m);
+        let stuck = |u: usize| {
+            let s = &self.veh[u];
+            // An idle one was just asked to move aside and could not.
+            (s.stall.is_some() && s.parking.is_none()) || s.phase == Phase::Idle
+        };
+        let since = self.veh[v].stall.as_ref().map_or(self.now, |s| s.since);
+        if b.by.iter().all(|&u| stuck(u)) {
+            let who: Vec<String> = b
+                .by
+                .iter()
+                .map(|&u| {
+                    let what = if self.veh[u].stall.is_some() {
+                        "waiting itself"
+                    } else {
+                        "parked, with no free place to move to"
+                    };
+                    format!("{} ({what})", m.vehicles[u].name)
+                })
+                .collect();
+            self.veh[v].stall = None;
+            self.veh[v].traffic_wait += self.now - since;
+            let reason = format!(
+                "deadlock: {} cannot pass {} at {:.1},{:.1},{:.1}",
+                m.vehicles[v].name,
+                who.join(", "),
+                b.at.x,
+                b.at.y,
+                b.at.z
+            );
+            match self.veh[v].job {
+                Some(j) => self.fail(v, j, reason),
+                None => self.set_phase(v, Phase::Idle),
+            }
+            return;
+        }
+        self.veh[v].stall = Some(Stall { to, since });
+    }
+
+    /// Stalled drives try again (something may have moved).
+    fn retry_stalls(&mut self, travel: &mut dyn Travel) {
+        for v in 0..self.veh.len() {
+            let Some(s) = self.veh[v].stall.clone() else {
+                continue;
+            };
+            if self.veh[v].parking.is_some() {
+                continue;
+            }
+            let from = self.veh[v].pos;
+            match travel.time(v, from, s.to) {
+                Ok(dt) => self.drive(travel, v, from, s.to, dt),
+                Err(e) => {
+                    self.veh[v].stall = None;
+                    match self.veh[v].job {
+                        Some(j) => self.fail(v, j, e),
+                        None => self.set_phase(v, Phase::Idle),
+                    }
+                }
+            }
+        }
     }
 
     /// Stations moved in the layout: later drives go to their new places (stations are
@@ -435,7 +683,15 @@ impl Simulation {
                 continue;
             };
             let (here, heading) = leg.at(self.now);
-            let j = self.veh[v].job.expect("driving vehicles have a job");
+            let Some(j) = self.veh[v].job else {
+                // On its way home: it stops where it is, idle.
+                self.veh[v].pos = here;
+                self.veh[v].heading = heading;
+                self.veh[v].leg = None;
+                self.veh[v].leg_no += 1;
+                self.set_phase(v, Phase::Idle);
+                continue;
+            };
             let conn = self.jobs[j].conn;
             // Where the job goes now (its stations may have moved).
             let to = if leg.loaded {
@@ -722,7 +978,21 @@ impl Simulation {
             }
             Ev::Repaired(u) => self.repaired(u),
             // An arrival planned before the vehicle was rerouted.
-            Ev::AtPickup(v, n) | Ev::AtDropoff(v, n) if n != self.veh[v].leg_no => return true,
+            Ev::AtPickup(v, n) | Ev::AtDropoff(v, n) | Ev::AtHome(v, n)
+                if n != self.veh[v].leg_no =>
+            {
+                return true;
+            }
+            Ev::AtHome(v, _) => {
+                self.arrive(v);
+                let to = self.veh[v].parking.take().unwrap_or(m.vehicles[v].home);
+                self.veh[v].pos = to;
+                // A stalled one that yielded tries its drive again from here.
+                if self.veh[v].job.is_none() {
+                    self.set_phase(v, Phase::Idle);
+                    self.job_ended(v);
+                }
+            }
             Ev::AtPickup(v, _) => {
                 self.arrive(v);
                 self.set_phase(v, Phase::Loading);
@@ -777,6 +1047,7 @@ impl Simulation {
     pub(super) fn arrive(&mut self, v: usize) {
         if let Some(leg) = self.veh[v].leg.take() {
             self.veh[v].heading = leg.at(leg.t1).1;
+            self.veh[v].traffic_wait += leg.waits.iter().map(|w| w[1] - w[0]).sum::<f64>();
         }
     }
 
@@ -962,11 +1233,14 @@ impl Simulation {
 
     pub(super) fn dispatch(&mut self, travel: &mut dyn Travel, policy: &mut dyn Policy) {
         let m = Arc::clone(&self.m);
-        // Vehicles waiting for buffer space retry first.
+        // Vehicles waiting for buffer space, then stalled drives, retry first.
         for v in 0..self.veh.len() {
             if self.veh[v].phase == Phase::Waiting {
                 self.try_unload(v);
             }
+        }
+        if self.traffic.is_some() {
+            self.retry_stalls(travel);
         }
         loop {
             let idle: Vec<usize> = (0..self.veh.len())

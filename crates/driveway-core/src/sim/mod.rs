@@ -14,8 +14,10 @@ mod engine;
 mod model;
 mod policy;
 mod report;
+mod traffic;
 
 pub use engine::*;
 pub use model::*;
 pub use policy::*;
 pub use report::*;
+pub use traffic::*;

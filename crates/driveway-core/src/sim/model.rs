@@ -437,13 +437,22 @@ pub struct SimVehicle {
     pub load_time: f64,
     pub unload_time: f64,
     pub breakdown: Option<Breakdown>,
+    /// Footprint and height: with one it takes part in traffic.
+    pub body: Option<Body>,
+}
+
+/// The polyline a vehicle drives and the time from the start at each point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Route {
+    pub points: Vec<DVec3>,
+    pub times: Vec<f64>,
 }
 
 /// Travel time of a vehicle between two points, or why it cannot go.
 pub trait Travel {
     fn time(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Result<f64, TravelError>;
-    /// The polyline the vehicle drives (for animation); a straight line when `None`.
-    fn path(&mut self, _vehicle: usize, _from: DVec3, _to: DVec3) -> Option<Arc<Vec<DVec3>>> {
+    /// The way the vehicle drives; a straight line at constant speed when `None`.
+    fn route(&mut self, _vehicle: usize, _from: DVec3, _to: DVec3) -> Option<Arc<Route>> {
         None
     }
 }
@@ -511,6 +520,10 @@ pub struct Model {
     pub(super) serve: Vec<Vec<usize>>,
     pub(super) conn_from: Vec<usize>,
     pub(super) conn_to: Vec<usize>,
+    /// Vehicles with a body see each other (see [`Traffic`]); on unless switched off.
+    pub traffic: bool,
+    /// Keep every vehicle's motion for [`Simulation::trajectories`].
+    pub record_trajectories: bool,
 }
 
 impl Model {
@@ -603,6 +616,8 @@ impl Model {
             serve,
             conn_from,
             conn_to,
+            traffic: true,
+            record_trajectories: false,
         })
     }
 }

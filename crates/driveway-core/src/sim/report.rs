@@ -25,6 +25,8 @@ pub struct VehicleStats {
     pub breakdowns: u64,
     pub utilisation: f64,
     pub jobs: u64,
+    /// Stopped for other vehicles (part of its driving times).
+    pub traffic_wait_s: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -75,6 +77,9 @@ pub struct Report {
     pub connections: Vec<ConnectionStats>,
     pub stations: Vec<StationStats>,
     pub failures: Vec<Failure>,
+    /// Whether vehicles saw each other, and how many drives had to wait for another.
+    pub traffic: bool,
+    pub traffic_conflicts: u64,
     #[serde(skip)]
     pub log: Vec<LogEntry>,
 }
@@ -110,7 +115,8 @@ impl Simulation {
             .vehicles
             .iter()
             .zip(&self.veh)
-            .map(|(v, s)| {
+            .enumerate()
+            .map(|(i, (v, s))| {
                 let busy = s.time[1] + s.time[2] + s.time[3] + s.time[4] + s.time[5];
                 VehicleStats {
                     name: v.name.clone(),
@@ -123,6 +129,7 @@ impl Simulation {
                     breakdowns: s.wear.as_ref().map_or(0, |w| w.breakdowns),
                     utilisation: if until > 0.0 { busy / until } else { 0.0 },
                     jobs: s.jobs,
+                    traffic_wait_s: self.traffic_wait(i),
                 }
             })
             .collect();
@@ -215,6 +222,8 @@ impl Simulation {
             connections,
             stations,
             failures: self.failures.clone(),
+            traffic: self.traffic.is_some(),
+            traffic_conflicts: self.traffic.as_ref().map_or(0, |t| t.conflicts),
             log: self.log.clone(),
         }
     }

@@ -50,6 +50,7 @@ fn vehicle(name: &str, x: f64) -> SimVehicle {
         load_time: 5.0,
         unload_time: 5.0,
         breakdown: None,
+        body: None,
     }
 }
 

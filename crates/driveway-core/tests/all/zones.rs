@@ -2,7 +2,8 @@
 //! geometry alone (distances of the surface and of the path to the zone's box).
 
 use crate::common::*;
-use driveway_core::path::NavGraph;
+use driveway_core::path::{NavGraph, PathResult};
+use driveway_core::zone::Zone;
 use driveway_core::pipeline::plan_class;
 use driveway_core::scene::{Layout, Scene};
 use glam::DVec3;
@@ -33,14 +34,170 @@ fn to_box(p: DVec3, lo: [f64; 2], hi: [f64; 2]) -> f64 {
 }
 
 fn route(scene: &Scene, layout: &Layout, vehicle: &str, to: DVec3) -> (Vec<DVec3>, Vec<DVec3>) {
+    let (cells, r) = query(scene, layout, vehicle, None, to);
+    (cells, r.points)
+}
+
+/// The reached cells of `vehicle` and its path from `from` (default: its home) to `to`.
+fn query(
+    scene: &Scene,
+    layout: &Layout,
+    vehicle: &str,
+    from: Option<DVec3>,
+    to: DVec3,
+) -> (Vec<DVec3>, PathResult) {
     let v = layout.vehicles.iter().find(|v| v.name == vehicle).unwrap();
     let class = layout.class_of(v);
     let vox = voxels(scene, 0.1, false);
-    let from = DVec3::from(v.home.unwrap());
-    let p = plan_class(&vox, &class, from).unwrap();
-    let r = NavGraph::build(&vox, &p.rects).find_path(&vox, &p.surface, from, to);
-    (reached_points(&vox, &p), r.points)
+    let home = DVec3::from(v.home.unwrap());
+    let p = plan_class(&vox, &class, home).unwrap();
+    let r = NavGraph::build(&vox, &p.rects).find_path(&vox, &p.surface, from.unwrap_or(home), to);
+    (reached_points(&vox, &p), r)
 }
+
+/// A floor of the given quads (x0, z0, x1, z1), an AGV at `home`, and `zones`.
+fn floors(name: &str, quads: &[[f64; 4]], home: [f64; 2], zones: &str) -> (Scene, Layout) {
+    let dir = scratch(name);
+    let mut obj = String::from("o floor\n");
+    for (i, [x0, z0, x1, z1]) in quads.iter().enumerate() {
+        obj += &format!("v {x0} 0 {z0}\nv {x1} 0 {z0}\nv {x1} 0 {z1}\nv {x0} 0 {z1}\n");
+        let b = i * 4;
+        obj += &format!("f {} {} {}\nf {} {} {}\n", b + 1, b + 3, b + 2, b + 1, b + 4, b + 3);
+    }
+    write(&dir, "floor.obj", obj);
+    let text = format!(
+        "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\nrole = \"floor\"\n\n\
+         [[vehicle]]\nname = \"agv_1\"\nclass = \"agv\"\nhome = [{}, 0.0, {}]\n\n{zones}",
+        home[0], home[1]
+    );
+    let path = write(&dir, "plant.toml", text);
+    (Scene::load(&path).unwrap(), Layout::load(&path).unwrap())
+}
+
+/// Every sample of the path deeper than `margin` inside a one-way zone moves with its
+/// direction (or across it), by the zones' own boxes: not the planner's cells.
+fn against_one_way(path: &[DVec3], zones: &[Zone], margin: f64) -> Option<String> {
+    for w in path.windows(2) {
+        let dxz = glam::DVec2::new(w[1].x - w[0].x, w[1].z - w[0].z);
+        let n = (dxz.length() / 0.02).ceil().max(1.0) as usize;
+        for k in 0..n {
+            let p = w[0].lerp(w[1], (k as f64 + 0.5) / n as f64);
+            for z in zones {
+                let (Some(dir), Some(lo), Some(hi)) = (z.direction, z.min, z.max) else {
+                    continue;
+                };
+                let deep = p.x > lo[0] + margin
+                    && p.x < hi[0] - margin
+                    && p.z > lo[2] + margin
+                    && p.z < hi[2] - margin;
+                if deep && dxz.dot(glam::DVec2::from(dir)) < -1e-6 * dxz.length() {
+                    return Some(format!("{} -> {} against '{}' at {p}", w[0], w[1], z.name));
+                }
+            }
+        }
+    }
+    None
+}
+
+fn one_way(name: &str, x: [f64; 2], z: [f64; 2], dir: [f64; 2]) -> String {
+    format!(
+        "[[zone]]\nname = \"{name}\"\nmin = [{}, -1.0, {}]\nmax = [{}, 3.0, {}]\ndirection = [{}, {}]\n\n",
+        x[0], z[0], x[1], z[1], dir[0], dir[1]
+    )
+}
+
+/// A 20 x 20 m ring aisle round a 12 x 12 m hole, one-way clockwise seen from above
+/// (+x along the south side, then +z, -x, -z) in four zones that meet like a pinwheel.
+fn ring(name: &str) -> (Scene, Layout) {
+    let quads = [
+        [0.0, 0.0, 20.0, 4.0],
+        [16.0, 4.0, 20.0, 20.0],
+        [0.0, 16.0, 16.0, 20.0],
+        [0.0, 4.0, 4.0, 16.0],
+    ];
+    let zones = one_way("south", [0.0, 16.0], [0.0, 4.0], [1.0, 0.0])
+        + &one_way("east", [16.0, 20.0], [0.0, 16.0], [0.0, 1.0])
+        + &one_way("north", [4.0, 20.0], [16.0, 20.0], [-1.0, 0.0])
+        + &one_way("west", [0.0, 4.0], [4.0, 20.0], [0.0, -1.0]);
+    floors(name, &quads, [10.0, 2.0], &zones)
+}
+
+#[test]
+fn a_one_way_ring_sends_the_agv_the_long_way_round() {
+    let (scene, layout) = ring("zone-ring");
+    // 4 m west along the south side, against its direction: round the ring instead.
+    let (_, r) = query(&scene, &layout, "agv_1", None, d(6.0, 0.0, 2.0));
+    assert!(r.found, "{:?}", r.reason);
+    assert!(r.length_m > 40.0, "the long way: {} m", r.length_m);
+    assert_eq!(against_one_way(&r.points, &layout.zones, 0.15), None);
+    assert!(r.points.iter().any(|p| p.z > 16.0), "through the north side");
+    // With the flow it is the short way, and time is length over speed.
+    let (_, r) = query(&scene, &layout, "agv_1", None, d(14.0, 0.0, 2.0));
+    assert!(r.found && (r.length_m - 4.0).abs() < 0.05, "{} m", r.length_m);
+    assert!((r.time_s - r.length_m / 1.0).abs() < 1e-6);
+    // Every pair of places round the ring, each against the rules by the zones' boxes.
+    let places = [
+        d(2.0, 0.0, 2.0),
+        d(10.0, 0.0, 2.5),
+        d(18.0, 0.0, 3.0),
+        d(18.0, 0.0, 10.0),
+        d(17.5, 0.0, 18.0),
+        d(10.0, 0.0, 18.0),
+        d(2.0, 0.0, 17.0),
+        d(2.5, 0.0, 10.0),
+    ];
+    for &a in &places {
+        for &b in &places {
+            let (_, r) = query(&scene, &layout, "agv_1", Some(a), b);
+            assert!(r.found, "{a} -> {b}: {:?}", r.reason);
+            assert_eq!(against_one_way(&r.points, &layout.zones, 0.15), None, "{a} -> {b}");
+        }
+    }
+}
+
+#[test]
+fn a_goal_behind_a_one_way_aisle_is_not_found_and_the_reason_names_it() {
+    // A 20 x 4 m corridor, one-way +x between x 6 and 14: from x = 18 back to x = 2 no way.
+    let zones = one_way("gate", [6.0, 14.0], [-1.0, 5.0], [1.0, 0.0]);
+    let (scene, layout) = floors("zone-dead-end", &[[0.0, 0.0, 20.0, 4.0]], [2.0, 2.0], &zones);
+    let (_, r) = query(&scene, &layout, "agv_1", Some(d(18.0, 0.0, 2.0)), d(2.0, 0.0, 2.0));
+    assert!(!r.found);
+    let why = r.reason.unwrap().to_string();
+    assert!(why.contains("only against the one-way zone(s) 'gate'"), "{why}");
+    let (_, r) = query(&scene, &layout, "agv_1", None, d(18.0, 0.0, 2.0));
+    assert!(r.found && (r.length_m - 16.0).abs() < 0.05, "{r:?}");
+}
+
+#[test]
+fn a_speed_limit_is_counted_in_the_time_and_driven_round_when_that_is_faster() {
+    let slow = |v: f64, z1: f64| {
+        format!(
+            "[[zone]]\nname = \"slow\"\nmin = [8.0, -1.0, -1.0]\nmax = [12.0, 3.0, {z1}]\nspeed_limit = {v}\n"
+        )
+    };
+    // A 20 x 4 m corridor with 4 m at 0.5 m/s: the AGV (1 m/s) takes 12 s + 8 s.
+    let (scene, layout) = floors("zone-slow", &[[0.0, 0.0, 20.0, 4.0]], [2.0, 2.0], &slow(0.5, 5.0));
+    let (_, r) = query(&scene, &layout, "agv_1", None, d(18.0, 0.0, 2.0));
+    assert!(r.found && (r.length_m - 16.0).abs() < 1e-3, "{r:?}");
+    assert!((r.time_s - 20.0).abs() < 1e-3, "{} s", r.time_s);
+    assert_eq!(r.times.len(), r.points.len());
+    // The times are the distances over the speed of each piece.
+    for (w, t) in r.points.windows(2).zip(r.times.windows(2)) {
+        let mid = w[0].lerp(w[1], 0.5);
+        let v = if (8.0..=12.0).contains(&mid.x) { 0.5 } else { 1.0 };
+        assert!((t[1] - t[0] - w[0].distance(w[1]) / v).abs() < 1e-6);
+    }
+    // In a 20 x 10 m hall a crawl zone over z 0..7 is driven round on the north side.
+    let (scene, layout) = floors("zone-crawl", &[[0.0, 0.0, 20.0, 10.0]], [2.0, 3.0], &slow(0.1, 7.0));
+    let (_, r) = query(&scene, &layout, "agv_1", None, d(18.0, 0.0, 3.0));
+    assert!(r.found);
+    let through = 12.0 + 4.0 / 0.1;
+    assert!(r.time_s < 0.6 * through, "{} s against {through} s straight", r.time_s);
+    assert!(r.points.iter().any(|p| p.z > 7.0), "round the zone");
+    let expect: f64 = r.points.windows(2).map(|w| w[0].distance(w[1])).sum();
+    assert!((r.length_m - expect).abs() < 1e-9);
+}
+
 
 #[test]
 fn a_forbidden_zone_keeps_the_agv_out_and_lets_the_worker_through() {
