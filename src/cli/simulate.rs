@@ -19,6 +19,13 @@ pub enum PolicyArg {
     Fifo,
 }
 
+/// `--traffic`: whether vehicles see each other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OnOff {
+    On,
+    Off,
+}
+
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
     /// Layout (.toml) with stations, connections and vehicles.
@@ -41,6 +48,13 @@ pub struct SimulateArgs {
     /// Write the full event log as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub events: Option<PathBuf>,
+    /// Vehicles see each other: no overlaps, waits at one-lane stretches (default: the
+    /// layout's `traffic`, else on).
+    #[arg(long, value_enum)]
+    pub traffic: Option<OnOff>,
+    /// Write every vehicle's motion as CSV: time_s,vehicle,x,y,z,heading_deg (with traffic).
+    #[arg(long, value_name = "FILE.csv")]
+    pub trajectories: Option<PathBuf>,
 }
 
 pub fn run(a: &SimulateArgs) -> Result<()> {
@@ -65,22 +79,48 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     }
     let (mut travel, vehicles) =
         driveway_core::transport::PathTravel::new(&layout, Resolution::Cell(a.cell))?;
-    let model = driveway_core::sim::Model::new(
+    let mut model = driveway_core::sim::Model::new(
         layout.stations.clone(),
         layout.connections.clone(),
         vehicles,
     )
     .map_err(|e| InputError::file(&a.layout, None, e.to_string()))?;
+    model.traffic = match a.traffic {
+        Some(t) => t == OnOff::On,
+        None => layout.traffic.unwrap_or(true),
+    };
+    if a.trajectories.is_some() && !model.traffic {
+        return Err(InputError::arg(
+            "--trajectories",
+            "needs traffic on (vehicles that do not see each other have no joint motion)",
+        ));
+    }
+    model.record_trajectories = a.trajectories.is_some();
     let t = Instant::now();
-    let report = driveway_core::sim::simulate(
-        &model,
-        &mut travel,
-        policy.as_mut(),
-        a.until,
+    let mut sim = driveway_core::sim::Simulation::new(
+        std::sync::Arc::new(model),
         a.seed,
         a.events.is_some(),
     );
+    sim.advance(&mut travel, policy.as_mut(), a.until);
+    let report = sim.report();
     let sim_ms = ms(t);
+    if let Some(path) = &a.trajectories {
+        let mut csv = String::from("time_s,vehicle,x,y,z,heading_deg\n");
+        for r in sim.trajectories() {
+            let _ = writeln!(
+                csv,
+                "{:.3},{},{:.3},{:.3},{:.3},{:.1}",
+                r.time_s, r.vehicle, r.x, r.y, r.z, r.heading_deg
+            );
+        }
+        driveway_core::io::write_output(path, csv.as_bytes()).map_err(|e| {
+            InputError::arg(
+                "--trajectories",
+                format!("cannot write {}: {e}", path.display()),
+            )
+        })?;
+    }
     if let Some(path) = &a.events {
         let mut csv = String::from("time,event,station,vehicle,token\n");
         for e in &report.log {
@@ -126,7 +166,7 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     };
     for v in &report.vehicles {
         println!(
-            "  {:<12} utilisation {:>5.1}%  loaded {:>7.0} s  empty {:>7.0} s  load/unload {:>6.0} s  waiting {:>5.0} s  idle {:>7.0} s  {} jobs{}",
+            "  {:<12} utilisation {:>5.1}%  loaded {:>7.0} s  empty {:>7.0} s  load/unload {:>6.0} s  waiting {:>5.0} s  idle {:>7.0} s  traffic wait {:>4.0} s  {} jobs{}",
             v.name,
             v.utilisation * 100.0,
             v.loaded_s,
@@ -134,6 +174,7 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
             v.loading_unloading_s,
             v.waiting_s,
             v.idle_s,
+            v.traffic_wait_s,
             v.jobs,
             down(v.down_s, v.breakdowns)
         );
@@ -154,6 +195,14 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
                 String::new()
             }
         );
+    }
+    if report.traffic {
+        println!(
+            "  traffic on: {} drives waited for another vehicle",
+            report.traffic_conflicts
+        );
+    } else {
+        println!("  traffic off: vehicles drive as if alone");
     }
     for s in &report.stations {
         println!(

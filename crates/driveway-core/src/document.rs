@@ -43,6 +43,12 @@ pub enum Edit {
         station: String,
         position: [f64; 3],
     },
+    /// Add a traffic zone, or replace the one of the same name; refused when it is not a
+    /// valid zone (see [`Zone::check`](crate::zone::Zone::check)).
+    SetZone(crate::zone::Zone),
+    DeleteZone {
+        zone: String,
+    },
     /// The planning grid: not part of the layout, so the document leaves it to the planner.
     SetResolution(Resolution),
     Undo,
@@ -166,6 +172,7 @@ impl Document {
                 .zip(&self.layout.objects)
                 .all(|(a, b)| a.name == b.name && (a == b || a.name == object))
             && prev.vehicles == self.layout.vehicles
+            && prev.zones == self.layout.zones
     }
 }
 
@@ -231,8 +238,47 @@ pub fn apply(layout: &mut Layout, edit: &Edit) -> bool {
                 None => false,
             }
         }
+        Edit::SetZone(z) => {
+            let known = |n: &str| {
+                layout
+                    .vehicles
+                    .iter()
+                    .any(|v| v.name == n || v.class.name() == n)
+            };
+            if z.name.is_empty() || z.check(known).is_err() {
+                return false;
+            }
+            match layout.zones.iter_mut().find(|x| x.name == z.name) {
+                Some(x) if x == z => false,
+                Some(x) => {
+                    *x = z.clone();
+                    true
+                }
+                None => {
+                    layout.zones.push(z.clone());
+                    true
+                }
+            }
+        }
+        Edit::DeleteZone { zone } => {
+            let n = layout.zones.len();
+            layout.zones.retain(|z| &z.name != zone);
+            layout.zones.len() != n
+        }
         Edit::SetResolution(_) | Edit::Undo | Edit::Redo => false,
     }
+}
+
+/// A zone name not yet in the layout: `base`, `base_2`, `base_3`, ...
+pub fn free_zone_name(layout: &Layout, base: &str) -> String {
+    let taken = |n: &str| layout.zones.iter().any(|z| z.name == n);
+    if !taken(base) {
+        return base.to_string();
+    }
+    (2..)
+        .map(|i| format!("{base}_{i}"))
+        .find(|n| !taken(n))
+        .expect("a free name")
 }
 
 #[cfg(test)]
@@ -263,6 +309,42 @@ mod tests {
             position: to,
             rotation_y_deg: 370.0,
         }
+    }
+
+    #[test]
+    fn zones_are_added_changed_deleted_and_undone_and_bad_ones_refused() {
+        let mut d = doc();
+        let zone = |name: &str, limit: Option<f64>| crate::zone::Zone {
+            name: name.into(),
+            min: Some([0.0, -1.0, 0.0]),
+            max: Some([4.0, 3.0, 2.0]),
+            polygon: None,
+            y: None,
+            direction: Some([1.0, 0.0]),
+            speed_limit: limit,
+            forbidden: false,
+            vehicles: Vec::new(),
+        };
+        assert!(d.apply(&Edit::SetZone(zone("aisle", None)), false));
+        assert!(d.apply(&Edit::SetZone(zone("aisle", Some(1.0))), false));
+        assert_eq!(d.layout.zones.len(), 1);
+        assert_eq!(d.layout.zones[0].speed_limit, Some(1.0));
+        // Unchanged, invalid or unknown: nothing happens, no undo step.
+        let steps = d.undo.len();
+        assert!(!d.apply(&Edit::SetZone(zone("aisle", Some(1.0))), false));
+        assert!(!d.apply(&Edit::SetZone(zone("bad", Some(-2.0))), false));
+        let mut stranger = zone("z", None);
+        stranger.vehicles = vec!["nobody".into()];
+        assert!(!d.apply(&Edit::SetZone(stranger), false));
+        assert!(!d.apply(&Edit::DeleteZone { zone: "none".into() }, false));
+        assert_eq!(d.undo.len(), steps);
+        assert_eq!(free_zone_name(&d.layout, "aisle"), "aisle_2");
+        assert!(d.apply(&Edit::DeleteZone { zone: "aisle".into() }, false));
+        assert!(d.layout.zones.is_empty());
+        assert!(d.apply(&Edit::Undo, false));
+        assert_eq!(d.layout.zones[0].speed_limit, Some(1.0));
+        assert!(d.apply(&Edit::Undo, false));
+        assert_eq!(d.layout.zones[0].speed_limit, None);
     }
 
     #[test]

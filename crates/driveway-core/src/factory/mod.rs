@@ -396,11 +396,23 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
             },
             vehicle("worker_1", Preset::Worker, lm.worker_floor3),
             vehicle("packet", Preset::Packet, lm.belt_start),
-            vehicle("agv_1", Preset::Agv, d(24.0, FLOOR_HEIGHTS[0], 11.0)),
+            vehicle("agv_1", Preset::Agv, d(24.0, FLOOR_HEIGHTS[0], 6.0)),
         ],
         stations: scenario_stations(&lm),
         connections: scenario_connections(),
-        zones: Vec::new(),
+        // Forklifts slow to walking pace where the worker walks on floor 3.
+        zones: vec![crate::zone::Zone {
+            name: "worker_area".into(),
+            min: Some([0.0, FLOOR_HEIGHTS[2] - 1.0, 10.0]),
+            max: Some([14.0, FLOOR_HEIGHTS[2] + 2.0, 30.0]),
+            polygon: None,
+            y: None,
+            direction: None,
+            speed_limit: Some(1.0),
+            forbidden: false,
+            vehicles: vec!["forklift".into()],
+        }],
+        traffic: None,
         path: PathBuf::new(),
     };
     layout.save(&dir.join("factory.toml"))

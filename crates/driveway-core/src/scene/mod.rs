@@ -438,6 +438,10 @@ impl ObjMesh {
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Layout {
+    /// Whether simulated vehicles see each other (default on). First: a plain value goes
+    /// before the tables in TOML.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub traffic: Option<bool>,
     #[serde(default, rename = "object", skip_serializing_if = "Vec::is_empty")]
     pub objects: Vec<LayoutObject>,
     #[serde(default, rename = "vehicle", skip_serializing_if = "Vec::is_empty")]
@@ -448,7 +452,7 @@ pub struct Layout {
     /// Transport connections between stations, served by vehicles.
     #[serde(default, rename = "connection", skip_serializing_if = "Vec::is_empty")]
     pub connections: Vec<crate::sim::Connection>,
-    /// Traffic zones: forbidden areas (and, read and checked, one-way and speed rules).
+    /// Traffic zones: forbidden areas, one-way lanes and speed limits.
     #[serde(default, rename = "zone", skip_serializing_if = "Vec::is_empty")]
     pub zones: Vec<crate::zone::Zone>,
     /// Where the layout was read from; mesh paths are relative to its folder.

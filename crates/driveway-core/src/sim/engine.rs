@@ -141,8 +141,10 @@ pub(super) struct VehicleState {
     pub(super) traffic_wait: f64,
     /// A drive that cannot start yet: others stand in its way.
     pub(super) stall: Option<Stall>,
-    /// Where it drives to park, out of another's way.
+    /// Where it drives to park, out of another's way, or to wait near a blocked place.
     pub(super) parking: Option<DVec3>,
+    /// After such a drive on a job: where the job goes on to.
+    pub(super) resume: Option<DVec3>,
 }
 
 /// A vehicle waiting to start a drive that others block for now.
@@ -299,6 +301,7 @@ impl Simulation {
                     traffic_wait: 0.0,
                     stall: None,
                     parking: None,
+                    resume: None,
                     wear: v
                         .breakdown
                         .as_ref()
@@ -471,7 +474,11 @@ impl Simulation {
                 };
                 match again {
                     Ok(p) => self.start_leg(v, p.points, p.times, p.waits),
-                    Err(b) => self.stall(v, to, b),
+                    Err(b) => {
+                        if !self.approach(travel, v, to, &route, &b) {
+                            self.stall(v, to, b);
+                        }
+                    }
                 }
             }
         }
@@ -523,22 +530,7 @@ impl Simulation {
             return false;
         }
         let here = vs.pos;
-        // Clear of the way: the two bodies' circles apart, with the gap.
-        let reach = 0.5 * (bu.length.hypot(bu.width) + bv.length.hypot(bv.width)) + 0.5;
-        let clear = |c: DVec3| {
-            way.windows(2).all(|w| {
-                let (a, b) = (w[0], w[1]);
-                let d = b - a;
-                let t = if d.length_squared() > 0.0 {
-                    ((c - a).dot(d) / d.length_squared()).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let q = a + d * t;
-                let h = bu.height.max(bv.height);
-                (c.y - q.y).abs() >= h || DVec3::new(c.x - q.x, 0.0, c.z - q.z).length() >= reach
-            })
-        };
+        let clear = |c: DVec3| clear_of(way, c, &bu, &bv);
         // Home first, then rings round it at the heights of the layout's homes and stations
         // (the floors it may be near), nearest first.
         let mut heights: Vec<f64> = std::iter::once(here.y)
@@ -586,6 +578,77 @@ impl Simulation {
             }
         }
         false
+    }
+
+    /// Vehicle `v`'s drive along `route` to `to` is blocked for now at `b`: it drives up to
+    /// a body length and a metre short of that place and waits there, unless that place is
+    /// on the way of a vehicle in its way to its home (it would shut it in: a truck, a dead
+    /// end). False when it does not go.
+    fn approach(
+        &mut self,
+        travel: &mut dyn Travel,
+        v: usize,
+        to: DVec3,
+        route: &Route,
+        b: &traffic::Blocked,
+    ) -> bool {
+        let Some(body) = self.traffic.as_ref().and_then(|t| t.body(v)) else {
+            return false;
+        };
+        if self.veh[v].job.is_none() || self.veh[v].stall.is_some() {
+            return false;
+        }
+        let stop = b.along - body.length - 1.0;
+        if stop < 2.0 {
+            return false;
+        }
+        // The route cut at `stop`, with its times.
+        let (mut points, mut times) = (vec![route.points[0]], vec![route.times[0]]);
+        let mut walked = 0.0;
+        for i in 0..route.points.len() - 1 {
+            let (a, c) = (route.points[i], route.points[i + 1]);
+            let l = a.distance(c);
+            if walked + l >= stop {
+                let f = if l > 0.0 { (stop - walked) / l } else { 0.0 };
+                points.push(a.lerp(c, f));
+                times.push(route.times[i] + (route.times[i + 1] - route.times[i]) * f);
+                break;
+            }
+            walked += l;
+            points.push(c);
+            times.push(route.times[i + 1]);
+        }
+        let end = *points.last().expect("a point");
+        for &u in &b.by {
+            let Some(bu) = self.traffic.as_ref().and_then(|t| t.body(u)) else {
+                continue;
+            };
+            // From where it will stand: the end of its committed motion.
+            let from = self
+                .traffic
+                .as_ref()
+                .and_then(|t| t.position(u, f64::INFINITY))
+                .unwrap_or(self.veh[u].pos);
+            let home = self.m.vehicles[u].home;
+            let way = travel
+                .route(u, from, home)
+                .map_or_else(|| vec![from, home], |r| r.points.clone());
+            if !clear_of(&way, end, &bu, &body) {
+                return false;
+            }
+        }
+        let now = self.now;
+        let tr = self.traffic.as_mut().expect("traffic");
+        match tr.plan(v, now, &points, &times) {
+            Ok(p) => {
+                self.note("approach", None, Some(v), None);
+                self.veh[v].parking = Some(end);
+                self.veh[v].resume = Some(to);
+                self.start_leg(v, p.points, p.times, p.waits);
+                true
+            }
+            Err(_) => false,
+        }
     }
 
     /// Vehicle `v` cannot start its drive to `to` yet. When everything in its way stands
@@ -987,10 +1050,13 @@ impl Simulation {
                 self.arrive(v);
                 let to = self.veh[v].parking.take().unwrap_or(m.vehicles[v].home);
                 self.veh[v].pos = to;
-                // A stalled one that yielded tries its drive again from here.
+                // A stalled one that yielded, or one that drove up to a blocked place, tries
+                // its drive again from here.
                 if self.veh[v].job.is_none() {
                     self.set_phase(v, Phase::Idle);
                     self.job_ended(v);
+                } else if let Some(to) = self.veh[v].resume.take() {
+                    self.veh[v].stall = Some(Stall { to, since: t });
                 }
             }
             Ev::AtPickup(v, _) => {
@@ -1306,4 +1372,21 @@ impl Simulation {
             }
         }
     }
+}
+
+/// Whether a vehicle of body `a` standing at `c` is clear of one of body `b` driving along
+/// `way`: their circles apart with half a metre to spare, or a floor apart.
+fn clear_of(way: &[DVec3], c: DVec3, a: &Body, b: &Body) -> bool {
+    let reach = 0.5 * (a.length.hypot(a.width) + b.length.hypot(b.width)) + 0.5;
+    let h = a.height.max(b.height);
+    way.windows(2).all(|w| {
+        let d = w[1] - w[0];
+        let t = if d.length_squared() > 0.0 {
+            ((c - w[0]).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let q = w[0] + d * t;
+        (c.y - q.y).abs() >= h || DVec3::new(c.x - q.x, 0.0, c.z - q.z).length() >= reach
+    })
 }

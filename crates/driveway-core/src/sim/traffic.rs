@@ -123,8 +123,9 @@ pub struct Planned {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Blocked {
     pub by: Vec<usize>,
-    /// Where on the path the first such place is.
+    /// Where on the path the first such place is, and how far along the path (m).
     pub at: DVec3,
+    pub along: f64,
 }
 
 /// A row of the trajectory output.
@@ -271,6 +272,8 @@ impl Traffic {
         self.forget_before(now);
         // Samples: position, time from the start, headings (two at a corner).
         let mut samples: Vec<(DVec3, f64, Vec<DVec2>, bool)> = Vec::new();
+        let mut along = Vec::new();
+        let mut walked = 0.0;
         let last_dir = self.plans[v].last().map_or(DVec2::X, |p| p.dir);
         let mut prev = last_dir;
         for i in 0..points.len() - 1 {
@@ -285,10 +288,13 @@ impl Traffic {
                     vec![dir]
                 };
                 samples.push((a.lerp(b, f), times[i] + (times[i + 1] - times[i]) * f, dirs, k == 0));
+                along.push(walked + a.distance(b) * f);
             }
+            walked += a.distance(b);
             prev = dir;
         }
         samples.push((*points.last().unwrap(), *times.last().unwrap(), vec![prev], true));
+        along.push(walked);
         // Blocked times of each sample: the footprint stretched by a step, so a vehicle
         // between two samples is inside one of theirs.
         let mut safe: Vec<Vec<[f64; 2]>> = Vec::with_capacity(samples.len());
@@ -368,6 +374,7 @@ impl Traffic {
             return Err(Blocked {
                 by: forever[k].clone(),
                 at: samples[k].0,
+                along: along[k],
             });
         };
         // Back from the goal: at each sample the arrival and the departure.

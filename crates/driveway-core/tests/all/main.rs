@@ -11,4 +11,5 @@ mod properties;
 mod rects;
 mod rules;
 mod sim;
+mod traffic;
 mod zones;
