@@ -97,11 +97,8 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     }
     model.record_trajectories = a.trajectories.is_some();
     let t = Instant::now();
-    let mut sim = driveway_core::sim::Simulation::new(
-        std::sync::Arc::new(model),
-        a.seed,
-        a.events.is_some(),
-    );
+    let mut sim =
+        driveway_core::sim::Simulation::new(std::sync::Arc::new(model), a.seed, a.events.is_some());
     sim.advance(&mut travel, policy.as_mut(), a.until);
     let report = sim.report();
     let sim_ms = ms(t);

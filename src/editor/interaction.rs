@@ -13,7 +13,7 @@ pub(super) struct InteractionPlugin;
 
 impl Plugin for InteractionPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(Update, keyboard);
+        app.add_systems(Update, (keyboard, zones::draw_draft));
     }
 }
 
@@ -43,7 +43,7 @@ pub(super) fn start_drag(
     doc: Res<Document>,
     mut view: ResMut<View>,
 ) {
-    if ev.button != PointerButton::Primary {
+    if zones::start_zone(&ev, &mut view) || ev.button != PointerButton::Primary {
         return;
     }
     let Ok(v) = objects.get(ev.entity) else {
@@ -64,10 +64,10 @@ pub(super) fn drag_object(
     objects: Query<(&ObjectView, Option<&Grab>)>,
     cameras: Query<(&Camera, &GlobalTransform), With<OrbitCamera>>,
     doc: Res<Document>,
-    view: Res<View>,
+    mut view: ResMut<View>,
     mut edits: MessageWriter<DocumentEdit>,
 ) {
-    if ev.button != PointerButton::Primary {
+    if zones::drag_zone(&ev, &mut view, &cameras) || ev.button != PointerButton::Primary {
         return;
     }
     let Ok((v, Some(grab))) = objects.get(ev.entity) else {
@@ -89,8 +89,15 @@ pub(super) fn drag_object(
     }));
 }
 
-pub(super) fn end_drag(ev: On<Pointer<DragEnd>>, mut commands: Commands) {
+pub(super) fn end_drag(
+    ev: On<Pointer<DragEnd>>,
+    mut commands: Commands,
+    mut view: ResMut<View>,
+    doc: Res<Document>,
+    mut edits: MessageWriter<DocumentEdit>,
+) {
     commands.entity(ev.entity).remove::<Grab>();
+    zones::end_zone(&mut view, &doc, &mut edits);
 }
 
 /// Letting go of anything draggable ends the drag's stream of edits: replan now.

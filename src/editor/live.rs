@@ -7,6 +7,7 @@ use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 use bevy_egui::egui;
 use driveway_core::vehicle::{Preset, VehicleClass};
+use std::collections::HashMap;
 
 /// The simulated vehicles in the 3D view.
 pub(super) struct LiveModelsPlugin;
@@ -15,7 +16,7 @@ impl Plugin for LiveModelsPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<LiveStats>().add_systems(
             Update,
-            sync_vehicle_models.after(crate::ecs::LiveSimulationSet),
+            (sync_vehicle_models, draw_traffic).after(crate::ecs::LiveSimulationSet),
         );
     }
 }
@@ -399,11 +400,26 @@ pub(super) fn live_simulation_ui(
         stats.refreshed = Some(std::time::Instant::now());
     }
     for v in sim.vehicles() {
-        ui.label(format!(
+        let text = format!(
             "{:<12} {}{}",
             v.name,
             v.activity,
             if v.loaded { " · loaded" } else { "" }
+        );
+        if v.traffic_wait {
+            ui.colored_label(AMBER_UI, text);
+        } else {
+            ui.label(text);
+        }
+    }
+    ui.checkbox(&mut stats.show_heat, "heat map of where vehicles waited");
+    if let Some(r) = &stats.report
+        && r.traffic
+    {
+        let wait: f64 = r.vehicles.iter().map(|v| v.traffic_wait_s).sum();
+        ui.label(format!(
+            "traffic: {} drives waited, {:.0} s stopped in all",
+            r.traffic_conflicts, wait
         ));
     }
     if let Some(r) = &stats.report {
@@ -426,4 +442,72 @@ pub(super) struct LiveStats {
     pub(super) report: Option<driveway_core::sim::Report>,
     pub(super) at: Option<f64>,
     pub(super) refreshed: Option<std::time::Instant>,
+    /// Draw the heat map of waits, gathered per 1 m cell of each floor (seconds).
+    pub(super) show_heat: bool,
+    pub(super) heat: HashMap<(i32, i32, i32), f64>,
+    pub(super) heat_at: Option<f64>,
+}
+
+const AMBER: Color = Color::srgb(1.0, 0.6, 0.0);
+const AMBER_UI: egui::Color32 = egui::Color32::from_rgb(255, 160, 0);
+
+/// Vehicles stopped for others: an amber footprint round them; and, as a toggle, the heat
+/// map of where vehicles waited (yellow to red by the time spent).
+fn draw_traffic(
+    live: Res<LiveSimulation>,
+    doc: Res<Document>,
+    mut stats: ResMut<LiveStats>,
+    mut gizmos: Gizmos,
+) {
+    let Some(sim) = live.sim.as_ref() else {
+        stats.heat.clear();
+        stats.heat_at = None;
+        return;
+    };
+    let now = sim.now();
+    let dt = match stats.heat_at {
+        Some(t) if now >= t => now - t,
+        _ => {
+            stats.heat.clear();
+            0.0
+        }
+    };
+    stats.heat_at = Some(now);
+    for (i, v) in sim.vehicles().iter().enumerate() {
+        if !v.traffic_wait {
+            continue;
+        }
+        let Some(def) = doc.layout.vehicles.get(i) else {
+            continue;
+        };
+        let c = def.vehicle_class();
+        let p = v.position.as_vec3();
+        let yaw = (-v.heading.z as f32).atan2(v.heading.x as f32);
+        for grow in [0.2, 0.3] {
+            let iso = Isometry3d::new(
+                p + Vec3::Y * 0.05,
+                Quat::from_rotation_y(yaw) * Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+            );
+            gizmos.rect(iso, Vec2::new(c.length + grow, c.width + grow), AMBER);
+        }
+        let key = (
+            p.x.floor() as i32,
+            (p.y * 2.0).round() as i32,
+            p.z.floor() as i32,
+        );
+        *stats.heat.entry(key).or_default() += dt;
+    }
+    if !stats.show_heat {
+        return;
+    }
+    let most = stats.heat.values().copied().fold(1.0, f64::max);
+    for (&(x, y, z), &t) in &stats.heat {
+        let f = (t / most).sqrt() as f32;
+        let color = Color::srgb(1.0, 1.0 - 0.9 * f, 0.1);
+        let at = Vec3::new(x as f32 + 0.5, y as f32 * 0.5 + 0.08, z as f32 + 0.5);
+        let iso = Isometry3d::new(at, Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2));
+        for s in [0.9, 0.6, 0.3] {
+            gizmos.rect(iso, Vec2::splat(s), color);
+        }
+    }
 }

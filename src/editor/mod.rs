@@ -12,6 +12,7 @@ mod interaction;
 mod live;
 mod panels;
 mod scene_view;
+mod zones;
 
 use camera::*;
 use files::*;
@@ -129,6 +130,9 @@ impl Plugin for EditorPlugin {
             cut_chosen: o.cut.is_some(),
             sim_open: o.sim_time.is_some() || o.whole_run.is_some(),
             open_error: o.open_error.clone(),
+            zone_tool: false,
+            zone_draft: None,
+            selected_zone: None,
         })
         .add_plugins((
             frames::FramesPlugin,
@@ -174,6 +178,10 @@ pub(super) struct View {
     pub(super) sim_open: bool,
     /// Why the layout could not be opened, shown in a window until dismissed.
     pub(super) open_error: Option<String>,
+    /// A left drag on a floor draws a traffic zone.
+    pub(super) zone_tool: bool,
+    pub(super) zone_draft: Option<zones::ZoneDraft>,
+    pub(super) selected_zone: Option<String>,
 }
 
 /// The controls, shown in the help window and the README.

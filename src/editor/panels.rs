@@ -77,6 +77,9 @@ pub(super) fn panels(mut contexts: EguiContexts, mut p: PanelState) -> Result {
             ui.collapsing("Vehicle classes", |ui| vehicle_classes(ui, &mut p));
             ui.collapsing("View", |ui| view_section(ui, &mut p.view));
             ui.collapsing("Inspector", |ui| inspector(ui, &mut p));
+            ui.collapsing("Zones", |ui| {
+                zones::zones_ui(ui, &mut p.view, &p.doc, &mut p.edits)
+            });
             egui::CollapsingHeader::new("Simulation")
                 .default_open(p.view.sim_open)
                 .show(ui, |ui| simulation(ui, &mut p));
@@ -387,10 +390,15 @@ fn simulation(ui: &mut egui::Ui, p: &mut PanelState) {
         ui.horizontal(|ui| {
             ui.label(format!("{:<12}", v.name));
             ui.add(egui::ProgressBar::new(v.utilisation as f32).text(format!(
-                "{:.0}% · {} jobs{}",
+                "{:.0}% · {} jobs{}{}",
                 v.utilisation * 100.0,
                 v.jobs,
-                down(v.down_s, v.breakdowns)
+                down(v.down_s, v.breakdowns),
+                if v.traffic_wait_s > 0.5 {
+                    format!(" · traffic wait {:.0} min", v.traffic_wait_s / 60.0)
+                } else {
+                    String::new()
+                }
             )));
         });
     }

@@ -507,9 +507,9 @@ pub(super) fn draw_paths(routes: Res<Routes>, view: Res<View>, mut gizmos: Gizmo
     }
 }
 
-/// The layout's traffic zones as outlines: red where forbidden, blue with an arrow where
-/// one-way, amber with a speed limit, grey otherwise.
-pub(super) fn draw_zones(doc: Res<crate::ecs::Document>, mut gizmos: Gizmos) {
+/// The layout's traffic zones: outlines hatched over the floor they cover, red where
+/// forbidden, blue with an arrow where one-way, amber with a speed limit, grey otherwise.
+pub(super) fn draw_zones(doc: Res<crate::ecs::Document>, view: Res<View>, mut gizmos: Gizmos) {
     for z in &doc.layout.zones {
         let color = if z.forbidden {
             Color::srgb(0.9, 0.1, 0.2)
@@ -526,7 +526,26 @@ pub(super) fn draw_zones(doc: Res<crate::ecs::Document>, mut gizmos: Gizmos) {
                 Transform::from_translation((lo + hi) * 0.5).with_scale(hi - lo),
                 color,
             );
-            ((lo + hi) * 0.5, lo.y.max(0.0))
+            // The floor it covers: the lowest level inside its heights.
+            let floor = view
+                .levels
+                .iter()
+                .map(|&l| l as f32)
+                .filter(|&l| l >= lo.y && l <= hi.y)
+                .fold(f32::INFINITY, f32::min);
+            let floor = if floor.is_finite() {
+                floor
+            } else {
+                lo.y.max(0.0)
+            };
+            let hatch = color.with_alpha(0.35);
+            let y = floor + 0.04;
+            let mut x = lo.x + 0.5;
+            while x < hi.x {
+                gizmos.line(Vec3::new(x, y, lo.z), Vec3::new(x, y, hi.z), hatch);
+                x += 0.5;
+            }
+            ((lo + hi) * 0.5, floor)
         } else if let (Some(poly), Some([y0, y1])) = (&z.polygon, z.y) {
             let ring = |y: f64| {
                 poly.iter()

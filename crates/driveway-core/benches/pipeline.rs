@@ -202,7 +202,11 @@ fn demo_simulation(c: &mut Criterion) {
     for traffic in [true, false] {
         let mut model = model.clone();
         model.traffic = traffic;
-        let name = if traffic { "eight_hours" } else { "eight_hours_no_traffic" };
+        let name = if traffic {
+            "eight_hours"
+        } else {
+            "eight_hours_no_traffic"
+        };
         g.bench_function(name, |b| {
             b.iter(|| {
                 black_box(simulate(
@@ -222,41 +226,80 @@ fn demo_simulation(c: &mut Criterion) {
 
 /// A 90 x 60 m warehouse: eight 50 m racks with 3.8 m aisles, sources at the aisles' west
 /// ends, sinks at the east ends (each line crosses to another aisle), `fleet` forklifts
-/// parked in a grid north of the racks; six jobs per forklift and hour in all.
+/// (up to 61) parked along the walls; six jobs per forklift and hour in all.
 fn warehouse(dir: &Path, fleet: usize) -> Layout {
     std::fs::create_dir_all(dir).unwrap();
-    let mut obj = String::from("o floor\nv 0 0 0\nv 90 0 0\nv 90 0 60\nv 0 0 60\nf 1 3 2\nf 1 4 3\n");
+    let mut obj =
+        String::from("o floor\nv 0 0 0\nv 90 0 0\nv 90 0 60\nv 0 0 60\nf 1 3 2\nf 1 4 3\n");
     let mut n = 4;
     for k in 0..8 {
         let (x0, x1, z0, z1, h) = (20.0, 70.0, 5.0 + 5.0 * k as f64, 6.2 + 5.0 * k as f64, 3.0);
         obj += &format!("o rack{k}\n");
         for (x, y, z) in [
-            (x0, 0.0, z0), (x1, 0.0, z0), (x1, 0.0, z1), (x0, 0.0, z1),
-            (x0, h, z0), (x1, h, z0), (x1, h, z1), (x0, h, z1),
+            (x0, 0.0, z0),
+            (x1, 0.0, z0),
+            (x1, 0.0, z1),
+            (x0, 0.0, z1),
+            (x0, h, z0),
+            (x1, h, z0),
+            (x1, h, z1),
+            (x0, h, z1),
         ] {
             obj += &format!("v {x} {y} {z}\n");
         }
-        for f in [[1, 3, 2], [1, 4, 3], [5, 6, 7], [5, 7, 8], [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 4, 8], [3, 8, 7], [4, 1, 5], [4, 5, 8]] {
+        for f in [
+            [1, 3, 2],
+            [1, 4, 3],
+            [5, 6, 7],
+            [5, 7, 8],
+            [1, 2, 6],
+            [1, 6, 5],
+            [2, 3, 7],
+            [2, 7, 6],
+            [3, 4, 8],
+            [3, 8, 7],
+            [4, 1, 5],
+            [4, 5, 8],
+        ] {
             obj += &format!("f {} {} {}\n", n + f[0] - 4, n + f[1] - 4, n + f[2] - 4);
         }
         n += 8;
     }
     std::fs::write(dir.join("hall.obj"), obj).unwrap();
-    let mut t = String::from("[[object]]\nname = \"hall\"\nmesh = \"hall.obj\"\nrole = \"floor\"\n\n");
+    let mut t =
+        String::from("[[object]]\nname = \"hall\"\nmesh = \"hall.obj\"\nrole = \"floor\"\n\n");
     let names: Vec<String> = (0..fleet).map(|i| format!("forklift_{i}")).collect();
-    for (i, name) in names.iter().enumerate() {
-        let (x, z) = (10.0 + 3.5 * (i % 20) as f64, 47.0 + 2.5 * (i / 20) as f64);
-        t += &format!("[[vehicle]]\nname = \"{name}\"\nclass = \"forklift\"\nhome = [{x}, 0.0, {z}]\nload_time = 10.0\nunload_time = 10.0\n\n");
+    // Parked along the north, west and east walls, each free to drive off.
+    let homes: Vec<(f64, f64)> = (0..23)
+        .map(|i| (5.0 + 3.5 * i as f64, 57.0))
+        .chain((0..19).map(|j| (3.0, 5.0 + 2.5 * j as f64)))
+        .chain((0..19).map(|j| (87.0, 5.0 + 2.5 * j as f64)))
+        .collect();
+    for (name, &(x, z)) in names.iter().zip(&homes) {
+        t += &format!(
+            "[[vehicle]]\nname = \"{name}\"\nclass = \"forklift\"\nhome = [{x}, 0.0, {z}]\nload_time = 10.0\nunload_time = 10.0\n\n"
+        );
     }
     let mean = 3600.0 * 8.0 / (6.0 * fleet as f64);
-    let list = names.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", ");
+    let list = names
+        .iter()
+        .map(|n| format!("\"{n}\""))
+        .collect::<Vec<_>>()
+        .join(", ");
     for k in 0..8 {
-        let z = 8.6 + 5.0 * k as f64 - 5.0 * (k == 7) as f64 * 0.0;
-        t += &format!("[[station]]\nname = \"in{k}\"\nkind = \"source\"\nposition = [12.0, 0.0, {z}]\n[station.interval]\ndist = \"exponential\"\nmean = {mean}\n\n");
-        t += &format!("[[station]]\nname = \"out{k}\"\nkind = \"sink\"\nposition = [78.0, 0.0, {z}]\n\n");
+        let z = 8.1 + 5.0 * k as f64;
+        t += &format!(
+            "[[station]]\nname = \"in{k}\"\nkind = \"source\"\nposition = [12.0, 0.0, {z}]\n[station.interval]\ndist = \"exponential\"\nmean = {mean}\n\n"
+        );
+        t += &format!(
+            "[[station]]\nname = \"out{k}\"\nkind = \"sink\"\nposition = [78.0, 0.0, {z}]\n\n"
+        );
     }
     for k in 0..8 {
-        t += &format!("[[connection]]\nfrom = \"in{k}\"\nto = \"out{}\"\nvehicles = [{list}]\n\n", (k + 3) % 8);
+        t += &format!(
+            "[[connection]]\nfrom = \"in{k}\"\nto = \"out{}\"\nvehicles = [{list}]\n\n",
+            (k + 3) % 8
+        );
     }
     std::fs::write(dir.join("warehouse.toml"), t).unwrap();
     Layout::load(&dir.join("warehouse.toml")).unwrap()
@@ -267,11 +310,24 @@ fn warehouse_traffic(c: &mut Criterion) {
     let mut g = c.benchmark_group("warehouse_traffic");
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     for fleet in [10, 25, 50] {
-        let dir = std::env::temp_dir().join(format!("driveway-warehouse-{fleet}-{}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("driveway-warehouse-{fleet}-{}", std::process::id()));
         let layout = warehouse(&dir, fleet);
         let (mut travel, vehicles) = PathTravel::new(&layout, Resolution::Cell(0.1)).unwrap();
-        let model = Model::new(layout.stations.clone(), layout.connections.clone(), vehicles).unwrap();
-        let r = simulate(&model, &mut travel, &mut NearestIdle, 8.0 * 3600.0, 1, false);
+        let model = Model::new(
+            layout.stations.clone(),
+            layout.connections.clone(),
+            vehicles,
+        )
+        .unwrap();
+        let r = simulate(
+            &model,
+            &mut travel,
+            &mut NearestIdle,
+            8.0 * 3600.0,
+            1,
+            false,
+        );
         let jobs: u64 = r.connections.iter().map(|c| c.jobs).sum();
         let wait: f64 = r.vehicles.iter().map(|v| v.traffic_wait_s).sum();
         eprintln!(
@@ -281,7 +337,16 @@ fn warehouse_traffic(c: &mut Criterion) {
             wait / fleet as f64
         );
         g.bench_function(format!("{fleet}_forklifts_eight_hours"), |b| {
-            b.iter(|| black_box(simulate(&model, &mut travel, &mut NearestIdle, 8.0 * 3600.0, 1, false)))
+            b.iter(|| {
+                black_box(simulate(
+                    &model,
+                    &mut travel,
+                    &mut NearestIdle,
+                    8.0 * 3600.0,
+                    1,
+                    false,
+                ))
+            })
         });
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -336,10 +336,20 @@ mod tests {
         let mut stranger = zone("z", None);
         stranger.vehicles = vec!["nobody".into()];
         assert!(!d.apply(&Edit::SetZone(stranger), false));
-        assert!(!d.apply(&Edit::DeleteZone { zone: "none".into() }, false));
+        assert!(!d.apply(
+            &Edit::DeleteZone {
+                zone: "none".into()
+            },
+            false
+        ));
         assert_eq!(d.undo.len(), steps);
         assert_eq!(free_zone_name(&d.layout, "aisle"), "aisle_2");
-        assert!(d.apply(&Edit::DeleteZone { zone: "aisle".into() }, false));
+        assert!(d.apply(
+            &Edit::DeleteZone {
+                zone: "aisle".into()
+            },
+            false
+        ));
         assert!(d.layout.zones.is_empty());
         assert!(d.apply(&Edit::Undo, false));
         assert_eq!(d.layout.zones[0].speed_limit, Some(1.0));

@@ -13,8 +13,8 @@
 //! 4. A flood over the remaining links from the seed gives the driving surface.
 
 use crate::vehicle::VehicleClass;
-use crate::zone::{LaneMap, LaneRule};
 use crate::voxel::Voxels;
+use crate::zone::{LaneMap, LaneRule};
 use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
 

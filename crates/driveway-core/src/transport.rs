@@ -69,11 +69,7 @@ impl PathTravel {
     pub fn from_plan(layout: &Layout, plan: Arc<PlanOutput>) -> PathTravel {
         PathTravel {
             plan,
-            vehicles: layout
-                .vehicles
-                .iter()
-                .map(|v| v.name.clone())
-                .collect(),
+            vehicles: layout.vehicles.iter().map(|v| v.name.clone()).collect(),
             cache: HashMap::new(),
         }
     }

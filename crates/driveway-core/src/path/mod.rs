@@ -16,8 +16,8 @@
 use crate::order::TotalOrd;
 use crate::rects::{FramedRect, FramedRects};
 use crate::surface::{DX, DZ, DrivingSurface, NONE, TILE, snap_point};
-use crate::voxel::Voxels;
 use crate::vehicle::VehicleClass;
+use crate::voxel::Voxels;
 use crate::zone::{LaneRule, Zone};
 use glam::{DVec3, Vec2, Vec3};
 use std::cmp::Reverse;

@@ -135,7 +135,11 @@ impl NavGraph {
                 .enumerate()
                 .filter(|(i, l)| *i == 2 || !self.directed || self.obeys_one_way(vox, surf, l))
                 .map(|(_, l)| timed(&surf.class, world(&l)))
-                .min_by(|a, b| a.1.last().unwrap_or(&0.0).total_cmp(b.1.last().unwrap_or(&0.0)))
+                .min_by(|a, b| {
+                    a.1.last()
+                        .unwrap_or(&0.0)
+                        .total_cmp(b.1.last().unwrap_or(&0.0))
+                })
                 .expect("the hops always stand")
         };
         let length_m = points.windows(2).map(|w| w[0].distance(w[1])).sum();

@@ -152,6 +152,9 @@ pub(super) struct VehicleState {
 pub(super) struct Stall {
     pub(super) to: DVec3,
     pub(super) since: f64,
+    /// What stood in the way when it last tried: each blocker with its motion count and
+    /// phase. It tries again once one of them has moved or changed what it does.
+    pub(super) by: Vec<(usize, u64, Phase)>,
 }
 
 /// Runs the model from t = 0 until `until` seconds.
@@ -457,28 +460,32 @@ impl Simulation {
             self.start_leg(v, route.points.clone(), times, Vec::new());
             return;
         };
-        match tr.plan(v, self.now, &route.points, &route.times) {
+        let mut result = tr.plan(v, self.now, &route.points, &route.times);
+        // Vehicles in the way that can move (idle, or stalled themselves) go home or to a
+        // free place off this drive's way, then the drive is tried again; each is asked once.
+        let mut asked: Vec<usize> = Vec::new();
+        while let Err(b) = &result {
+            let fresh: Vec<usize> =
+                b.by.iter()
+                    .copied()
+                    .filter(|u| !asked.contains(u))
+                    .collect();
+            let mut moved = false;
+            for u in fresh {
+                asked.push(u);
+                moved |= self.send_aside(travel, u, v, &route.points);
+            }
+            if !moved {
+                break;
+            }
+            let tr = self.traffic.as_mut().expect("traffic");
+            result = tr.plan(v, self.now, &route.points, &route.times);
+        }
+        match result {
             Ok(p) => self.start_leg(v, p.points, p.times, p.waits),
             Err(b) => {
-                // Idle vehicles in the way go home, or to a free place off this drive's way,
-                // then the drive is tried again.
-                let mut moved = false;
-                for &u in &b.by {
-                    moved |= self.send_aside(travel, u, v, &route.points);
-                }
-                let again = if moved {
-                    let tr = self.traffic.as_mut().expect("traffic");
-                    tr.plan(v, self.now, &route.points, &route.times)
-                } else {
-                    Err(b)
-                };
-                match again {
-                    Ok(p) => self.start_leg(v, p.points, p.times, p.waits),
-                    Err(b) => {
-                        if !self.approach(travel, v, to, &route, &b) {
-                            self.stall(v, to, b);
-                        }
-                    }
+                if !self.approach(travel, v, to, &route, &b) {
+                    self.stall(v, to, b);
                 }
             }
         }
@@ -530,7 +537,15 @@ impl Simulation {
             return false;
         }
         let here = vs.pos;
-        let clear = |c: DVec3| clear_of(way, c, &bu, &bv);
+        // Where every other vehicle will stand: a parked vehicle keeps room to turn round.
+        let standing: Vec<(DVec3, Body)> = (0..self.veh.len())
+            .filter(|&w| w != u)
+            .filter_map(|w| Some((tr.position(w, f64::INFINITY)?, tr.body(w)?)))
+            .collect();
+        let clear = |c: DVec3| {
+            clear_of(way, c, &bu, &bv)
+                && standing.iter().all(|(p, b)| clear_of(&[*p, *p], c, &bu, b))
+        };
         // Home first, then rings round it at the heights of the layout's homes and stations
         // (the floors it may be near), nearest first.
         let mut heights: Vec<f64> = std::iter::once(here.y)
@@ -548,9 +563,14 @@ impl Simulation {
                 }
             }
         }
+        // A bounded search: the nearest reachable places that are clear, 40 plans at most.
+        let mut plans = 0;
         for to in places {
             if to.distance(here) < 1e-3 || !clear(to) {
                 continue;
+            }
+            if plans == 40 {
+                break;
             }
             let Ok(dt) = travel.time(u, here, to) else {
                 continue;
@@ -567,6 +587,7 @@ impl Simulation {
             }
             let now = self.now;
             let tr = self.traffic.as_mut().expect("traffic");
+            plans += 1;
             if let Ok(p) = tr.plan(u, now, &route.points, &route.times) {
                 self.note(if stalled { "yield" } else { "park" }, None, Some(u), None);
                 if !stalled {
@@ -662,18 +683,17 @@ impl Simulation {
         };
         let since = self.veh[v].stall.as_ref().map_or(self.now, |s| s.since);
         if b.by.iter().all(|&u| stuck(u)) {
-            let who: Vec<String> = b
-                .by
-                .iter()
-                .map(|&u| {
-                    let what = if self.veh[u].stall.is_some() {
-                        "waiting itself"
-                    } else {
-                        "parked, with no free place to move to"
-                    };
-                    format!("{} ({what})", m.vehicles[u].name)
-                })
-                .collect();
+            let who: Vec<String> =
+                b.by.iter()
+                    .map(|&u| {
+                        let what = if self.veh[u].stall.is_some() {
+                            "waiting itself"
+                        } else {
+                            "parked, with no free place to move to"
+                        };
+                        format!("{} ({what})", m.vehicles[u].name)
+                    })
+                    .collect();
             self.veh[v].stall = None;
             self.veh[v].traffic_wait += self.now - since;
             let reason = format!(
@@ -690,7 +710,12 @@ impl Simulation {
             }
             return;
         }
-        self.veh[v].stall = Some(Stall { to, since });
+        let tr = self.traffic.as_ref().expect("traffic");
+        let by =
+            b.by.iter()
+                .map(|&u| (u, tr.moves(u), self.veh[u].phase))
+                .collect();
+        self.veh[v].stall = Some(Stall { to, since, by });
     }
 
     /// Stalled drives try again (something may have moved).
@@ -700,6 +725,12 @@ impl Simulation {
                 continue;
             };
             if self.veh[v].parking.is_some() {
+                continue;
+            }
+            let tr = self.traffic.as_ref().expect("traffic");
+            let unchanged =
+                |&(u, m, ph): &(usize, u64, Phase)| tr.moves(u) == m && self.veh[u].phase == ph;
+            if !s.by.is_empty() && s.by.iter().all(unchanged) {
                 continue;
             }
             let from = self.veh[v].pos;
@@ -1056,7 +1087,11 @@ impl Simulation {
                     self.set_phase(v, Phase::Idle);
                     self.job_ended(v);
                 } else if let Some(to) = self.veh[v].resume.take() {
-                    self.veh[v].stall = Some(Stall { to, since: t });
+                    self.veh[v].stall = Some(Stall {
+                        to,
+                        since: t,
+                        by: Vec::new(),
+                    });
                 }
             }
             Ev::AtPickup(v, _) => {

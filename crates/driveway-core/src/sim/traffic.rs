@@ -68,8 +68,10 @@ impl Piece {
         if self.p0 == self.p1 || !(self.t1 > self.t0) || self.t1 == FOREVER {
             return self.p0;
         }
-        self.p0
-            .lerp(self.p1, ((t - self.t0) / (self.t1 - self.t0)).clamp(0.0, 1.0))
+        self.p0.lerp(
+            self.p1,
+            ((t - self.t0) / (self.t1 - self.t0)).clamp(0.0, 1.0),
+        )
     }
 }
 
@@ -150,6 +152,8 @@ pub struct Traffic {
     done: Option<Vec<(usize, Piece)>>,
     /// Drives that had to wait for another vehicle.
     pub conflicts: u64,
+    /// Per vehicle, how often its committed motion changed.
+    moves: Vec<u64>,
 }
 
 fn heading_of(a: DVec3, b: DVec3) -> Option<DVec2> {
@@ -178,6 +182,7 @@ impl Traffic {
             stacked: Vec::new(),
             done: record.then(Vec::new),
             conflicts: 0,
+            moves: vec![0; homes.len()],
         };
         for u in 0..homes.len() {
             for v in u + 1..homes.len() {
@@ -193,6 +198,11 @@ impl Traffic {
 
     pub fn body(&self, v: usize) -> Option<Body> {
         self.bodies[v]
+    }
+
+    /// How often vehicle `v`'s committed motion has changed.
+    pub fn moves(&self, v: usize) -> u64 {
+        self.moves[v]
     }
 
     /// Footprints of vehicle `v` at `p` for each heading, longer by `grow` and with the gap.
@@ -213,7 +223,14 @@ impl Traffic {
     }
 
     /// When piece `q` of vehicle `u` overlaps `rect` of vehicle `v` standing at height `y`.
-    fn overlap_times(&self, v: usize, rect: &Rect, y: f64, u: usize, q: &Piece) -> Option<[f64; 2]> {
+    fn overlap_times(
+        &self,
+        v: usize,
+        rect: &Rect,
+        y: f64,
+        u: usize,
+        q: &Piece,
+    ) -> Option<[f64; 2]> {
         let (bv, bu) = (self.bodies[v]?, self.bodies[u]?);
         let h = bv.height.max(bu.height);
         if y <= q.y[0] - h || y >= q.y[1] + h {
@@ -221,7 +238,11 @@ impl Traffic {
         }
         let reach = rect.half.x.hypot(rect.half.y);
         let c = rect.c;
-        if c.x + reach < q.lo.x || c.x - reach > q.hi.x || c.y + reach < q.lo.y || c.y - reach > q.hi.y {
+        if c.x + reach < q.lo.x
+            || c.x - reach > q.hi.x
+            || c.y + reach < q.lo.y
+            || c.y - reach > q.hi.y
+        {
             return None;
         }
         let (q0, q1) = (DVec2::new(q.p0.x, q.p0.z), DVec2::new(q.p1.x, q.p1.z));
@@ -287,13 +308,23 @@ impl Traffic {
                 } else {
                     vec![dir]
                 };
-                samples.push((a.lerp(b, f), times[i] + (times[i + 1] - times[i]) * f, dirs, k == 0));
+                samples.push((
+                    a.lerp(b, f),
+                    times[i] + (times[i + 1] - times[i]) * f,
+                    dirs,
+                    k == 0,
+                ));
                 along.push(walked + a.distance(b) * f);
             }
             walked += a.distance(b);
             prev = dir;
         }
-        samples.push((*points.last().unwrap(), *times.last().unwrap(), vec![prev], true));
+        samples.push((
+            *points.last().unwrap(),
+            *times.last().unwrap(),
+            vec![prev],
+            true,
+        ));
         along.push(walked);
         // Blocked times of each sample: the footprint stretched by a step, so a vehicle
         // between two samples is inside one of theirs.
@@ -342,7 +373,8 @@ impl Traffic {
         // where every other plan left it room).
         let n = samples.len();
         let mut arrive: Vec<Vec<f64>> = safe.iter().map(|s| vec![FOREVER; s.len()]).collect();
-        let mut from: Vec<Vec<(usize, f64)>> = safe.iter().map(|s| vec![(0, 0.0); s.len()]).collect();
+        let mut from: Vec<Vec<(usize, f64)>> =
+            safe.iter().map(|s| vec![(0, 0.0); s.len()]).collect();
         for (j, iv) in safe[0].iter().enumerate() {
             arrive[0][j] = iv[0].max(now);
         }
@@ -417,6 +449,7 @@ impl Traffic {
         let b = self.bodies[v].expect("a body");
         let mut dir = self.plans[v].last().map_or(DVec2::X, |p| p.dir);
         self.cut(v, now);
+        self.moves[v] += 1;
         for i in 0..d.points.len().saturating_sub(1) {
             let (p, q) = (d.points[i], d.points[i + 1]);
             let (t0, t1) = (d.times[i], d.times[i + 1]);

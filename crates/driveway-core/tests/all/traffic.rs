@@ -19,12 +19,19 @@ fn layout(name: &str, quads: &[[f64; 4]], rest: &str) -> Layout {
     for (i, [x0, z0, x1, z1]) in quads.iter().enumerate() {
         obj += &format!("v {x0} 0 {z0}\nv {x1} 0 {z0}\nv {x1} 0 {z1}\nv {x0} 0 {z1}\n");
         let b = i * 4;
-        obj += &format!("f {} {} {}\nf {} {} {}\n", b + 1, b + 3, b + 2, b + 1, b + 4, b + 3);
+        obj += &format!(
+            "f {} {} {}\nf {} {} {}\n",
+            b + 1,
+            b + 3,
+            b + 2,
+            b + 1,
+            b + 4,
+            b + 3
+        );
     }
     write(&dir, "floor.obj", obj);
-    let text = format!(
-        "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\nrole = \"floor\"\n\n{rest}"
-    );
+    let text =
+        format!("[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\nrole = \"floor\"\n\n{rest}");
     Layout::load(&write(&dir, "plant.toml", text)).unwrap()
 }
 
@@ -44,7 +51,10 @@ fn bodies(l: &Layout) -> HashMap<String, (f64, f64, f64)> {
         .iter()
         .map(|v| {
             let c = v.vehicle_class();
-            (v.name.clone(), (c.length as f64, c.width as f64, c.height as f64))
+            (
+                v.name.clone(),
+                (c.length as f64, c.width as f64, c.height as f64),
+            )
         })
         .collect()
 }
@@ -114,8 +124,13 @@ fn first_overlap(
                 if (pa.y - pb.y).abs() >= ba.2.max(bb.2) {
                     continue;
                 }
-                if quads_overlap(&corners(pa, ha, (ba.0, ba.1)), &corners(pb, hb, (bb.0, bb.1))) {
-                    return Some(format!("{a} at {pa} and {b} at {pb} overlap at t = {t:.2} s"));
+                if quads_overlap(
+                    &corners(pa, ha, (ba.0, ba.1)),
+                    &corners(pb, hb, (bb.0, bb.1)),
+                ) {
+                    return Some(format!(
+                        "{a} at {pa} and {b} at {pb} overlap at t = {t:.2} s"
+                    ));
                 }
             }
         }
@@ -126,13 +141,21 @@ fn first_overlap(
 
 /// Two 10 x 10 m halls joined by a 12 m corridor 2.2 m wide: one forklift at a time.
 fn two_halls(name: &str, extra: &str) -> Layout {
-    let quads = [[0.0, 0.0, 10.0, 10.0], [10.0, 3.9, 22.0, 6.1], [22.0, 0.0, 32.0, 10.0]];
+    let quads = [
+        [0.0, 0.0, 10.0, 10.0],
+        [10.0, 3.9, 22.0, 6.1],
+        [22.0, 0.0, 32.0, 10.0],
+    ];
     let st = |n: &str, kind: &str, x: f64, z: f64, more: &str| {
-        format!("[[station]]\nname = \"{n}\"\nkind = \"{kind}\"\nposition = [{x}, 0.0, {z}]\n{more}\n")
+        format!(
+            "[[station]]\nname = \"{n}\"\nkind = \"{kind}\"\nposition = [{x}, 0.0, {z}]\n{more}\n"
+        )
     };
     let every = "[station.interval]\ndist = \"fixed\"\nvalue = 120.0\n";
     let fl = |n: &str, x: f64, z: f64| {
-        format!("[[vehicle]]\nname = \"{n}\"\nclass = \"forklift\"\nhome = [{x}, 0.0, {z}]\nload_time = 5.0\nunload_time = 5.0\n\n")
+        format!(
+            "[[vehicle]]\nname = \"{n}\"\nclass = \"forklift\"\nhome = [{x}, 0.0, {z}]\nload_time = 5.0\nunload_time = 5.0\n\n"
+        )
     };
     let conn = |a: &str, b: &str, v: &str| {
         format!("[[connection]]\nfrom = \"{a}\"\nto = \"{b}\"\nvehicles = [\"{v}\"]\n\n")
@@ -159,8 +182,11 @@ fn the_checker_sees_a_head_on_crossing_and_passes_vehicles_a_floor_apart() {
         z: 0.0,
         heading_deg: h,
     };
-    let b: HashMap<String, (f64, f64, f64)> =
-        [("a".to_string(), (2.0, 1.0, 2.0)), ("b".to_string(), (2.0, 1.0, 2.0))].into();
+    let b: HashMap<String, (f64, f64, f64)> = [
+        ("a".to_string(), (2.0, 1.0, 2.0)),
+        ("b".to_string(), (2.0, 1.0, 2.0)),
+    ]
+    .into();
     let rows = vec![
         row(0.0, "a", 0.0, 0.0, 0.0),
         row(10.0, "a", 20.0, 0.0, 0.0),
@@ -218,7 +244,12 @@ fn two_forklifts_head_on_through_a_one_lane_corridor_wait_and_never_touch() {
     // Without traffic the same run has no waits, and they drive through each other.
     let (off, _) = run(&l, until, false, 1);
     assert!(!off.traffic && off.vehicles.iter().all(|v| v.traffic_wait_s == 0.0));
-    let mean = |r: &Report| r.connections.iter().map(|c| c.transport_mean_s).sum::<f64>();
+    let mean = |r: &Report| {
+        r.connections
+            .iter()
+            .map(|c| c.transport_mean_s)
+            .sum::<f64>()
+    };
     assert!(mean(&r) > mean(&off), "waits make transport slower");
 }
 
@@ -231,7 +262,10 @@ fn a_vehicle_parked_in_the_corridor_moves_aside_and_a_deadlock_fails_with_names(
     assert!(r.failures.is_empty(), "{:?}", r.failures);
     assert_eq!(first_overlap(&rows, &bodies(&l), 1800.0, 0.05), None);
     let agv_rows: Vec<_> = rows.iter().filter(|r| r.vehicle == "agv_1").collect();
-    assert!(agv_rows.iter().any(|r| (r.x - 16.0).abs() > 3.0), "the AGV moved aside");
+    assert!(
+        agv_rows.iter().any(|r| (r.x - 16.0).abs() > 3.0),
+        "the AGV moved aside"
+    );
     // A forklift parked for good mid-corridor (its home, and no other floor to go to, as
     // a one-cell-wide dead end leaves it nowhere): the forklift behind fails, named.
     let quads = [[0.0, 0.0, 10.0, 10.0], [10.0, 3.9, 22.0, 6.1]];
@@ -245,7 +279,10 @@ fn a_vehicle_parked_in_the_corridor_moves_aside_and_a_deadlock_fails_with_names(
     assert_eq!(first_overlap(&rows, &bodies(&l), 600.0, 0.05), None);
     assert_eq!(r.failures.len(), 1, "{:?}", r.failures);
     let why = &r.failures[0].reason;
-    assert!(why.contains("mover") && why.contains("stuck") && why.contains(','), "{why}");
+    assert!(
+        why.contains("mover") && why.contains("stuck") && why.contains(','),
+        "{why}"
+    );
     assert_eq!(r.tokens_failed, 1);
 }
 
@@ -262,7 +299,9 @@ fn random_plant(name: &str, pts: &[(f64, f64)], fleet: usize) -> Layout {
     for (i, n) in names.iter().enumerate() {
         let class = if i % 3 == 2 { "agv" } else { "forklift" };
         let (x, z) = (2.0 + 3.0 * i as f64, 18.5);
-        text += &format!("[[vehicle]]\nname = \"{n}\"\nclass = \"{class}\"\nhome = [{x}, 0.0, {z}]\nload_time = 5.0\nunload_time = 5.0\n\n");
+        text += &format!(
+            "[[vehicle]]\nname = \"{n}\"\nclass = \"{class}\"\nhome = [{x}, 0.0, {z}]\nload_time = 5.0\nunload_time = 5.0\n\n"
+        );
     }
     let list = names
         .iter()
@@ -271,17 +310,29 @@ fn random_plant(name: &str, pts: &[(f64, f64)], fleet: usize) -> Layout {
         .join(", ");
     for (k, &(x, z)) in pts.iter().enumerate() {
         let (kind, more) = if k % 2 == 0 {
-            ("source", "[station.interval]\ndist = \"exponential\"\nmean = 90.0\n")
+            (
+                "source",
+                "[station.interval]\ndist = \"exponential\"\nmean = 90.0\n",
+            )
         } else {
             ("sink", "")
         };
         // Sources in the west half, sinks in the east.
-        let x = if k % 2 == 0 { 1.5 + x * 11.0 } else { 17.5 + x * 11.0 };
+        let x = if k % 2 == 0 {
+            1.5 + x * 11.0
+        } else {
+            17.5 + x * 11.0
+        };
         let z = 1.5 + z * 15.0;
-        text += &format!("[[station]]\nname = \"s{k}\"\nkind = \"{kind}\"\nposition = [{x}, 0.0, {z}]\n{more}\n");
+        text += &format!(
+            "[[station]]\nname = \"s{k}\"\nkind = \"{kind}\"\nposition = [{x}, 0.0, {z}]\n{more}\n"
+        );
     }
     for k in (0..pts.len()).step_by(2) {
-        text += &format!("[[connection]]\nfrom = \"s{k}\"\nto = \"s{}\"\nvehicles = [{list}]\n\n", k + 1);
+        text += &format!(
+            "[[connection]]\nfrom = \"s{k}\"\nto = \"s{}\"\nvehicles = [{list}]\n\n",
+            k + 1
+        );
     }
     layout(name, &quads, &text)
 }

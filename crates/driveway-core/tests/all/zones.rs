@@ -3,9 +3,9 @@
 
 use crate::common::*;
 use driveway_core::path::{NavGraph, PathResult};
-use driveway_core::zone::Zone;
 use driveway_core::pipeline::plan_class;
 use driveway_core::scene::{Layout, Scene};
+use driveway_core::zone::Zone;
 use glam::DVec3;
 use std::path::Path;
 
@@ -62,7 +62,15 @@ fn floors(name: &str, quads: &[[f64; 4]], home: [f64; 2], zones: &str) -> (Scene
     for (i, [x0, z0, x1, z1]) in quads.iter().enumerate() {
         obj += &format!("v {x0} 0 {z0}\nv {x1} 0 {z0}\nv {x1} 0 {z1}\nv {x0} 0 {z1}\n");
         let b = i * 4;
-        obj += &format!("f {} {} {}\nf {} {} {}\n", b + 1, b + 3, b + 2, b + 1, b + 4, b + 3);
+        obj += &format!(
+            "f {} {} {}\nf {} {} {}\n",
+            b + 1,
+            b + 3,
+            b + 2,
+            b + 1,
+            b + 4,
+            b + 3
+        );
     }
     write(&dir, "floor.obj", obj);
     let text = format!(
@@ -130,10 +138,17 @@ fn a_one_way_ring_sends_the_agv_the_long_way_round() {
     assert!(r.found, "{:?}", r.reason);
     assert!(r.length_m > 40.0, "the long way: {} m", r.length_m);
     assert_eq!(against_one_way(&r.points, &layout.zones, 0.15), None);
-    assert!(r.points.iter().any(|p| p.z > 16.0), "through the north side");
+    assert!(
+        r.points.iter().any(|p| p.z > 16.0),
+        "through the north side"
+    );
     // With the flow it is the short way, and time is length over speed.
     let (_, r) = query(&scene, &layout, "agv_1", None, d(14.0, 0.0, 2.0));
-    assert!(r.found && (r.length_m - 4.0).abs() < 0.05, "{} m", r.length_m);
+    assert!(
+        r.found && (r.length_m - 4.0).abs() < 0.05,
+        "{} m",
+        r.length_m
+    );
     assert!((r.time_s - r.length_m / 1.0).abs() < 1e-6);
     // Every pair of places round the ring, each against the rules by the zones' boxes.
     let places = [
@@ -150,7 +165,11 @@ fn a_one_way_ring_sends_the_agv_the_long_way_round() {
         for &b in &places {
             let (_, r) = query(&scene, &layout, "agv_1", Some(a), b);
             assert!(r.found, "{a} -> {b}: {:?}", r.reason);
-            assert_eq!(against_one_way(&r.points, &layout.zones, 0.15), None, "{a} -> {b}");
+            assert_eq!(
+                against_one_way(&r.points, &layout.zones, 0.15),
+                None,
+                "{a} -> {b}"
+            );
         }
     }
 }
@@ -159,11 +178,25 @@ fn a_one_way_ring_sends_the_agv_the_long_way_round() {
 fn a_goal_behind_a_one_way_aisle_is_not_found_and_the_reason_names_it() {
     // A 20 x 4 m corridor, one-way +x between x 6 and 14: from x = 18 back to x = 2 no way.
     let zones = one_way("gate", [6.0, 14.0], [-1.0, 5.0], [1.0, 0.0]);
-    let (scene, layout) = floors("zone-dead-end", &[[0.0, 0.0, 20.0, 4.0]], [2.0, 2.0], &zones);
-    let (_, r) = query(&scene, &layout, "agv_1", Some(d(18.0, 0.0, 2.0)), d(2.0, 0.0, 2.0));
+    let (scene, layout) = floors(
+        "zone-dead-end",
+        &[[0.0, 0.0, 20.0, 4.0]],
+        [2.0, 2.0],
+        &zones,
+    );
+    let (_, r) = query(
+        &scene,
+        &layout,
+        "agv_1",
+        Some(d(18.0, 0.0, 2.0)),
+        d(2.0, 0.0, 2.0),
+    );
     assert!(!r.found);
     let why = r.reason.unwrap().to_string();
-    assert!(why.contains("only against the one-way zone(s) 'gate'"), "{why}");
+    assert!(
+        why.contains("only against the one-way zone(s) 'gate'"),
+        "{why}"
+    );
     let (_, r) = query(&scene, &layout, "agv_1", None, d(18.0, 0.0, 2.0));
     assert!(r.found && (r.length_m - 16.0).abs() < 0.05, "{r:?}");
 }
@@ -176,7 +209,12 @@ fn a_speed_limit_is_counted_in_the_time_and_driven_round_when_that_is_faster() {
         )
     };
     // A 20 x 4 m corridor with 4 m at 0.5 m/s: the AGV (1 m/s) takes 12 s + 8 s.
-    let (scene, layout) = floors("zone-slow", &[[0.0, 0.0, 20.0, 4.0]], [2.0, 2.0], &slow(0.5, 5.0));
+    let (scene, layout) = floors(
+        "zone-slow",
+        &[[0.0, 0.0, 20.0, 4.0]],
+        [2.0, 2.0],
+        &slow(0.5, 5.0),
+    );
     let (_, r) = query(&scene, &layout, "agv_1", None, d(18.0, 0.0, 2.0));
     assert!(r.found && (r.length_m - 16.0).abs() < 1e-3, "{r:?}");
     assert!((r.time_s - 20.0).abs() < 1e-3, "{} s", r.time_s);
@@ -184,20 +222,32 @@ fn a_speed_limit_is_counted_in_the_time_and_driven_round_when_that_is_faster() {
     // The times are the distances over the speed of each piece.
     for (w, t) in r.points.windows(2).zip(r.times.windows(2)) {
         let mid = w[0].lerp(w[1], 0.5);
-        let v = if (8.0..=12.0).contains(&mid.x) { 0.5 } else { 1.0 };
+        let v = if (8.0..=12.0).contains(&mid.x) {
+            0.5
+        } else {
+            1.0
+        };
         assert!((t[1] - t[0] - w[0].distance(w[1]) / v).abs() < 1e-6);
     }
     // In a 20 x 10 m hall a crawl zone over z 0..7 is driven round on the north side.
-    let (scene, layout) = floors("zone-crawl", &[[0.0, 0.0, 20.0, 10.0]], [2.0, 3.0], &slow(0.1, 7.0));
+    let (scene, layout) = floors(
+        "zone-crawl",
+        &[[0.0, 0.0, 20.0, 10.0]],
+        [2.0, 3.0],
+        &slow(0.1, 7.0),
+    );
     let (_, r) = query(&scene, &layout, "agv_1", None, d(18.0, 0.0, 3.0));
     assert!(r.found);
     let through = 12.0 + 4.0 / 0.1;
-    assert!(r.time_s < 0.6 * through, "{} s against {through} s straight", r.time_s);
+    assert!(
+        r.time_s < 0.6 * through,
+        "{} s against {through} s straight",
+        r.time_s
+    );
     assert!(r.points.iter().any(|p| p.z > 7.0), "round the zone");
     let expect: f64 = r.points.windows(2).map(|w| w[0].distance(w[1])).sum();
     assert!((r.length_m - expect).abs() < 1e-9);
 }
-
 
 #[test]
 fn a_forbidden_zone_keeps_the_agv_out_and_lets_the_worker_through() {
