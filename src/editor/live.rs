@@ -483,13 +483,13 @@ fn draw_traffic(
         let c = def.vehicle_class();
         let p = v.position.as_vec3();
         let yaw = (-v.heading.z as f32).atan2(v.heading.x as f32);
-        for grow in [0.2, 0.3] {
-            let iso = Isometry3d::new(
-                p + Vec3::Y * 0.05,
-                Quat::from_rotation_y(yaw) * Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2),
-            );
-            gizmos.rect(iso, Vec2::new(c.length + grow, c.width + grow), AMBER);
-        }
+        // A box round its body, so it reads at any angle.
+        gizmos.cube(
+            Transform::from_translation(p + Vec3::Y * (c.height * 0.5))
+                .with_rotation(Quat::from_rotation_y(yaw))
+                .with_scale(Vec3::new(c.length + 0.3, c.height + 0.1, c.width + 0.3)),
+            AMBER,
+        );
         let key = (
             p.x.floor() as i32,
             (p.y * 2.0).round() as i32,

@@ -190,6 +190,10 @@ pub const HELP: &[(&str, &str)] = &[
         "left drag",
         "move a machine, truck, shelf or conveyor on its floor; drag a green home marker",
     ),
+    (
+        "left drag, zone tool on",
+        "draw a traffic zone on a floor (Zones section: rule, vehicles, place, delete)",
+    ),
     ("click", "select an object"),
     (
         "shift+click",

@@ -65,7 +65,7 @@ impl Piece {
 
     /// Position at time `t` (clamped into the piece).
     pub fn at(&self, t: f64) -> DVec3 {
-        if self.p0 == self.p1 || !(self.t1 > self.t0) || self.t1 == FOREVER {
+        if self.p0 == self.p1 || self.t1 <= self.t0 || self.t1 == FOREVER {
             return self.p0;
         }
         self.p0.lerp(
