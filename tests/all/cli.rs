@@ -364,3 +364,61 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     }
     out
 }
+
+/// `simulate --traffic` and `--trajectories` as a user runs them: the CSV's header and rows,
+/// the layout's `traffic = false` the same as `--traffic off`, and the refusals.
+#[test]
+fn simulate_writes_trajectories_and_traffic_off_is_the_layout_switch() {
+    let dir = scratch("cli-traffic");
+    write(
+        &dir,
+        "floor.obj",
+        "o floor\nv 0 0 0\nv 30 0 0\nv 30 0 6\nv 0 0 6\nf 1 3 2\nf 1 4 3\n",
+    );
+    let body = "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\nrole = \"floor\"\n\n\
+        [[vehicle]]\nname = \"a\"\nclass = \"forklift\"\nhome = [3.0, 0.0, 1.5]\n\n\
+        [[vehicle]]\nname = \"b\"\nclass = \"forklift\"\nhome = [27.0, 0.0, 4.5]\n\n\
+        [[station]]\nname = \"w\"\nkind = \"source\"\nposition = [2.0, 0.0, 3.0]\ntimes = [10.0, 20.0]\n\n\
+        [[station]]\nname = \"e\"\nkind = \"sink\"\nposition = [28.0, 0.0, 3.0]\n\n\
+        [[connection]]\nfrom = \"w\"\nto = \"e\"\nvehicles = [\"a\", \"b\"]\n";
+    let on = write(&dir, "on.toml", body);
+    let off = write(&dir, "off.toml", format!("traffic = false\n{body}"));
+    let (on, off) = (on.to_str().unwrap(), off.to_str().unwrap());
+    let csv = dir.join("trajectories.csv");
+    let csv_arg = csv.to_str().unwrap();
+    let out = cli(&["simulate", on, "--until", "600", "--trajectories", csv_arg]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(out.stdout.contains("traffic on:"), "{}", out.stdout);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("time_s,vehicle,x,y,z,heading_deg"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() > 4, "{text}");
+    for r in &rows {
+        assert_eq!(r.len(), 6, "{r:?}");
+        for f in [0, 2, 3, 4, 5] {
+            assert!(r[f].parse::<f64>().is_ok(), "{r:?}");
+        }
+    }
+    assert!(rows.iter().any(|r| r[1] == "a") && rows.iter().any(|r| r[1] == "b"));
+    // The layout's switch and the argument give the same run.
+    let timeless = |s: &str| {
+        s.lines()
+            .map(|l| match l.find(" ms:") {
+                Some(i) => l[i..].to_string(),
+                None => l.to_string(),
+            })
+            .collect::<Vec<_>>()
+    };
+    let a = cli(&["simulate", off, "--until", "600"]);
+    let b = cli(&["simulate", on, "--until", "600", "--traffic", "off"]);
+    assert_eq!(a.code, 0, "{}", a.stderr);
+    assert_eq!(timeless(&a.stdout), timeless(&b.stdout));
+    assert!(a.stdout.contains("traffic off"), "{}", a.stdout);
+    // No trajectories without traffic; an unknown switch value.
+    let bad = cli(&["simulate", off, "--until", "600", "--trajectories", csv_arg]);
+    assert_eq!(bad.code, 2);
+    assert!(bad.stderr.contains("--trajectories"), "{}", bad.stderr);
+    let bad = cli(&["simulate", on, "--until", "600", "--traffic", "maybe"]);
+    assert_eq!(bad.code, 2, "{}", bad.stderr);
+}

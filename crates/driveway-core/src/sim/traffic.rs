@@ -330,12 +330,31 @@ impl Traffic {
         // between two samples is inside one of theirs.
         let mut safe: Vec<Vec<[f64; 2]>> = Vec::with_capacity(samples.len());
         let mut forever: Vec<Vec<usize>> = Vec::with_capacity(samples.len());
+        // The box each other vehicle's whole motion sweeps: most are far from most samples.
+        let boxes: Vec<Option<(DVec2, DVec2)>> = self
+            .plans
+            .iter()
+            .enumerate()
+            .map(|(u, plan)| {
+                if u == v || self.bodies[u].is_none() {
+                    return None;
+                }
+                plan.iter()
+                    .map(|q| (q.lo, q.hi))
+                    .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+            })
+            .collect();
         for (p, _, dirs, _) in &samples {
             let mut blocked: Vec<[f64; 2]> = Vec::new();
             let mut by = Vec::new();
             for rect in self.rects(v, *p, dirs, STEP) {
+                let reach = rect.half.x.hypot(rect.half.y);
+                let (lo, hi) = (rect.c - DVec2::splat(reach), rect.c + DVec2::splat(reach));
                 for (u, plan) in self.plans.iter().enumerate() {
-                    if u == v || self.bodies[u].is_none() {
+                    let Some((blo, bhi)) = boxes[u] else {
+                        continue;
+                    };
+                    if hi.x < blo.x || lo.x > bhi.x || hi.y < blo.y || lo.y > bhi.y {
                         continue;
                     }
                     for q in plan {
