@@ -11,6 +11,7 @@ use std::collections::{BinaryHeap, HashMap, VecDeque};
 use std::sync::Arc;
 
 mod engine;
+mod give_way;
 mod model;
 mod policy;
 mod report;

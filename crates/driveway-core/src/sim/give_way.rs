@@ -1,0 +1,254 @@
+//! Giving way: what a drive does when vehicles stand in its way for good. Idle or stalled
+//! ones move aside (home, or the nearest free place off the way); otherwise it waits, at its
+//! start or short of the blocked place; when nothing can move, the job fails with the
+//! vehicles and the place named.
+
+use super::engine::*;
+use super::*;
+
+impl Simulation {
+    /// Sends idle vehicle `u`, which stands in the way of vehicle `v`'s drive along `way`,
+    /// home, or else to the nearest free place clear of that way (rings of places round it
+    /// on its surface). False when it cannot move.
+    pub(super) fn send_aside(
+        &mut self,
+        travel: &mut dyn Travel,
+        u: usize,
+        v: usize,
+        way: &[DVec3],
+    ) -> bool {
+        let Some(tr) = self.traffic.as_ref() else {
+            return false;
+        };
+        let (Some(bu), Some(bv)) = (tr.body(u), tr.body(v)) else {
+            return false;
+        };
+        // Idle, or stalled itself (it yields, then tries again from there).
+        let vs = &self.veh[u];
+        let stalled = vs.stall.is_some() && vs.parking.is_none();
+        if !(vs.phase == Phase::Idle || stalled) {
+            return false;
+        }
+        let here = vs.pos;
+        // Where every other vehicle will stand: a parked vehicle keeps room to turn round.
+        let standing: Vec<(DVec3, Body)> = (0..self.veh.len())
+            .filter(|&w| w != u)
+            .filter_map(|w| Some((tr.position(w, f64::INFINITY)?, tr.body(w)?)))
+            .collect();
+        let clear = |c: DVec3| {
+            clear_of(way, c, &bu, &bv)
+                && standing.iter().all(|(p, b)| clear_of(&[*p, *p], c, &bu, b))
+        };
+        // Home first, then rings round it at the heights of the layout's homes and stations
+        // (the floors it may be near), nearest first.
+        let mut heights: Vec<f64> = std::iter::once(here.y)
+            .chain(self.m.vehicles.iter().map(|v| v.home.y))
+            .chain(self.m.stations.iter().map(|s| s.position[1]))
+            .collect();
+        heights.sort_by(|a, b| (a - here.y).abs().total_cmp(&(b - here.y).abs()));
+        heights.dedup_by(|a, b| (*a - *b).abs() < 0.05);
+        let mut places = vec![self.m.vehicles[u].home];
+        for r in [3.0, 5.0, 8.0, 12.0, 18.0, 25.0, 35.0] {
+            for &y in &heights {
+                for k in 0..12 {
+                    let a = k as f64 * std::f64::consts::TAU / 12.0;
+                    places.push(DVec3::new(here.x + r * a.cos(), y, here.z + r * a.sin()));
+                }
+            }
+        }
+        // A bounded search: the nearest reachable places that are clear, 40 plans at most.
+        let mut plans = 0;
+        for to in places {
+            if to.distance(here) < 1e-3 || !clear(to) {
+                continue;
+            }
+            if plans == 40 {
+                break;
+            }
+            let Ok(dt) = travel.time(u, here, to) else {
+                continue;
+            };
+            let route = route_or_line(travel, u, here, to, dt);
+            // The place the path found (snapped onto the surface) must be clear too.
+            if !route.points.last().is_some_and(|&e| clear(e)) {
+                continue;
+            }
+            let now = self.now;
+            let tr = self.traffic.as_mut().expect("traffic");
+            plans += 1;
+            if let Ok(p) = tr.plan(u, now, &route.points, &route.times) {
+                self.note(if stalled { "yield" } else { "park" }, None, Some(u), None);
+                if !stalled {
+                    self.set_phase(u, Phase::Empty);
+                }
+                self.veh[u].parking = Some(*p.points.last().expect("a point"));
+                self.start_leg(u, p.points, p.times, p.waits);
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Vehicle `v`'s drive along `route` to `to` is blocked for now at `b`: it drives up to
+    /// a body length and a metre short of that place and waits there, unless that place is
+    /// on the way of a vehicle in its way to its home (it would shut it in: a truck, a dead
+    /// end). False when it does not go.
+    pub(super) fn approach(
+        &mut self,
+        travel: &mut dyn Travel,
+        v: usize,
+        to: DVec3,
+        route: &Route,
+        b: &traffic::Blocked,
+    ) -> bool {
+        let Some(body) = self.traffic.as_ref().and_then(|t| t.body(v)) else {
+            return false;
+        };
+        if self.veh[v].job.is_none() || self.veh[v].stall.is_some() {
+            return false;
+        }
+        let stop = b.along - body.length - 1.0;
+        if stop < 2.0 {
+            return false;
+        }
+        // The route cut at `stop`, with its times.
+        let (mut points, mut times) = (vec![route.points[0]], vec![route.times[0]]);
+        let mut walked = 0.0;
+        for i in 0..route.points.len() - 1 {
+            let (a, c) = (route.points[i], route.points[i + 1]);
+            let l = a.distance(c);
+            if walked + l >= stop {
+                let f = if l > 0.0 { (stop - walked) / l } else { 0.0 };
+                points.push(a.lerp(c, f));
+                times.push(route.times[i] + (route.times[i + 1] - route.times[i]) * f);
+                break;
+            }
+            walked += l;
+            points.push(c);
+            times.push(route.times[i + 1]);
+        }
+        let end = *points.last().expect("a point");
+        for &u in &b.by {
+            let Some(bu) = self.traffic.as_ref().and_then(|t| t.body(u)) else {
+                continue;
+            };
+            // From where it will stand: the end of its committed motion.
+            let from = self
+                .traffic
+                .as_ref()
+                .and_then(|t| t.position(u, f64::INFINITY))
+                .unwrap_or(self.veh[u].pos);
+            let home = self.m.vehicles[u].home;
+            let way = travel
+                .route(u, from, home)
+                .map_or_else(|| vec![from, home], |r| r.points.clone());
+            if !clear_of(&way, end, &bu, &body) {
+                return false;
+            }
+        }
+        let now = self.now;
+        let tr = self.traffic.as_mut().expect("traffic");
+        match tr.plan(v, now, &points, &times) {
+            Ok(p) => {
+                self.note("approach", None, Some(v), None);
+                self.veh[v].parking = Some(end);
+                self.veh[v].resume = Some(to);
+                self.start_leg(v, p.points, p.times, p.waits);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// Vehicle `v` cannot start its drive to `to` yet. When everything in its way stands
+    /// for good (idle with nowhere to move, or stalled itself), its job fails, naming them.
+    pub(super) fn stall(&mut self, v: usize, to: DVec3, b: traffic::Blocked) {
+        let m = Arc::clone(&self.m);
+        let stuck = |u: usize| {
+            let s = &self.veh[u];
+            // An idle one was just asked to move aside and could not.
+            (s.stall.is_some() && s.parking.is_none()) || s.phase == Phase::Idle
+        };
+        let since = self.veh[v].stall.as_ref().map_or(self.now, |s| s.since);
+        if b.by.iter().all(|&u| stuck(u)) {
+            let who: Vec<String> =
+                b.by.iter()
+                    .map(|&u| {
+                        let what = if self.veh[u].stall.is_some() {
+                            "waiting itself"
+                        } else {
+                            "parked, with no free place to move to"
+                        };
+                        format!("{} ({what})", m.vehicles[u].name)
+                    })
+                    .collect();
+            self.veh[v].stall = None;
+            self.veh[v].traffic_wait += self.now - since;
+            let reason = format!(
+                "deadlock: {} cannot pass {} at {:.1},{:.1},{:.1}",
+                m.vehicles[v].name,
+                who.join(", "),
+                b.at.x,
+                b.at.y,
+                b.at.z
+            );
+            match self.veh[v].job {
+                Some(j) => self.fail(v, j, reason),
+                None => self.set_phase(v, Phase::Idle),
+            }
+            return;
+        }
+        let tr = self.traffic.as_ref().expect("traffic");
+        let by =
+            b.by.iter()
+                .map(|&u| (u, tr.moves(u), self.veh[u].phase))
+                .collect();
+        self.veh[v].stall = Some(Stall { to, since, by });
+    }
+
+    /// Stalled drives try again (something may have moved).
+    pub(super) fn retry_stalls(&mut self, travel: &mut dyn Travel) {
+        for v in 0..self.veh.len() {
+            let Some(s) = self.veh[v].stall.clone() else {
+                continue;
+            };
+            if self.veh[v].parking.is_some() {
+                continue;
+            }
+            let tr = self.traffic.as_ref().expect("traffic");
+            let unchanged =
+                |&(u, m, ph): &(usize, u64, Phase)| tr.moves(u) == m && self.veh[u].phase == ph;
+            if !s.by.is_empty() && s.by.iter().all(unchanged) {
+                continue;
+            }
+            let from = self.veh[v].pos;
+            match travel.time(v, from, s.to) {
+                Ok(dt) => self.drive(travel, v, from, s.to, dt),
+                Err(e) => {
+                    self.veh[v].stall = None;
+                    match self.veh[v].job {
+                        Some(j) => self.fail(v, j, e),
+                        None => self.set_phase(v, Phase::Idle),
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Whether a vehicle of body `a` standing at `c` is clear of one of body `b` driving along
+/// `way`: their circles apart with half a metre to spare, or a floor apart.
+fn clear_of(way: &[DVec3], c: DVec3, a: &Body, b: &Body) -> bool {
+    let reach = 0.5 * (a.length.hypot(a.width) + b.length.hypot(b.width)) + 0.5;
+    let h = a.height.max(b.height);
+    way.windows(2).all(|w| {
+        let d = w[1] - w[0];
+        let t = if d.length_squared() > 0.0 {
+            ((c - w[0]).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let q = w[0] + d * t;
+        (c.y - q.y).abs() >= h || DVec3::new(c.x - q.x, 0.0, c.z - q.z).length() >= reach
+    })
+}
