@@ -354,3 +354,35 @@ fn bad_zones_are_refused_with_file_zone_field_and_line() {
     assert!(z.contains(d(0.5, 0.0, 3.0)) && z.contains(d(3.0, 0.0, 0.5)));
     assert!(!z.contains(d(2.0, 0.0, 2.0)) && !z.contains(d(0.5, 5.0, 0.5)));
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 24, ..Default::default() })]
+
+    /// Random one-way zones in a 24 x 12 m hall, random queries: a path found never moves
+    /// against the zone (by its box), its time is its length at the AGV's speed; none found
+    /// only when the zone spans the hall and the goal lies upstream.
+    #[test]
+    fn random_one_way_zones_are_obeyed_or_the_goal_is_refused_with_the_reason(
+        x0 in 3.0f64..14.0,
+        w in 3.0f64..8.0,
+        spans in proptest::bool::ANY,
+        z_lo in 3.0f64..5.0,
+        axis in 0usize..4,
+        a in (1.0f64..23.0, 1.0f64..11.0),
+        b in (1.0f64..23.0, 1.0f64..11.0),
+    ) {
+        let dir = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]][axis];
+        // Spanning the hall: a wall one can cross one way only; else a block with room round it.
+        let z = if spans { [-1.0, 13.0] } else { [z_lo, z_lo + 4.0] };
+        let zone = one_way("lane", [x0, x0 + w], z, dir);
+        let (scene, layout) = floors("zone-random", &[[0.0, 0.0, 24.0, 12.0]], [a.0, a.1], &zone);
+        let (_, r) = query(&scene, &layout, "agv_1", None, d(b.0, 0.0, b.1));
+        if r.found {
+            proptest::prop_assert_eq!(against_one_way(&r.points, &layout.zones, 0.15), None);
+            proptest::prop_assert!((r.time_s - r.length_m / 1.0).abs() < 1e-6);
+        } else {
+            let why = r.reason.map(|e| e.to_string()).unwrap_or_default();
+            proptest::prop_assert!(spans && why.contains("only against the one-way zone(s) 'lane'"), "{}", why);
+        }
+    }
+}
