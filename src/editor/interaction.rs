@@ -49,7 +49,9 @@ pub(super) fn start_drag(
     let Ok(v) = objects.get(ev.entity) else {
         return;
     };
-    let Some(o) = doc.object(&v.name) else { return };
+    let Some(o) = doc.object(&v.name).filter(|o| o.role.is_movable()) else {
+        return;
+    };
     let pos = DVec3::from(o.position).as_vec3();
     let hit = ev.hit.position.unwrap_or(pos);
     view.selected = Some(v.name.clone());

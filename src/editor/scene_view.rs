@@ -192,12 +192,14 @@ pub(super) fn sync_objects(
                 RoleMaterial::Lit(m) => entity.insert(MeshMaterial3d(m.clone())),
                 RoleMaterial::Flat(m) => entity.insert(MeshMaterial3d(m.clone())),
             };
+            // Every object takes drags: movable ones move, and with the zone tool on a drag
+            // on any floor draws a zone.
+            entity
+                .observe(start_drag)
+                .observe(drag_object)
+                .observe(end_drag);
             if o.role.is_movable() {
-                entity
-                    .observe(start_drag)
-                    .observe(drag_object)
-                    .observe(end_drag)
-                    .observe(release_drag);
+                entity.observe(release_drag);
             }
             entity.observe(click_object);
         }
