@@ -87,3 +87,22 @@ pub fn shared_mesh(name: &str) -> Option<PathBuf> {
         None
     }
 }
+
+/// An OBJ floor object of flat quads (x0, z0, x1, z1) at y = 0, faces up.
+pub fn floor_obj(quads: &[[f64; 4]]) -> String {
+    let mut obj = String::from("o floor\n");
+    for (i, [x0, z0, x1, z1]) in quads.iter().enumerate() {
+        obj += &format!("v {x0} 0 {z0}\nv {x1} 0 {z0}\nv {x1} 0 {z1}\nv {x0} 0 {z1}\n");
+        let b = i * 4;
+        obj += &format!(
+            "f {} {} {}\nf {} {} {}\n",
+            b + 1,
+            b + 3,
+            b + 2,
+            b + 1,
+            b + 4,
+            b + 3
+        );
+    }
+    obj
+}

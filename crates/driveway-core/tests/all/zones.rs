@@ -58,21 +58,7 @@ fn query(
 /// A floor of the given quads (x0, z0, x1, z1), an AGV at `home`, and `zones`.
 fn floors(name: &str, quads: &[[f64; 4]], home: [f64; 2], zones: &str) -> (Scene, Layout) {
     let dir = scratch(name);
-    let mut obj = String::from("o floor\n");
-    for (i, [x0, z0, x1, z1]) in quads.iter().enumerate() {
-        obj += &format!("v {x0} 0 {z0}\nv {x1} 0 {z0}\nv {x1} 0 {z1}\nv {x0} 0 {z1}\n");
-        let b = i * 4;
-        obj += &format!(
-            "f {} {} {}\nf {} {} {}\n",
-            b + 1,
-            b + 3,
-            b + 2,
-            b + 1,
-            b + 4,
-            b + 3
-        );
-    }
-    write(&dir, "floor.obj", obj);
+    write(&dir, "floor.obj", floor_obj(quads));
     let text = format!(
         "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\nrole = \"floor\"\n\n\
          [[vehicle]]\nname = \"agv_1\"\nclass = \"agv\"\nhome = [{}, 0.0, {}]\n\n{zones}",
