@@ -3,7 +3,7 @@
 //!
 //! Plain Rust over glam types, in pure synchronous stages over plain data:
 //! [`scene`] -> [`voxel`] -> [`surface`] -> [`rects`] -> [`path`], run together by
-//! [`pipeline`]; [`transport`] turns paths into the travel times of the [`sim`]ulation, and
+//! [`pipeline`]; [`local_update`] keeps such a plan up to date edit by edit; [`transport`] turns paths into the travel times of the [`sim`]ulation, and
 //! [`document`] is the edited layout with its undo history. This crate never depends on Bevy
 //! (its manifest has no Bevy dependency, so the compiler enforces it).
 
@@ -11,6 +11,7 @@ pub mod document;
 pub mod error;
 pub mod factory;
 pub mod io;
+pub mod local_update;
 mod order;
 pub mod path;
 pub mod pipeline;

@@ -11,12 +11,17 @@
 //!    clearance radius to a border edge; the edges near the surface stay with it (the
 //!    [`BorderField`]) for path checks in continuous space.
 //! 4. A flood over the remaining links from the seed gives the driving surface.
+//!
+//! Steps 3 and 4 run tile by tile ([`tiles`]), so an edit updates the surface locally.
 
 use crate::vehicle::VehicleClass;
 use crate::voxel::Voxels;
 use crate::zone::{LaneMap, LaneRule};
 use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
+
+mod tiles;
+pub use tiles::{NO_COMP, SURFACE_TILE, Tiling, tile_of};
 
 pub const NONE: u32 = u32::MAX;
 /// Neighbour directions: -x, +z, +x, -z.
@@ -39,6 +44,10 @@ pub struct DrivingSurface {
     pub border: BorderField,
     /// One-way and speed rules of the cells inside the class's lanes.
     pub lanes: LaneMap,
+    /// The world point the surface was grown from.
+    pub seed_point: DVec3,
+    /// The per-tile state an edit updates.
+    pub tiling: Tiling,
 }
 
 /// Where the border lies from the spans near it: what lets a path use the part of a cell
@@ -54,12 +63,11 @@ pub struct BorderField {
     /// Clearance radius (cells).
     pub radius: f32,
     /// Square tiles of `TILE` cells, row by row: the edges within the radius of each
-    /// (`tile_edges[tile_start[t]..tile_start[t + 1]]`) and the floors of the component in
-    /// it, so a path check on a plane floor reads a few tiles instead of every cell it
-    /// crosses.
+    /// and the floors of the walkable spans in it, so a path check on a plane floor reads
+    /// a few tiles instead of every cell it crosses. (After updates, `edges` also holds
+    /// the replaced edges of recomputed tiles, which nothing refers to.)
     pub tiles_x: u32,
-    pub tile_start: Vec<u32>,
-    pub tile_edges: Vec<u32>,
+    pub tile_edges: Vec<Vec<u32>>,
     pub tile_levels: Vec<[Level; LEVELS]>,
 }
 
@@ -180,61 +188,6 @@ impl BorderCell {
 }
 
 impl BorderField {
-    /// Fills the tiles from the edges and the spans of the components.
-    fn build_tiles(&mut self, vox: &Voxels, in_comp: &[bool]) {
-        let tx = vox.nx.div_ceil(TILE);
-        let tz = vox.nz.div_ceil(TILE);
-        let nt = (tx * tz) as usize;
-        self.tiles_x = tx;
-        // The floors of each tile, a row of tiles per task.
-        let tile_levels: Vec<[Level; LEVELS]> = (0..tz)
-            .into_par_iter()
-            .flat_map_iter(|row| {
-                let mut levels = vec![[NO_LEVEL; LEVELS]; tx as usize];
-                for z in row * TILE..((row + 1) * TILE).min(vox.nz) {
-                    for x in 0..vox.nx {
-                        let l = &mut levels[(x / TILE) as usize];
-                        for s in vox.column_spans(vox.column_index(x, z)) {
-                            if in_comp[s] {
-                                add_level(l, vox, s);
-                            }
-                        }
-                    }
-                }
-                levels
-            })
-            .collect();
-        self.tile_levels = tile_levels;
-        let reach = self.radius + 1.0;
-        let range = |e: &Edge| {
-            let (a, b) = e.ends();
-            let lo = (a.min(b) - Vec2::splat(reach)).max(Vec2::ZERO) / TILE as f32;
-            let hi = (a.max(b) + Vec2::splat(reach)) / TILE as f32;
-            let (x0, z0) = (lo.x as u32, lo.y as u32);
-            let (x1, z1) = ((hi.x as u32).min(tx - 1), (hi.y as u32).min(tz - 1));
-            (x0..=x1).flat_map(move |x| (z0..=z1).map(move |z| (z * tx + x) as usize))
-        };
-        let mut count = vec![0u32; nt + 1];
-        for e in &self.edges {
-            for t in range(e) {
-                count[t + 1] += 1;
-            }
-        }
-        for t in 0..nt {
-            count[t + 1] += count[t];
-        }
-        let mut fill = count.clone();
-        let mut tile_edges = vec![0u32; count[nt] as usize];
-        for (k, e) in self.edges.iter().enumerate() {
-            for t in range(e) {
-                tile_edges[fill[t] as usize] = k as u32;
-                fill[t] += 1;
-            }
-        }
-        self.tile_start = count;
-        self.tile_edges = tile_edges;
-    }
-
     /// The nearest border edge of span `s`, if it is near one.
     pub fn edge(&self, s: usize) -> Option<&Edge> {
         let e = self.cells.get(s)?.edge()?;
@@ -477,28 +430,31 @@ fn closest_on_segment(p: Vec2, a: Vec2, b: Vec2) -> Vec2 {
     a + d * ((p - a).dot(d) / l2).clamp(0.0, 1.0)
 }
 
-/// Height and ceiling of each span the class can stand on (faces up within the slope limit,
-/// headroom for its height); NaN for the others, so a test on height differences alone
-/// passes them over. Eight bytes a span: the link search reads little else.
+/// Height and ceiling of span `i` if the class can stand on it (faces up within the slope
+/// limit, headroom for its height); NaN otherwise, so a test on height differences alone
+/// passes it over. Eight bytes a span: the link search reads little else.
+fn foothold(vox: &Voxels, r: &Rules, class: &VehicleClass, i: usize) -> [f32; 2] {
+    let s = &vox.spans[i];
+    // A cell in a forbidden zone is no floor for it: its edge keeps the clearance radius
+    // as a drop does, so no part of the vehicle enters.
+    let no_go = || {
+        !class.no_go.is_empty() && {
+            let p = vox.to_world(vox.span_point(i));
+            class.no_go.iter().any(|z| z.contains(p))
+        }
+    };
+    if s.normal.y >= r.min_normal_y && s.ceiling - s.height >= r.height && !no_go() {
+        [s.height, s.ceiling]
+    } else {
+        [f32::NAN; 2]
+    }
+}
+
 fn footholds(vox: &Voxels, r: &Rules, class: &VehicleClass) -> Vec<[f32; 2]> {
-    vox.spans
-        .par_iter()
-        .enumerate()
-        .map(|(i, s)| {
-            // A cell in a forbidden zone is no floor for it: its edge keeps the clearance
-            // radius as a drop does, so no part of the vehicle enters.
-            let no_go = || {
-                !class.no_go.is_empty() && {
-                    let p = vox.to_world(vox.span_point(i));
-                    class.no_go.iter().any(|z| z.contains(p))
-                }
-            };
-            if s.normal.y >= r.min_normal_y && s.ceiling - s.height >= r.height && !no_go() {
-                [s.height, s.ceiling]
-            } else {
-                [f32::NAN; 2]
-            }
-        })
+    (0..vox.spans.len())
+        .into_par_iter()
+        .with_min_len(4096)
+        .map(|i| foothold(vox, r, class, i))
         .collect()
 }
 
@@ -529,271 +485,6 @@ fn raw_link(vox: &Voxels, feet: &[[f32; 2]], r: &Rules, i: usize, d: usize) -> u
         }
     }
     best
-}
-
-/// Marks a span whose links are not computed yet.
-const UNSET: u32 = NONE - 1;
-
-/// Links between walkable spans, made mutual (A links B iff B links A, as the flood and the
-/// rectangles need). Computed one by one for the spans a flood reaches while the flood is
-/// small (a class confined to its belts never pays for the rest of the grid), for the whole
-/// grid at once when it grows large.
-struct LazyLinks<'a> {
-    vox: &'a Voxels,
-    feet: &'a [[f32; 2]],
-    rules: &'a Rules,
-    /// Raw links until a span is visited, its mutual links after; `UNSET` before either.
-    links: Vec<[u32; 4]>,
-    /// Visits left before the flood counts as large: then every raw link is computed at
-    /// once, in raster order on all cores, which costs far less per span than one by one.
-    until_eager: usize,
-}
-
-impl<'a> LazyLinks<'a> {
-    fn new(vox: &'a Voxels, feet: &'a [[f32; 2]], rules: &'a Rules) -> LazyLinks<'a> {
-        let n = vox.spans.len();
-        LazyLinks {
-            vox,
-            feet,
-            rules,
-            links: vec![[UNSET; 4]; n],
-            until_eager: (n / 64).max(4096),
-        }
-    }
-
-    /// Whether every link is computed and mutual.
-    fn filled(&self) -> bool {
-        self.until_eager == 0
-    }
-
-    fn compute(&self, i: usize) -> [u32; 4] {
-        if stands(self.feet, i) {
-            [0, 1, 2, 3].map(|d| raw_link(self.vox, self.feet, self.rules, i, d))
-        } else {
-            [NONE; 4]
-        }
-    }
-
-    /// Computes every raw link, then keeps only the mutual ones everywhere. Filtering a mix
-    /// of raw and already mutual links gives the mutual links: a link stays iff its
-    /// partner's raw link points back, and visiting never drops such a link.
-    fn fill(&mut self) {
-        let mut links = std::mem::take(&mut self.links);
-        links
-            .par_iter_mut()
-            .with_min_len(4096)
-            .enumerate()
-            .for_each(|(i, l)| {
-                if l[0] == UNSET {
-                    *l = self.compute(i);
-                }
-            });
-        // Which links to drop, then dropped in place: no second link table.
-        let drop: Vec<u8> = (0..links.len())
-            .into_par_iter()
-            .with_min_len(4096)
-            .map(|i| {
-                let mut m = 0;
-                for (d, &j) in links[i].iter().enumerate() {
-                    if j != NONE && links[j as usize][(d + 2) % 4] != i as u32 {
-                        m |= 1 << d;
-                    }
-                }
-                m
-            })
-            .collect();
-        links
-            .par_iter_mut()
-            .with_min_len(4096)
-            .zip(&drop)
-            .filter(|(_, m)| **m != 0)
-            .for_each(|(l, m)| {
-                for (d, j) in l.iter_mut().enumerate() {
-                    if m & (1 << d) != 0 {
-                        *j = NONE;
-                    }
-                }
-            });
-        self.links = links;
-        self.until_eager = 0;
-    }
-
-    fn raw(&mut self, i: usize) -> [u32; 4] {
-        if self.links[i][0] == UNSET {
-            self.links[i] = self.compute(i);
-        }
-        self.links[i]
-    }
-
-    /// The mutual links of `i`. Keeping them in place of the raw ones changes no later
-    /// check: a mutual link is a raw link whose partner links back.
-    fn visit(&mut self, i: usize) -> [u32; 4] {
-        if !self.filled() {
-            self.until_eager -= 1;
-            if self.until_eager == 0 {
-                self.fill();
-            }
-        }
-        if self.filled() {
-            return self.links[i];
-        }
-        let mut l = self.raw(i);
-        for (d, slot) in l.iter_mut().enumerate() {
-            if *slot != NONE && self.raw(*slot as usize)[(d + 2) % 4] != i as u32 {
-                *slot = NONE;
-            }
-        }
-        self.links[i] = l;
-        l
-    }
-}
-
-/// The walkable spans linked to `root`, sorted in raster order; their links are final.
-fn component(root: u32, seen: &mut [bool], links: &mut LazyLinks) -> Vec<u32> {
-    let mut comp = vec![root];
-    seen[root as usize] = true;
-    let mut k = 0;
-    while k < comp.len() {
-        let i = comp[k] as usize;
-        k += 1;
-        for j in links.visit(i) {
-            if j != NONE && !seen[j as usize] {
-                seen[j as usize] = true;
-                comp.push(j);
-            }
-        }
-    }
-    comp.sort_unstable();
-    comp
-}
-
-/// Squared distance (cells²) from each span's centre in `comp` (raster order) to the nearest
-/// border edge, by a forward and a backward raster pass of vector propagation over the link
-/// graph (8 neighbours): the nearest border edge reaches every cell within the clearance
-/// radius. Entries outside `comp` stay infinite. Also returns each span's nearest edge, as
-/// an index into the border edges, which are merged along straight runs of faces: a wall
-/// is one edge, however many cells it borders.
-fn border_distance(
-    vox: &Voxels,
-    rules: &Rules,
-    comp: &[u32],
-    links: &[[u32; 4]],
-) -> (Vec<f32>, Vec<u32>, Vec<Edge>, Vec<[f32; 2]>) {
-    let n = vox.spans.len();
-    let mut nearest: Vec<u32> = vec![NONE; n];
-    let mut d2 = vec![f32::INFINITY; n];
-    let pos = |i: usize| {
-        let (x, z) = vox.span_cell(i);
-        (x as f32 + 0.5, z as f32 + 0.5)
-    };
-    let mut edges: Vec<Edge> = Vec::new();
-    let mut edge_y: Vec<[f32; 2]> = Vec::new();
-    // Per span, the edge of each side it has no link on.
-    let mut first_side = vec![NONE; n];
-    let mut side_edge: Vec<u32> = Vec::new();
-    let side_of = |first_side: &[u32], i: usize, d: usize| -> usize {
-        let before = links[i][..d].iter().filter(|&&l| l == NONE).count();
-        first_side[i] as usize + before
-    };
-    for &i in comp {
-        let i = i as usize;
-        let (px, pz) = pos(i);
-        for (d, &l) in links[i].iter().enumerate() {
-            if l != NONE {
-                continue;
-            }
-            let e = Edge::border(vox, rules, i, d);
-            // The same side of the cell before this one along the edge: -z for a face
-            // across x, -x for a face across z. It comes earlier in raster order.
-            let prev = links[i][if d % 2 == 0 { 3 } else { 0 }];
-            let mut id = NONE;
-            if prev != NONE && links[prev as usize][d] == NONE {
-                let pe = side_edge[side_of(&first_side, prev as usize, d)];
-                if edges[pe as usize].extend(&e) {
-                    id = pe;
-                }
-            }
-            let h = vox.spans[i].height;
-            if id == NONE {
-                id = edges.len() as u32;
-                edges.push(e);
-                edge_y.push([h, h]);
-            } else {
-                let y = &mut edge_y[id as usize];
-                *y = [y[0].min(h), y[1].max(h)];
-            }
-            if first_side[i] == NONE {
-                first_side[i] = side_edge.len() as u32;
-            }
-            side_edge.push(id);
-        }
-        for (d, &l) in links[i].iter().enumerate() {
-            if l == NONE {
-                let id = side_edge[side_of(&first_side, i, d)];
-                let dd = edges[id as usize].dist2(px, pz);
-                if dd < d2[i] {
-                    d2[i] = dd;
-                    nearest[i] = id;
-                }
-            }
-        }
-    }
-    drop(first_side);
-    // A span that borders a wall further on may have met only its own short piece of it.
-    for &i in comp {
-        let i = i as usize;
-        if nearest[i] != NONE {
-            let (px, pz) = pos(i);
-            d2[i] = edges[nearest[i] as usize].dist2(px, pz);
-        }
-    }
-    let step = |i: usize, d: usize| -> u32 { links[i][d] };
-    let relax = |i: usize, j: u32, nearest: &mut [u32], d2: &mut [f32]| {
-        if j == NONE {
-            return;
-        }
-        let e = nearest[j as usize];
-        if e != NONE {
-            let (px, pz) = pos(i);
-            let dd = edges[e as usize].dist2(px, pz);
-            if dd < d2[i] {
-                d2[i] = dd;
-                nearest[i] = e;
-            }
-        }
-    };
-    let diag = |i: usize, a: usize, b: usize| -> u32 {
-        let j = step(i, a);
-        if j != NONE {
-            let k = step(j as usize, b);
-            if k != NONE {
-                return k;
-            }
-        }
-        let j = step(i, b);
-        if j != NONE { step(j as usize, a) } else { NONE }
-    };
-    for &i in comp {
-        let i = i as usize;
-        if d2[i] == 0.0 {
-            continue;
-        }
-        relax(i, step(i, 0), &mut nearest, &mut d2);
-        relax(i, step(i, 3), &mut nearest, &mut d2);
-        relax(i, diag(i, 0, 3), &mut nearest, &mut d2);
-        relax(i, diag(i, 2, 3), &mut nearest, &mut d2);
-    }
-    for &i in comp.iter().rev() {
-        let i = i as usize;
-        if d2[i] == 0.0 {
-            continue;
-        }
-        relax(i, step(i, 2), &mut nearest, &mut d2);
-        relax(i, step(i, 1), &mut nearest, &mut d2);
-        relax(i, diag(i, 2, 1), &mut nearest, &mut d2);
-        relax(i, diag(i, 0, 1), &mut nearest, &mut d2);
-    }
-    (d2, nearest, edges, edge_y)
 }
 
 /// Finds the span a 3D point (local) stands on: the nearest one whose top is within 0.5 m
@@ -865,146 +556,14 @@ pub fn snap_point(vox: &Voxels, p: Vec3, accept: impl Fn(usize) -> bool) -> Resu
 
 /// The driving surface of `class` grown from the world point `seed`.
 ///
-/// Only the walkable region connected to the seed is eroded, so a class confined to a small
-/// part of the scene (a packet on its belts) costs little.
+/// Only the tiles the flood from the seed reaches are computed, so a class confined to a
+/// small part of the scene (a packet on its belts) costs little.
 pub fn driving_surface(
     vox: &Voxels,
     class: &VehicleClass,
     seed: DVec3,
 ) -> Result<DrivingSurface, SeedError> {
-    let rules = Rules::new(class, vox);
-    let feet = footholds(vox, &rules, class);
-    let local = vox.to_local(seed);
-    let n = vox.spans.len();
-    let mut seen = vec![false; n];
-    let mut lazy = LazyLinks::new(vox, &feet, &rules);
-    let r2 = rules.radius_cells * rules.radius_cells;
-    let mut usable = vec![false; n];
-    let mut border = BorderField {
-        radius: rules.radius_cells.max(0.0),
-        ..BorderField::default()
-    };
-    let near2 = (rules.radius_cells + 2.0) * (rules.radius_cells + 2.0);
-    let mut edge_of: Vec<u32> = Vec::new();
-    let mut start = None;
-    // Grow the region of the nearest walkable span; if the vehicle fits nowhere near the seed
-    // there, try the next region within reach (a floor below a mezzanine edge, say).
-    for _ in 0..4 {
-        let root = match snap_point(vox, local, |s| stands(&feet, s) && !seen[s]) {
-            Ok(r) => r,
-            Err(SeedError::NoFloor) if start.is_none() && seen.iter().any(|&b| b) => {
-                return Err(SeedError::NoFit);
-            }
-            Err(SeedError::NoFit) | Err(SeedError::NoFloor) if seen.iter().any(|&b| b) => break,
-            Err(e) => return Err(e),
-        };
-        let comp = component(root, &mut seen, &mut lazy);
-        let links = &lazy.links;
-        if rules.radius_cells <= 0.0 {
-            for &i in &comp {
-                usable[i as usize] = true;
-            }
-        } else {
-            let (d2, nearest, edges, edge_y) = border_distance(vox, &rules, &comp, links);
-            if edge_of.is_empty() {
-                edge_of = vec![NO_EDGE; n];
-            }
-            let offset = border.edges.len() as u32;
-            border.edges.extend(edges);
-            border.edge_y.extend(edge_y);
-            for &i in &comp {
-                let i = i as usize;
-                usable[i] = d2[i] >= r2 * (1.0 - 1e-4);
-                if nearest[i] != NONE && d2[i] < near2 {
-                    edge_of[i] = offset + nearest[i];
-                }
-            }
-        }
-        if let Ok(s) = snap_point(vox, local, |s| usable[s]) {
-            start = Some(s);
-            break;
-        }
-    }
-    let start = start.ok_or(SeedError::NoFit)?;
-    let mut links = lazy.links;
-    let mut reached = vec![false; n];
-    let mut stack = vec![start];
-    reached[start as usize] = true;
-    let mut cells = 0usize;
-    while let Some(i) = stack.pop() {
-        cells += 1;
-        for &j in &links[i as usize] {
-            if j != NONE && usable[j as usize] && !reached[j as usize] {
-                reached[j as usize] = true;
-                stack.push(j);
-            }
-        }
-    }
-    if !edge_of.is_empty() {
-        // In place: the per-span table is the largest part of the field.
-        edge_of
-            .par_iter_mut()
-            .zip(reached.par_iter())
-            .for_each(|(e, &r)| *e |= if r { REACHED_BIT } else { 0 });
-        border.cells = edge_of.into_iter().map(BorderCell).collect();
-        border.build_tiles(vox, &seen);
-    }
-    links
-        .par_iter_mut()
-        .with_min_len(4096)
-        .zip(&reached)
-        .for_each(|(l, &r)| {
-            for j in l.iter_mut() {
-                if !r || (*j != NONE && !reached[*j as usize]) {
-                    *j = NONE;
-                }
-            }
-        });
-    let lanes = lane_map(vox, class, &reached);
-    Ok(DrivingSurface {
-        class: class.clone(),
-        seed: start,
-        reached,
-        links,
-        cells,
-        border,
-        lanes,
-    })
-}
-
-/// The lane rule of each reached span: the set of the class's lanes holding its centre.
-fn lane_map(vox: &Voxels, class: &VehicleClass, reached: &[bool]) -> LaneMap {
-    if class.lanes.is_empty() {
-        return LaneMap::default();
-    }
-    let masks: Vec<u64> = reached
-        .par_iter()
-        .enumerate()
-        .map(|(i, &r)| {
-            if !r {
-                return 0;
-            }
-            let p = vox.to_world(vox.span_point(i));
-            class
-                .lanes
-                .iter()
-                .enumerate()
-                .filter(|(_, z)| z.contains(p))
-                .fold(0u64, |m, (k, _)| m | 1 << k)
-        })
-        .collect();
-    let mut ids: std::collections::HashMap<u64, u16> = std::collections::HashMap::from([(0, 0)]);
-    let mut rules = vec![LaneRule::free()];
-    let rule_of = masks
-        .iter()
-        .map(|&m| {
-            *ids.entry(m).or_insert_with(|| {
-                rules.push(LaneRule::of(&class.lanes, m, class.speed));
-                (rules.len() - 1) as u16
-            })
-        })
-        .collect();
-    LaneMap { rule_of, rules }
+    DrivingSurface::grow(vox, class, seed)
 }
 
 /// What to tell a planner about a refused point: where the vehicle would fit instead.
@@ -1026,11 +585,8 @@ pub const NEAREST_REACH: f32 = 25.0;
 
 /// The nearest place (world) where `class` fits and could start its driving surface, within
 /// [`NEAREST_REACH`] of `seed` horizontally: what a planner should move a home to when it is
-/// refused. Walkable regions are visited by their span nearest to the seed, so the search
-/// stops at the first region that cannot hold anything nearer; it runs on the error path only.
+/// refused. It computes the clearance of every tile in reach: it runs on the error path only.
 pub fn nearest_drivable(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Option<DVec3> {
-    let rules = Rules::new(class, vox);
-    let feet = footholds(vox, &rules, class);
     let p = vox.to_local(seed);
     if !p.is_finite() {
         return None;
@@ -1042,42 +598,12 @@ pub fn nearest_drivable(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Opti
     );
     let (x0, x1) = ((cx - reach).max(0), (cx + reach).min(vox.nx as i64 - 1));
     let (z0, z1) = ((cz - reach).max(0), (cz + reach).min(vox.nz as i64 - 1));
-    let mut near: Vec<(f32, u32)> = Vec::new();
-    for z in z0..=z1 {
-        for x in x0..=x1 {
-            for s in vox.column_spans(vox.column_index(x as u32, z as u32)) {
-                if stands(&feet, s) {
-                    near.push((vox.span_point(s).distance_squared(p), s as u32));
-                }
-            }
-        }
-    }
-    near.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut seen = vec![false; vox.spans.len()];
-    let mut lazy = LazyLinks::new(vox, &feet, &rules);
-    let r2 = rules.radius_cells * rules.radius_cells;
+    let box_ = [x0 as u32, x1 as u32 + 1, z0 as u32, z1 as u32 + 1];
     let mut best: Option<(f32, u32)> = None;
-    // Each region costs a clearance pass over the whole grid: a bounded number of them.
-    let mut regions = 0;
-    for &(d, root) in &near {
-        if seen[root as usize] {
-            continue;
-        }
-        if best.is_some_and(|(b, _)| d >= b) || regions == 16 {
-            break;
-        }
-        regions += 1;
-        let comp = component(root, &mut seen, &mut lazy);
-        let d2 =
-            (rules.radius_cells > 0.0).then(|| border_distance(vox, &rules, &comp, &lazy.links).0);
-        for &i in &comp {
-            let fits = d2
-                .as_ref()
-                .is_none_or(|d2| d2[i as usize] >= r2 * (1.0 - 1e-4));
-            let di = vox.span_point(i as usize).distance_squared(p);
-            if fits && best.is_none_or(|(b, j)| (di, i) < (b, j)) {
-                best = Some((di, i));
-            }
+    for i in DrivingSurface::usable_in(vox, class, box_) {
+        let di = vox.span_point(i as usize).distance_squared(p);
+        if best.is_none_or(|(b, j)| (di, i) < (b, j)) {
+            best = Some((di, i));
         }
     }
     best.map(|(_, i)| vox.to_world(vox.span_point(i as usize)))
@@ -1173,11 +699,13 @@ mod tests {
         }
     }
 
-    /// Links computed one span at a time as the flood reaches them and links computed for
-    /// the whole grid at once, part way through the flood, give the same component and the
-    /// same mutual links.
+    /// The surface grown tile by tile against brute force: no reached centre is nearer
+    /// than the clearance radius to any border face of its floor (every missing link of a
+    /// span linked to it, checked edge by edge), and every walkable centre farther than the
+    /// radius plus a cell from all of them, linked to the seed through such centres, is
+    /// reached.
     #[test]
-    fn eager_links_equal_lazy_links() {
+    fn tiled_clearance_matches_brute_force() {
         use crate::scene::Role;
         use crate::scene::builder::SceneBuilder;
         use crate::vehicle::Preset;
@@ -1195,28 +723,75 @@ mod tests {
         let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
         let vox = voxelize(&scene, &params, false);
         for class in [Preset::Forklift.class(), Preset::Worker.class()] {
+            let surf = driving_surface(&vox, &class, d(1.0, 0.0, 1.0)).unwrap();
             let rules = Rules::new(&class, &vox);
-            let feet = footholds(&vox, &rules, &class);
-            let root =
-                snap_point(&vox, vox.to_local(d(1.0, 0.0, 1.0)), |s| stands(&feet, s)).unwrap();
-            let run = |until_eager: usize| {
-                let mut links = LazyLinks::new(&vox, &feet, &rules);
-                links.until_eager = until_eager;
-                let mut seen = vec![false; vox.spans.len()];
-                let comp = component(root, &mut seen, &mut links);
-                let l: Vec<[u32; 4]> = comp.iter().map(|&i| links.links[i as usize]).collect();
-                (comp, l, links.filled())
+            let walk = &surf.tiling.walk;
+            // Every border face, with the component (over walkable links) of its span.
+            let n = vox.spans.len();
+            let mut comp = vec![u32::MAX; n];
+            let mut faces: Vec<(u32, Edge)> = Vec::new();
+            for s in 0..n {
+                if !stands(&surf.tiling.feet, s) || comp[s] != u32::MAX {
+                    continue;
+                }
+                let mut stack = vec![s];
+                comp[s] = s as u32;
+                while let Some(i) = stack.pop() {
+                    for (dir, &j) in walk[i].iter().enumerate() {
+                        if j == NONE {
+                            faces.push((s as u32, Edge::border(&vox, &rules, i, dir)));
+                        } else if comp[j as usize] == u32::MAX {
+                            comp[j as usize] = s as u32;
+                            stack.push(j as usize);
+                        }
+                    }
+                }
+            }
+            let r = rules.radius_cells;
+            let dist = |s: usize| {
+                let (x, z) = vox.span_cell(s);
+                let (px, pz) = (x as f32 + 0.5, z as f32 + 0.5);
+                faces
+                    .iter()
+                    .filter(|(c, _)| *c == comp[s])
+                    .map(|(_, e)| e.dist2(px, pz).sqrt())
+                    .fold(f32::INFINITY, f32::min)
             };
-            let (lazy, eager) = (run(usize::MAX), run(50));
-            assert!(!lazy.2 && eager.2);
+            let mut wide = vec![false; n];
+            for s in 0..n {
+                if surf.reached[s] {
+                    assert!(dist(s) >= r * (1.0 - 1e-3), "{}: span {s}", class.name);
+                }
+                wide[s] = stands(&surf.tiling.feet, s) && dist(s) >= r + 1.0;
+            }
+            let mut stack = vec![surf.seed as usize];
+            let mut seen = vec![false; n];
+            seen[surf.seed as usize] = true;
+            let mut count = 0;
+            while let Some(i) = stack.pop() {
+                assert!(
+                    surf.reached[i] || !wide[i],
+                    "{}: span {i} missed",
+                    class.name
+                );
+                count += 1;
+                for &j in &walk[i] {
+                    if j != NONE
+                        && !seen[j as usize]
+                        && (wide[j as usize] || surf.reached[j as usize])
+                    {
+                        seen[j as usize] = true;
+                        stack.push(j as usize);
+                    }
+                }
+            }
             assert!(
-                lazy.0.len() > 1000,
-                "{}: {} spans",
+                count >= surf.cells,
+                "{}: {count} of {}",
                 class.name,
-                lazy.0.len()
+                surf.cells
             );
-            assert_eq!(lazy.0, eager.0, "{}", class.name);
-            assert_eq!(lazy.1, eager.1, "{}", class.name);
+            assert!(count > 300, "{}: {count}", class.name);
         }
     }
 }

@@ -272,8 +272,12 @@ pub struct Voxels {
     pub cell_height: f32,
     pub nx: u32,
     pub nz: u32,
-    /// Span index ranges per column: `columns[c]..columns[c + 1]`.
+    /// First span of each column (plus the span count at the end).
     pub columns: Vec<u32>,
+    /// One past the last span of each column: `columns[c]..ends[c]`. After an in-place
+    /// update ([`Voxels::update_columns`]) a column's spans may sit anywhere, and spans no
+    /// column holds are dead ([`Span::is_dead`]).
+    pub ends: Vec<u32>,
     pub spans: Vec<Span>,
     /// Column of each span.
     pub span_column: Vec<u32>,
@@ -286,7 +290,7 @@ impl Voxels {
     }
 
     pub fn column_spans(&self, c: usize) -> Range<usize> {
-        self.columns[c] as usize..self.columns[c + 1] as usize
+        self.columns[c] as usize..self.ends[c] as usize
     }
 
     /// (x, z) cell of a span.
@@ -339,6 +343,7 @@ impl Voxels {
         self.columns.len() * 4
             + self.spans.len() * std::mem::size_of::<Span>()
             + self.span_column.len() * 4
+            + self.ends.len() * 4
     }
 }
 
@@ -685,17 +690,16 @@ fn prepared(
     (tris, objects, hi, mirror_height)
 }
 
-/// `voxelize` for a scene that differs from the one `old` was made of only inside the local
-/// box `lo..hi` (x, z; the old and new places of moved objects): re-rasterizes the columns
-/// of that box and copies the others. The result equals a full `voxelize`. `None` when the
-/// grid itself changed (other bounds or origin): voxelize in full then.
-pub fn revoxelize(
+/// The columns of `old`'s grid under the local box `lo..hi` (one cell wider all round),
+/// rasterized again from `scene`: the band, the window `[x0, x1, z0, z1]`, the triangle
+/// count and the mirror height. `None` when the grid itself changed.
+fn window_band(
     old: &Voxels,
     scene: &Scene,
     params: &VoxelParams,
     mirror: bool,
     (lo, hi): (glam::Vec2, glam::Vec2),
-) -> Option<Voxels> {
+) -> Option<(Band, [u32; 4], usize, Option<f32>)> {
     let (tris, objects, extent, mirror_height) = prepared(scene, mirror);
     let cs = params.cell;
     let ch = params.cell_height;
@@ -752,6 +756,27 @@ pub fn revoxelize(
             ch,
         );
     }
+    Some((band, [x0, x1, z0, z1], tris.len(), mirror_height))
+}
+
+/// `voxelize` for a scene that differs from the one `old` was made of only inside the local
+/// box `lo..hi` (x, z; the old and new places of moved objects): re-rasterizes the columns
+/// of that box and copies the others. The result equals a full `voxelize`. `None` when the
+/// grid itself changed (other bounds or origin) or `old` is not compact: voxelize in full
+/// then.
+pub fn revoxelize(
+    old: &Voxels,
+    scene: &Scene,
+    params: &VoxelParams,
+    mirror: bool,
+    region: (glam::Vec2, glam::Vec2),
+) -> Option<Voxels> {
+    if !old.is_compact() {
+        return None;
+    }
+    let (band, [x0, x1, z0, z1], triangles, mirror_height) =
+        window_band(old, scene, params, mirror, region)?;
+    let (nx, nz, cs, ch) = (old.nx, old.nz, old.cell, old.cell_height);
     let mut columns = Vec::with_capacity(old.columns.len());
     let mut spans = Vec::with_capacity(old.spans.len() + band.pool.len());
     let mut span_column = Vec::with_capacity(old.spans.len() + band.pool.len());
@@ -804,11 +829,105 @@ pub fn revoxelize(
         cell_height: ch,
         nx,
         nz,
+        ends: columns[1..].to_vec(),
         columns,
         spans,
         span_column,
-        triangles: tris.len(),
+        triangles,
     })
+}
+
+/// The columns an in-place update rewrote, and the span slots it freed.
+#[derive(Debug, Clone, Default)]
+pub struct ColumnChange {
+    /// Cell window `x0..x1` by `z0..z1` whose columns were rasterized again.
+    pub x0: u32,
+    pub x1: u32,
+    pub z0: u32,
+    pub z1: u32,
+    /// Span slots no column holds any more.
+    pub dead: Vec<u32>,
+}
+
+/// A freed span slot: no floor, no solid (faces down, so no class stands on it).
+const DEAD_SPAN: Span = Span {
+    bottom: 0,
+    top: 0,
+    height: 0.0,
+    ceiling: 0.0,
+    normal: Vec3::NEG_Y,
+    extent: FULL_EXTENT,
+};
+
+impl Span {
+    /// A slot freed by an in-place update.
+    pub fn is_dead(&self) -> bool {
+        *self == DEAD_SPAN
+    }
+}
+
+impl Voxels {
+    /// Whether the spans lie column after column with none dead, as `voxelize` makes them.
+    pub fn is_compact(&self) -> bool {
+        self.ends[..] == self.columns[1..]
+    }
+
+    /// [`revoxelize`] in place: the columns under the changed box are rasterized again and
+    /// every other span keeps its index, so what is stored per span elsewhere stays valid
+    /// outside the window. A column that grows moves to the end of the span list; freed
+    /// slots are dead. Per column, the spans equal a full `voxelize`'s. `None` (and nothing
+    /// changed) when the grid itself changed.
+    pub fn update_columns(
+        &mut self,
+        scene: &Scene,
+        params: &VoxelParams,
+        mirror: bool,
+        region: (glam::Vec2, glam::Vec2),
+    ) -> Option<ColumnChange> {
+        let (band, [x0, x1, z0, z1], triangles, _) =
+            window_band(self, scene, params, mirror, region)?;
+        let nx = self.nx;
+        let mut dead = Vec::new();
+        let mut fresh = Vec::new();
+        for z in z0..z1 {
+            for x in x0..x1 {
+                let c = (z * nx + x) as usize;
+                fresh.clear();
+                band.column_spans(((z - z0) * nx + x) as usize, &mut fresh);
+                let (s0, s1) = (self.columns[c] as usize, self.ends[c] as usize);
+                let start = if fresh.len() <= s1 - s0 {
+                    s0
+                } else {
+                    dead.extend(s0 as u32..s1 as u32);
+                    let at = self.spans.len();
+                    self.spans.resize(at + fresh.len(), DEAD_SPAN);
+                    self.span_column.resize(at + fresh.len(), c as u32);
+                    at
+                };
+                self.spans[start..start + fresh.len()].copy_from_slice(&fresh);
+                let end = start + fresh.len();
+                if start == s0 {
+                    dead.extend(end as u32..s1 as u32);
+                    self.spans[end..s1].fill(DEAD_SPAN);
+                } else {
+                    self.spans[s0..s1].fill(DEAD_SPAN);
+                }
+                self.columns[c] = start as u32;
+                self.ends[c] = end as u32;
+            }
+        }
+        if let Some(last) = self.columns.last_mut() {
+            *last = self.spans.len() as u32;
+        }
+        self.triangles = triangles;
+        Some(ColumnChange {
+            x0,
+            x1,
+            z0,
+            z1,
+            dead,
+        })
+    }
 }
 
 fn rasterize(
@@ -891,6 +1010,7 @@ fn rasterize(
         cell_height: ch,
         nx,
         nz,
+        ends: columns[1..].to_vec(),
         columns,
         spans,
         span_column,

@@ -67,7 +67,7 @@ impl NavGraph {
         let height = |c: [u32; 4], u: Vec2, i: i64, j: i64| bilinear(vox, c, u, i, j);
         let to_local =
             |u: Vec2, y: f32| Vec3::new((u.x + 0.5) * self.cell, y, (u.y + 0.5) * self.cell);
-        let rect_of = |c: [u32; 4]| c.map(|s| self.span_rect[s as usize]);
+        let rect_of = |c: [u32; 4]| c.map(|s| self.index.rect_of(vox, s as usize));
         let step_x: i64 = if d.x > 0.0 { 1 } else { -1 };
         let step_z: i64 = if d.y > 0.0 { 1 } else { -1 };
         // Parameter (0..1) of the next crossing of a vertical / horizontal grid line.
@@ -371,8 +371,7 @@ impl NavGraph {
                     return false;
                 }
             }
-            let edges = &border.tile_edges
-                [border.tile_start[t] as usize..border.tile_start[t + 1] as usize];
+            let edges = &border.tile_edges[t];
             for &e in edges {
                 let [elo, ehi] = border.edge_y[e as usize];
                 if ehi < ylo || elo > yhi {
@@ -457,7 +456,7 @@ impl NavGraph {
             if let Some(s) = span_here
                 && surf.border.cells[s as usize].reached()
             {
-                let r = &self.rects[self.span_rect[s as usize] as usize];
+                let r = &self.rects[self.index.rect_of(vox, s as usize) as usize];
                 let (lo, hi) = (
                     Vec2::new(r.x0 as f32, r.z0 as f32),
                     Vec2::new(r.x1 as f32 - 1.0, r.z1 as f32 - 1.0),

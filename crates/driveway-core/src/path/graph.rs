@@ -5,6 +5,16 @@ use super::*;
 
 impl NavGraph {
     pub fn build(vox: &Voxels, rects: &FramedRects) -> NavGraph {
+        let mut g = NavGraph::build_bare(vox, rects);
+        g.refresh_landmarks();
+        g
+    }
+
+    /// The graph without its ALT landmark tables: queries fall back on the straight-line
+    /// distance, which never overestimates (every rule's slowness is at least 1), so they
+    /// stay exact, only slower. What a local update builds while an edit is under way; the
+    /// landmarks' distances would be stale after it (a moved obstacle can shorten them).
+    pub fn build_bare(vox: &Voxels, rects: &FramedRects) -> NavGraph {
         let cell = vox.cell;
         let nr = rects.rects.len();
         let mut strips = Vec::new();
@@ -89,7 +99,7 @@ impl NavGraph {
             node_pieces,
             node_strip,
             piece_nodes,
-            span_rect: rects.span_rect.clone(),
+            index: rects.index.clone(),
             rect_part: Vec::new(),
             landmarks: Landmarks::default(),
             rect_rule: Vec::new(),
@@ -102,8 +112,17 @@ impl NavGraph {
             g.directed = g.rules.iter().any(|r| !r.one_way.is_empty());
         }
         g.rect_part = g.parts();
-        g.landmarks = g.choose_landmarks(LANDMARKS);
         g
+    }
+
+    /// Computes the landmark tables for the graph as it is now.
+    pub fn refresh_landmarks(&mut self) {
+        self.landmarks = self.choose_landmarks(LANDMARKS);
+    }
+
+    /// Whether the graph has its landmark tables.
+    pub fn has_landmarks(&self) -> bool {
+        self.landmarks.k > 0 || self.nodes.is_empty()
     }
 
     /// The connected part of each rectangle, numbered from its lowest rectangle.

@@ -70,7 +70,7 @@ pub struct NavGraph {
     node_strip: Vec<u32>,
     /// Nodes of each piece with their positions, so a wave step reads one array.
     piece_nodes: Vec<Vec<(u32, Vec3)>>,
-    span_rect: Vec<u32>,
+    index: crate::rects::RectIndex,
     /// Connected part of the graph each rectangle is in: a query between two parts fails
     /// at once instead of exploring everything the start reaches.
     rect_part: Vec<u32>,

@@ -70,7 +70,7 @@ impl NavGraph {
             let l = vox.to_local(w);
             match snap_point(vox, l, |s| surf.reached[s]) {
                 Ok(s) => {
-                    let r = self.span_rect[s as usize];
+                    let r = self.index.rect_of(vox, s as usize);
                     Ok((r, self.on_rect(r, Vec2::new(l.x, l.z))))
                 }
                 Err(_) => Err(PathError::OffSurface {

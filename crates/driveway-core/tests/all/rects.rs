@@ -5,7 +5,7 @@ use driveway_core::pipeline::ClassPlan;
 use driveway_core::rects::FramedRects;
 use driveway_core::scene::Role;
 use driveway_core::scene::builder::SceneBuilder;
-use driveway_core::surface::NONE;
+use driveway_core::surface::{NONE, SURFACE_TILE};
 use driveway_core::vehicle::Preset;
 use driveway_core::voxel::Voxels;
 
@@ -13,7 +13,8 @@ use driveway_core::voxel::Voxels;
 pub fn check_rects(vox: &Voxels, p: &ClassPlan) {
     let rects: &FramedRects = &p.rects;
     let mut covered = 0u64;
-    for (s, &r) in rects.span_rect.iter().enumerate() {
+    for s in 0..vox.spans.len() {
+        let r = rects.rect_of(vox, s);
         assert_eq!(
             r != NONE,
             p.surface.reached[s],
@@ -63,7 +64,17 @@ fn empty_hall_is_one_rectangle() {
     floor(&mut b, 40.0, 30.0);
     let (vox, p) = surface(&b, &Preset::Forklift.class(), d(20.0, 0.0, 15.0));
     let p = p.unwrap();
-    assert_eq!(p.rects.rects.len(), 1);
+    // One rectangle per surface tile (rectangles never cross a tile's border, so an edit
+    // recuts only the tiles it reaches): 13 x 10 tiles of 3.2 m.
+    let t = SURFACE_TILE;
+    assert_eq!(p.rects.rects.len(), 130);
+    for r in &p.rects.rects {
+        assert_eq!(r.x0 / t, (r.x1 - 1) / t);
+        assert!(r.x0 % t == 0 || r.x0 == 6, "{r:?}");
+        assert!(r.x1 % t == 0 || r.x1 == 394, "{r:?}");
+        assert!(r.z0 % t == 0 || r.z0 == 6, "{r:?}");
+        assert!(r.z1 % t == 0 || r.z1 == 294, "{r:?}");
+    }
     check_rects(&vox, &p);
     // The forklift's centre keeps 0.6 m from the outer walls' drop.
     let area = p.surface.area_m2(&vox);
@@ -89,7 +100,7 @@ fn hall_with_machines_is_a_handful_of_rectangles() {
     let p = p.unwrap();
     check_rects(&vox, &p);
     let n = p.rects.rects.len();
-    // Rounded erosion corners cost a few rectangles each.
-    assert!(n <= 80, "{n} rectangles for four machines");
+    // Rounded erosion corners cost a few rectangles each, on top of one per tile.
+    assert!(n <= 130 + 80, "{n} rectangles for four machines");
     assert!(!p.rects.portals.is_empty());
 }

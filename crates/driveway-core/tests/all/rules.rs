@@ -66,10 +66,11 @@ fn ramp_heights_are_exact_not_voxel_steps() {
         }
     }
     assert!(on_ramp > 100);
-    // The whole ramp is planar, so it comes out as few rectangles, not one per voxel level.
+    // The whole ramp is planar, so it comes out as few rectangles (one or two per surface
+    // tile it crosses), not one per voxel level.
     let ramp_rects = p.rects.rects.iter().filter(|r| r.gx.abs() > 1e-4).count();
     assert!(
-        (1..=4).contains(&ramp_rects),
+        (1..=12).contains(&ramp_rects),
         "{ramp_rects} ramp rectangles"
     );
 }
@@ -341,8 +342,8 @@ fn several_classes_in_parallel_match_one_at_a_time() {
 }
 
 /// The clearance is measured to the walls and obstacle sides themselves: the border of a
-/// hall with one box is its four walls and the box's four sides, each one straight edge
-/// however many cells it borders.
+/// hall with one box lies on its four walls and the box's four sides, straight edges
+/// (merged cell by cell within each tile's window).
 #[test]
 fn the_border_of_a_hall_with_a_box_is_eight_straight_edges() {
     let mut b = SceneBuilder::new();
@@ -350,5 +351,25 @@ fn the_border_of_a_hall_with_a_box_is_eight_straight_edges() {
     b.cuboid("m", Role::Machine, d(3.13, 0.0, 2.57), d(5.91, 1.5, 6.04));
     let (_, p) = surface(&b, &Preset::Forklift.class(), d(1.0, 0.0, 1.0));
     let border = &p.unwrap().surface.border;
-    assert_eq!(border.edges.len(), 8, "{:?}", border.edges);
+    // The floor's border (the box's top is a floor of its own, with its own border).
+    let mut lines: Vec<(bool, i64)> = border
+        .edges
+        .iter()
+        .zip(&border.edge_y)
+        .filter(|(_, y)| y[1] < 0.5)
+        .map(|(e, _)| {
+            let (a, b) = e.ends();
+            if (a.y - b.y).abs() < 1e-6 {
+                (true, (a.y * 1000.0).round() as i64)
+            } else {
+                assert!((a.x - b.x).abs() < 1e-6, "axis-aligned: {a} {b}");
+                (false, (a.x * 1000.0).round() as i64)
+            }
+        })
+        .collect();
+    lines.sort();
+    lines.dedup();
+    assert_eq!(lines.len(), 8, "{lines:?}");
+    // Merged: far fewer edges than border cells (the walls alone border 360 cells).
+    assert!(border.edges.len() < 120, "{}", border.edges.len());
 }

@@ -1,0 +1,790 @@
+//! The driving surface tile by tile, so an edit recomputes only the tiles it can reach.
+//!
+//! The grid is cut into square tiles of [`SURFACE_TILE`] cells. Per tile, every result
+//! depends only on the voxels of the tile and a halo around it (the clearance radius plus
+//! the reach of links and border faces):
+//! - the clearance field, propagated over the links inside the tile's window (the tile and
+//!   its halo), keeps the spans of the tile that are at least the radius from every border;
+//! - those *usable* spans split into components linked inside the tile;
+//! - components of neighbouring tiles joined by a link form the graph the surface's flood
+//!   runs on: the driving surface is every component reached from the seed's.
+//!
+//! Planning from scratch and updating after an edit run the same per-tile functions, so
+//! an update equals planning the new scene from scratch: an edit dirties the tiles whose
+//! window holds a changed column, those are computed again, and the flood over components
+//! (a few per tile) is repeated, which is what catches connectivity changes such as a
+//! docked truck joining a new region.
+
+use super::*;
+use crate::voxel::ColumnChange;
+
+/// Side of a surface tile (cells); a multiple of the border tile [`TILE`].
+pub const SURFACE_TILE: u32 = 32;
+/// No component: the span is not usable.
+pub const NO_COMP: u16 = u16::MAX;
+
+/// What a tile's computation found, beyond the per-span tables.
+#[derive(Debug, Clone, Default)]
+pub struct TileState {
+    pub computed: bool,
+    /// Bumped whenever the tile is computed again: what the rectangles follow.
+    pub version: u64,
+    /// Components of usable spans linked inside the tile.
+    pub comps: u16,
+    /// Links from a usable span of the tile to a walkable span of another tile:
+    /// (component, that span).
+    pub out: Vec<(u16, u32)>,
+    /// Reached spans in the tile.
+    pub reached: u32,
+}
+
+/// The per-class state behind a driving surface, kept so edits can update it locally.
+#[derive(Debug, Clone, Default)]
+pub struct Tiling {
+    /// Per span: height and ceiling where the class can stand, NaN elsewhere.
+    pub(crate) feet: Vec<[f32; 2]>,
+    /// Per span: mutual links between walkable spans (`NONE` where none), valid in tiles
+    /// whose links are computed.
+    pub(crate) walk: Vec<[u32; 4]>,
+    /// Per span: its component in its tile, `NO_COMP` when not usable.
+    pub(crate) comp: Vec<u16>,
+    pub tiles_x: u32,
+    pub tiles_z: u32,
+    pub(crate) tiles: Vec<TileState>,
+    pub(crate) links_done: Vec<bool>,
+    /// Per tile, which of its components the flood reached.
+    pub(crate) comp_reached: Vec<Vec<bool>>,
+    /// Lane rule ids by the set of lanes holding a span.
+    pub(crate) lane_ids: std::collections::HashMap<u64, u16>,
+    /// Halo of a tile's window (cells).
+    pub halo: u32,
+    next_version: u64,
+}
+
+/// Tile of a column.
+#[inline]
+pub fn tile_of(vox: &Voxels, tiles_x: u32, c: usize) -> usize {
+    let (x, z) = (c as u32 % vox.nx, c as u32 / vox.nx);
+    ((z / SURFACE_TILE) * tiles_x + x / SURFACE_TILE) as usize
+}
+
+/// Cell range `[x0, x1, z0, z1]` of tile `t`, grown by `grow` and clipped to the grid.
+fn tile_box(vox: &Voxels, tiles_x: u32, t: usize, grow: u32) -> [u32; 4] {
+    let (tx, tz) = (t as u32 % tiles_x, t as u32 / tiles_x);
+    [
+        (tx * SURFACE_TILE).saturating_sub(grow),
+        ((tx + 1) * SURFACE_TILE + grow).min(vox.nx),
+        (tz * SURFACE_TILE).saturating_sub(grow),
+        ((tz + 1) * SURFACE_TILE + grow).min(vox.nz),
+    ]
+}
+
+fn mutual_links(vox: &Voxels, feet: &[[f32; 2]], r: &Rules, i: usize) -> [u32; 4] {
+    if !stands(feet, i) {
+        return [NONE; 4];
+    }
+    let mut l = [0, 1, 2, 3].map(|d| raw_link(vox, feet, r, i, d));
+    for (d, j) in l.iter_mut().enumerate() {
+        if *j != NONE && raw_link(vox, feet, r, *j as usize, (d + 2) % 4) != i as u32 {
+            *j = NONE;
+        }
+    }
+    l
+}
+
+impl Tiling {
+    fn new(vox: &Voxels, r: &Rules, class: &VehicleClass) -> Tiling {
+        let tiles_x = vox.nx.div_ceil(SURFACE_TILE);
+        let tiles_z = vox.nz.div_ceil(SURFACE_TILE);
+        let nt = (tiles_x * tiles_z) as usize;
+        let n = vox.spans.len();
+        Tiling {
+            feet: footholds(vox, r, class),
+            walk: vec![[NONE; 4]; n],
+            comp: vec![NO_COMP; n],
+            tiles_x,
+            tiles_z,
+            tiles: vec![TileState::default(); nt],
+            links_done: vec![false; nt],
+            comp_reached: vec![Vec::new(); nt],
+            lane_ids: std::collections::HashMap::from([(0, 0)]),
+            // The clearance radius, the two cells the border field keeps beyond it, and
+            // the cell a border face may reach into.
+            halo: (r.radius_cells.max(0.0).ceil() as u32) + 4,
+            next_version: 0,
+        }
+    }
+
+    fn columns_of(&self, vox: &Voxels, b: [u32; 4]) -> impl Iterator<Item = usize> + use<> {
+        let nx = vox.nx as usize;
+        (b[2]..b[3]).flat_map(move |z| (b[0]..b[1]).map(move |x| z as usize * nx + x as usize))
+    }
+
+    /// Links of every span in tile `t`'s columns.
+    fn ensure_links(&mut self, vox: &Voxels, r: &Rules, t: usize) {
+        if self.links_done[t] {
+            return;
+        }
+        let b = tile_box(vox, self.tiles_x, t, 0);
+        for c in self.columns_of(vox, b) {
+            for s in vox.column_spans(c) {
+                self.walk[s] = mutual_links(vox, &self.feet, r, s);
+            }
+        }
+        self.links_done[t] = true;
+    }
+
+    /// Tiles whose boxes grown by `grow` meet cell box `b`.
+    fn tiles_meeting(&self, b: [u32; 4], grow: u32) -> Vec<usize> {
+        let ts = SURFACE_TILE;
+        let lo = |v: u32| v.saturating_sub(grow) / ts;
+        let hi = |v: u32, n: u32| ((v + grow).div_ceil(ts)).min(n);
+        let mut out = Vec::new();
+        for tz in lo(b[2])..hi(b[3], self.tiles_z) {
+            for tx in lo(b[0])..hi(b[1], self.tiles_x) {
+                out.push((tz * self.tiles_x + tx) as usize);
+            }
+        }
+        out
+    }
+
+    /// Computes tile `t`: clearance over its window, usable spans, components, the links
+    /// leaving it, border edges and floors, lane rules.
+    fn compute_tile(
+        &mut self,
+        vox: &Voxels,
+        r: &Rules,
+        class: &VehicleClass,
+        border: &mut BorderField,
+        lanes: &mut LaneMap,
+        t: usize,
+    ) {
+        let win = tile_box(vox, self.tiles_x, t, self.halo);
+        for u in self.tiles_meeting(win, 1) {
+            self.ensure_links(vox, r, u);
+        }
+        let core = tile_box(vox, self.tiles_x, t, 0);
+        let r2 = r.radius_cells * r.radius_cells;
+        let near2 = (r.radius_cells + 2.0) * (r.radius_cells + 2.0);
+        self.next_version += 1;
+        let mut state = TileState {
+            computed: true,
+            version: self.next_version,
+            ..TileState::default()
+        };
+        // The border tiles of the core, in the field's grid.
+        let (sx0, sz0) = (core[0] / TILE, core[2] / TILE);
+        let (sx1, sz1) = (core[1].div_ceil(TILE), core[3].div_ceil(TILE));
+        let bx = border.tiles_x;
+        for sz in sz0..sz1 {
+            for sx in sx0..sx1 {
+                let k = (sz * bx + sx) as usize;
+                if let Some(e) = border.tile_edges.get_mut(k) {
+                    e.clear();
+                }
+                if let Some(l) = border.tile_levels.get_mut(k) {
+                    *l = [NO_LEVEL; LEVELS];
+                }
+            }
+        }
+        for c in self.columns_of(vox, core) {
+            for s in vox.column_spans(c) {
+                if let Some(cell) = border.cells.get_mut(s) {
+                    *cell = BorderCell(NO_EDGE);
+                }
+                if let Some(l) = lanes.rule_of.get_mut(s) {
+                    *l = 0;
+                }
+            }
+        }
+        // Usable spans of the core, by the clearance over the window.
+        let mut usable: Vec<u32> = Vec::new();
+        if r.radius_cells <= 0.0 {
+            for c in self.columns_of(vox, core) {
+                for s in vox.column_spans(c) {
+                    if stands(&self.feet, s) {
+                        usable.push(s as u32);
+                    }
+                }
+            }
+        } else {
+            let w = Window::new(vox, win);
+            let f = w.border_distance(vox, r, &self.feet, &self.walk);
+            // This tile's edges join the field's list; an older copy of them stays unused.
+            let offset = border.edges.len() as u32;
+            for c in self.columns_of(vox, core) {
+                for s in vox.column_spans(c) {
+                    if !stands(&self.feet, s) {
+                        continue;
+                    }
+                    let k = w.local(vox, s as u32) as usize;
+                    if f.nearest[k] != NONE && f.d2[k] < near2 {
+                        border.cells[s] = BorderCell(offset + f.nearest[k]);
+                    }
+                    if f.d2[k] >= r2 * (1.0 - 1e-4) {
+                        usable.push(s as u32);
+                    }
+                }
+            }
+            // Edges within the radius (and a cell) of each border tile of the core.
+            let reach = border.radius + 1.0;
+            for (k, e) in f.edges.iter().enumerate() {
+                let (a, b) = e.ends();
+                let lo = (a.min(b) - Vec2::splat(reach)) / TILE as f32;
+                let hi = (a.max(b) + Vec2::splat(reach)) / TILE as f32;
+                let x0 = (lo.x.max(0.0) as u32).max(sx0);
+                let z0 = (lo.y.max(0.0) as u32).max(sz0);
+                let (x1, z1) = (
+                    (hi.x.max(0.0) as u32).min(sx1 - 1),
+                    (hi.y.max(0.0) as u32).min(sz1 - 1),
+                );
+                for sz in z0..=z1 {
+                    for sx in x0..=x1 {
+                        border.tile_edges[(sz * bx + sx) as usize].push(offset + k as u32);
+                    }
+                }
+            }
+            border.edges.extend(f.edges);
+            border.edge_y.extend(f.edge_y);
+        }
+        if !border.tile_levels.is_empty() {
+            for c in self.columns_of(vox, core) {
+                let (x, z) = (c as u32 % vox.nx / TILE, c as u32 / vox.nx / TILE);
+                for s in vox.column_spans(c) {
+                    if stands(&self.feet, s) {
+                        add_level(&mut border.tile_levels[(z * bx + x) as usize], vox, s);
+                    }
+                }
+            }
+        }
+        // Components of the usable spans, linked inside the tile.
+        for c in self.columns_of(vox, core) {
+            for s in vox.column_spans(c) {
+                self.comp[s] = NO_COMP;
+            }
+        }
+        let marker = NO_COMP - 1;
+        for &s in &usable {
+            self.comp[s as usize] = marker;
+        }
+        let mut stack = Vec::new();
+        for &s in &usable {
+            if self.comp[s as usize] != marker {
+                continue;
+            }
+            let id = state.comps;
+            state.comps += 1;
+            self.comp[s as usize] = id;
+            stack.push(s);
+            while let Some(i) = stack.pop() {
+                for j in self.walk[i as usize] {
+                    if j == NONE {
+                        continue;
+                    }
+                    if tile_of(vox, self.tiles_x, vox.span_column[j as usize] as usize) != t {
+                        state.out.push((id, j));
+                    } else if self.comp[j as usize] == marker {
+                        self.comp[j as usize] = id;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        if !class.lanes.is_empty() {
+            if lanes.rule_of.len() < vox.spans.len() {
+                lanes.rule_of.resize(vox.spans.len(), 0);
+            }
+            for &s in &usable {
+                let p = vox.to_world(vox.span_point(s as usize));
+                let m = class
+                    .lanes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, z)| z.contains(p))
+                    .fold(0u64, |m, (k, _)| m | 1 << k);
+                let next = lanes.rules.len() as u16;
+                let id = *self.lane_ids.entry(m).or_insert(next);
+                if id == next {
+                    lanes.rules.push(LaneRule::of(&class.lanes, m, class.speed));
+                }
+                lanes.rule_of[s as usize] = id;
+            }
+        }
+        self.comp_reached[t] = vec![false; state.comps as usize];
+        self.tiles[t] = state;
+    }
+}
+
+/// The spans of a window of columns, numbered in raster order.
+struct Window {
+    b: [u32; 4],
+    /// Local number of the first span of each window column.
+    base: Vec<u32>,
+    /// Walkable spans in raster order (global ids).
+    len: usize,
+}
+
+struct WindowField {
+    d2: Vec<f32>,
+    nearest: Vec<u32>,
+    edges: Vec<Edge>,
+    edge_y: Vec<[f32; 2]>,
+}
+
+impl Window {
+    fn new(vox: &Voxels, b: [u32; 4]) -> Window {
+        let mut base = Vec::with_capacity(((b[1] - b[0]) * (b[3] - b[2])) as usize);
+        let mut len = 0u32;
+        for z in b[2]..b[3] {
+            for x in b[0]..b[1] {
+                base.push(len);
+                len += vox.column_spans(vox.column_index(x, z)).len() as u32;
+            }
+        }
+        Window {
+            b,
+            base,
+            len: len as usize,
+        }
+    }
+
+    /// Local number of span `s`, `NONE` outside the window.
+    #[inline]
+    fn local(&self, vox: &Voxels, s: u32) -> u32 {
+        let c = vox.span_column[s as usize];
+        let (x, z) = (c % vox.nx, c / vox.nx);
+        if x < self.b[0] || x >= self.b[1] || z < self.b[2] || z >= self.b[3] {
+            return NONE;
+        }
+        let k = (z - self.b[2]) * (self.b[1] - self.b[0]) + (x - self.b[0]);
+        self.base[k as usize] + (s - vox.columns[c as usize])
+    }
+
+    /// [`border_distance`] over the walkable spans of the window: the link graph is cut at
+    /// its rim, so the field is exact only deeper inside than the halo.
+    fn border_distance(
+        &self,
+        vox: &Voxels,
+        rules: &Rules,
+        feet: &[[f32; 2]],
+        links: &[[u32; 4]],
+    ) -> WindowField {
+        let n = self.len;
+        let mut ids: Vec<u32> = Vec::with_capacity(n);
+        let mut globals = vec![NONE; n];
+        for z in self.b[2]..self.b[3] {
+            for x in self.b[0]..self.b[1] {
+                for s in vox.column_spans(vox.column_index(x, z)) {
+                    let k = self.local(vox, s as u32) as usize;
+                    globals[k] = s as u32;
+                    if stands(feet, s) {
+                        ids.push(s as u32);
+                    }
+                }
+            }
+        }
+        let loc = |j: u32| if j == NONE { NONE } else { self.local(vox, j) };
+        let mut nearest: Vec<u32> = vec![NONE; n];
+        let mut d2 = vec![f32::INFINITY; n];
+        let pos = |i: usize| {
+            let (x, z) = vox.span_cell(i);
+            (x as f32 + 0.5, z as f32 + 0.5)
+        };
+        let mut edges: Vec<Edge> = Vec::new();
+        let mut edge_y: Vec<[f32; 2]> = Vec::new();
+        let mut first_side = vec![NONE; n];
+        let mut side_edge: Vec<u32> = Vec::new();
+        let side_of = |first_side: &[u32], i: usize, k: usize, d: usize| -> usize {
+            let before = links[i][..d].iter().filter(|&&l| l == NONE).count();
+            first_side[k] as usize + before
+        };
+        for &i in &ids {
+            let i = i as usize;
+            let k = self.local(vox, i as u32) as usize;
+            let (px, pz) = pos(i);
+            for (d, &l) in links[i].iter().enumerate() {
+                if l != NONE {
+                    continue;
+                }
+                let e = Edge::border(vox, rules, i, d);
+                let prev = links[i][if d % 2 == 0 { 3 } else { 0 }];
+                let pk = loc(prev);
+                let mut id = NONE;
+                if pk != NONE && links[prev as usize][d] == NONE {
+                    let pe = side_edge[side_of(&first_side, prev as usize, pk as usize, d)];
+                    if edges[pe as usize].extend(&e) {
+                        id = pe;
+                    }
+                }
+                let h = vox.spans[i].height;
+                if id == NONE {
+                    id = edges.len() as u32;
+                    edges.push(e);
+                    edge_y.push([h, h]);
+                } else {
+                    let y = &mut edge_y[id as usize];
+                    *y = [y[0].min(h), y[1].max(h)];
+                }
+                if first_side[k] == NONE {
+                    first_side[k] = side_edge.len() as u32;
+                }
+                side_edge.push(id);
+            }
+            for (d, &l) in links[i].iter().enumerate() {
+                if l == NONE {
+                    let id = side_edge[side_of(&first_side, i, k, d)];
+                    let dd = edges[id as usize].dist2(px, pz);
+                    if dd < d2[k] {
+                        d2[k] = dd;
+                        nearest[k] = id;
+                    }
+                }
+            }
+        }
+        drop(first_side);
+        for &i in &ids {
+            let k = self.local(vox, i) as usize;
+            if nearest[k] != NONE {
+                let (px, pz) = pos(i as usize);
+                d2[k] = edges[nearest[k] as usize].dist2(px, pz);
+            }
+        }
+        // Steps over links, in local numbers; none beyond the window's rim.
+        let step = |i: u32, d: usize| -> u32 { loc(links[i as usize][d]) };
+        let glob = |k: u32| globals[k as usize];
+        let relax = |k: usize, j: u32, nearest: &mut [u32], d2: &mut [f32]| {
+            if j == NONE {
+                return;
+            }
+            let e = nearest[j as usize];
+            if e != NONE {
+                let (px, pz) = pos(globals[k] as usize);
+                let dd = edges[e as usize].dist2(px, pz);
+                if dd < d2[k] {
+                    d2[k] = dd;
+                    nearest[k] = e;
+                }
+            }
+        };
+        let diag = |i: u32, a: usize, b: usize| -> u32 {
+            let j = step(i, a);
+            if j != NONE {
+                let k = step(glob(j), b);
+                if k != NONE {
+                    return k;
+                }
+            }
+            let j = step(i, b);
+            if j != NONE { step(glob(j), a) } else { NONE }
+        };
+        for &i in &ids {
+            let k = self.local(vox, i) as usize;
+            if d2[k] == 0.0 {
+                continue;
+            }
+            relax(k, step(i, 0), &mut nearest, &mut d2);
+            relax(k, step(i, 3), &mut nearest, &mut d2);
+            relax(k, diag(i, 0, 3), &mut nearest, &mut d2);
+            relax(k, diag(i, 2, 3), &mut nearest, &mut d2);
+        }
+        for &i in ids.iter().rev() {
+            let k = self.local(vox, i) as usize;
+            if d2[k] == 0.0 {
+                continue;
+            }
+            relax(k, step(i, 2), &mut nearest, &mut d2);
+            relax(k, step(i, 1), &mut nearest, &mut d2);
+            relax(k, diag(i, 2, 1), &mut nearest, &mut d2);
+            relax(k, diag(i, 0, 1), &mut nearest, &mut d2);
+        }
+        WindowField {
+            d2,
+            nearest,
+            edges,
+            edge_y,
+        }
+    }
+}
+
+impl DrivingSurface {
+    /// Grows the surface from scratch: the tiles the flood from the seed reaches.
+    pub(super) fn grow(
+        vox: &Voxels,
+        class: &VehicleClass,
+        seed: DVec3,
+    ) -> Result<DrivingSurface, SeedError> {
+        let rules = Rules::new(class, vox);
+        let mut surf = DrivingSurface::blank(vox, class, seed, &rules);
+        surf.flood(vox, &rules, &[])?;
+        Ok(surf)
+    }
+
+    /// A surface with no tile computed yet.
+    fn blank(vox: &Voxels, class: &VehicleClass, seed: DVec3, rules: &Rules) -> DrivingSurface {
+        let n = vox.spans.len();
+        let mut surf = DrivingSurface {
+            class: class.clone(),
+            seed: NONE,
+            seed_point: seed,
+            reached: vec![false; n],
+            links: vec![[NONE; 4]; n],
+            cells: 0,
+            border: BorderField {
+                radius: rules.radius_cells.max(0.0),
+                cells: if rules.radius_cells > 0.0 {
+                    vec![BorderCell(NO_EDGE); n]
+                } else {
+                    Vec::new()
+                },
+                ..BorderField::default()
+            },
+            lanes: if class.lanes.is_empty() {
+                LaneMap::default()
+            } else {
+                LaneMap {
+                    rule_of: vec![0; n],
+                    rules: vec![LaneRule::free()],
+                }
+            },
+            tiling: Tiling::new(vox, rules, class),
+        };
+        if rules.radius_cells > 0.0 {
+            let bx = vox.nx.div_ceil(TILE);
+            let nb = (bx * vox.nz.div_ceil(TILE)) as usize;
+            surf.border.tiles_x = bx;
+            surf.border.tile_edges = vec![Vec::new(); nb];
+            surf.border.tile_levels = vec![[NO_LEVEL; LEVELS]; nb];
+        }
+        surf
+    }
+
+    /// Brings the surface up to date after `change` rewrote columns of `vox` in place: the
+    /// tiles whose window holds a changed column are computed again and the flood is
+    /// repeated over the components. Equals [`driving_surface`] on the new voxels.
+    pub fn update(&mut self, vox: &Voxels, change: &ColumnChange) -> Result<(), SeedError> {
+        let rules = Rules::new(&self.class, vox);
+        let n = vox.spans.len();
+        let t = &mut self.tiling;
+        t.feet.resize(n, [f32::NAN; 2]);
+        t.walk.resize(n, [NONE; 4]);
+        t.comp.resize(n, NO_COMP);
+        self.reached.resize(n, false);
+        self.links.resize(n, [NONE; 4]);
+        if !self.border.cells.is_empty() {
+            self.border.cells.resize(n, BorderCell(NO_EDGE));
+        }
+        if !self.lanes.rule_of.is_empty() {
+            self.lanes.rule_of.resize(n, 0);
+        }
+        for &s in &change.dead {
+            let s = s as usize;
+            t.feet[s] = [f32::NAN; 2];
+            t.walk[s] = [NONE; 4];
+            t.comp[s] = NO_COMP;
+            self.reached[s] = false;
+            self.links[s] = [NONE; 4];
+            if let Some(c) = self.border.cells.get_mut(s) {
+                *c = BorderCell(NO_EDGE);
+            }
+            if let Some(l) = self.lanes.rule_of.get_mut(s) {
+                *l = 0;
+            }
+        }
+        let b = [change.x0, change.x1, change.z0, change.z1];
+        for c in t.columns_of(vox, b) {
+            for s in vox.column_spans(c) {
+                t.feet[s] = foothold(vox, &rules, &self.class, s);
+            }
+        }
+        // Links change in the window and the ring of columns around it.
+        let ring = [
+            b[0].saturating_sub(1),
+            (b[1] + 1).min(vox.nx),
+            b[2].saturating_sub(1),
+            (b[3] + 1).min(vox.nz),
+        ];
+        for c in t.columns_of(vox, ring) {
+            for s in vox.column_spans(c) {
+                t.walk[s] = mutual_links(vox, &t.feet, &rules, s);
+            }
+        }
+        // A span's border sides read its links and the columns next to it.
+        let ring2 = [
+            ring[0].saturating_sub(1),
+            (ring[1] + 1).min(vox.nx),
+            ring[2].saturating_sub(1),
+            (ring[3] + 1).min(vox.nz),
+        ];
+        let dirty: Vec<usize> = t
+            .tiles_meeting(ring2, t.halo)
+            .into_iter()
+            .filter(|&u| t.tiles[u].computed)
+            .collect();
+        for &u in &dirty {
+            t.tiles[u].computed = false;
+        }
+        self.flood(vox, &rules, &dirty)
+    }
+
+    /// The spans of cell box `b` where `class` fits (the clearance of the tiles meeting it).
+    pub(super) fn usable_in(vox: &Voxels, class: &VehicleClass, b: [u32; 4]) -> Vec<u32> {
+        let rules = Rules::new(class, vox);
+        let mut surf = DrivingSurface::blank(vox, class, DVec3::ZERO, &rules);
+        let mut out = Vec::new();
+        for t in surf.tiling.tiles_meeting(b, 0) {
+            surf.ensure_tile(vox, &rules, t);
+        }
+        for c in surf.tiling.columns_of(vox, b) {
+            for s in vox.column_spans(c) {
+                if surf.tiling.comp[s] != NO_COMP {
+                    out.push(s as u32);
+                }
+            }
+        }
+        out
+    }
+
+    fn ensure_tile(&mut self, vox: &Voxels, rules: &Rules, t: usize) {
+        if !self.tiling.tiles[t].computed {
+            let class = self.class.clone();
+            self.tiling
+                .compute_tile(vox, rules, &class, &mut self.border, &mut self.lanes, t);
+        }
+    }
+
+    /// Snaps the seed, floods the components from it and brings the per-span tables of
+    /// every tile whose reach changed (and of the `dirty` ones) up to date.
+    fn flood(&mut self, vox: &Voxels, rules: &Rules, dirty: &[usize]) -> Result<(), SeedError> {
+        let local = vox.to_local(self.seed_point);
+        // The tiles the seed may snap into.
+        let reach = 0.5 + vox.cell;
+        let cell = |v: f32, n: u32| ((v / vox.cell).floor().max(0.0) as u32).min(n - 1);
+        let sb = [
+            cell(local.x - reach, vox.nx),
+            cell(local.x + reach, vox.nx) + 1,
+            cell(local.z - reach, vox.nz),
+            cell(local.z + reach, vox.nz) + 1,
+        ];
+        for t in self.tiling.tiles_meeting(sb, 0) {
+            self.ensure_tile(vox, rules, t);
+        }
+        for &t in dirty {
+            self.ensure_tile(vox, rules, t);
+        }
+        let tiles_x = self.tiling.tiles_x;
+        let seed = {
+            let comp = &self.tiling.comp;
+            snap_point(vox, local, |s| comp[s] != NO_COMP)
+        };
+        let seed = match seed {
+            Ok(s) => s,
+            Err(e) => {
+                let feet = &self.tiling.feet;
+                let e = match snap_point(vox, local, |s| stands(feet, s)) {
+                    Ok(_) => SeedError::NoFit,
+                    Err(SeedError::NoFloor) | Err(SeedError::NoFit) => e,
+                    Err(o) => o,
+                };
+                return Err(e);
+            }
+        };
+        self.seed = seed;
+        // Flood over components.
+        let nt = self.tiling.tiles.len();
+        let old: Vec<Vec<bool>> = std::mem::take(&mut self.tiling.comp_reached);
+        self.tiling.comp_reached = (0..nt)
+            .map(|t| vec![false; self.tiling.tiles[t].comps as usize])
+            .collect();
+        let st = tile_of(vox, tiles_x, vox.span_column[seed as usize] as usize);
+        let sc = self.tiling.comp[seed as usize];
+        self.tiling.comp_reached[st][sc as usize] = true;
+        let mut stack = vec![(st, sc)];
+        while let Some((t, c)) = stack.pop() {
+            for k in 0..self.tiling.tiles[t].out.len() {
+                let (from, j) = self.tiling.tiles[t].out[k];
+                if from != c {
+                    continue;
+                }
+                let u = tile_of(vox, tiles_x, vox.span_column[j as usize] as usize);
+                self.ensure_tile(vox, rules, u);
+                let cj = self.tiling.comp[j as usize];
+                if cj != NO_COMP && !self.tiling.comp_reached[u][cj as usize] {
+                    self.tiling.comp_reached[u][cj as usize] = true;
+                    stack.push((u, cj));
+                }
+            }
+        }
+        // Tiles whose reached spans may differ: the dirty ones and those a component of
+        // which changed; their neighbours' links into them too.
+        let mut touched: Vec<bool> = vec![false; nt];
+        for &t in dirty {
+            touched[t] = true;
+        }
+        for t in 0..nt {
+            let now = &self.tiling.comp_reached[t];
+            let was = old.get(t).map(|v| v.as_slice()).unwrap_or(&[]);
+            if now.iter().any(|&r| r) || was.iter().any(|&r| r) {
+                let same = now.len() == was.len() && now == was;
+                if !same {
+                    touched[t] = true;
+                }
+            }
+        }
+        let list: Vec<usize> = (0..nt).filter(|&t| touched[t]).collect();
+        for &t in &list {
+            self.refresh_tile(vox, t);
+        }
+        // Links from the neighbours' border spans into the touched tiles.
+        for &t in &list {
+            let b = tile_box(vox, tiles_x, t, 1);
+            let core = tile_box(vox, tiles_x, t, 0);
+            for c in self.tiling.columns_of(vox, b) {
+                let (x, z) = (c as u32 % vox.nx, c as u32 / vox.nx);
+                if x >= core[0] && x < core[1] && z >= core[2] && z < core[3] {
+                    continue;
+                }
+                for s in vox.column_spans(c) {
+                    self.refresh_links(s);
+                }
+            }
+        }
+        self.cells = self.tiling.tiles.iter().map(|t| t.reached as usize).sum();
+        Ok(())
+    }
+
+    fn refresh_links(&mut self, s: usize) {
+        let r = self.reached[s];
+        let w = self.tiling.walk[s];
+        self.links[s] = w.map(|j| {
+            if r && j != NONE && self.reached[j as usize] {
+                j
+            } else {
+                NONE
+            }
+        });
+    }
+
+    /// Reached flags, links and border bits of tile `t`'s spans from its components.
+    fn refresh_tile(&mut self, vox: &Voxels, t: usize) {
+        let core = tile_box(vox, self.tiling.tiles_x, t, 0);
+        let mut count = 0;
+        let computed = self.tiling.tiles[t].computed;
+        for c in self.tiling.columns_of(vox, core) {
+            for s in vox.column_spans(c) {
+                let k = self.tiling.comp[s];
+                let r = computed && k != NO_COMP && self.tiling.comp_reached[t][k as usize];
+                self.reached[s] = r;
+                count += r as u32;
+                if let Some(cell) = self.border.cells.get_mut(s) {
+                    cell.0 = (cell.0 & NO_EDGE) | if r { REACHED_BIT } else { 0 };
+                }
+            }
+        }
+        for c in self.tiling.columns_of(vox, core) {
+            for s in vox.column_spans(c) {
+                self.refresh_links(s);
+            }
+        }
+        self.tiling.tiles[t].reached = count;
+    }
+}
