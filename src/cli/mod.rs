@@ -6,6 +6,7 @@ mod demo;
 mod edit;
 mod factory;
 mod path;
+mod replan;
 mod simulate;
 mod surface;
 
@@ -41,6 +42,10 @@ enum Command {
     /// times from real paths, and print its statistics.
     #[command(allow_negative_numbers = true)]
     Simulate(simulate::SimulateArgs),
+    /// Replay a drag of one object in steps, each replanned locally (voxels, surfaces,
+    /// rectangles, graphs, routes), and compare the result with planning from scratch.
+    #[command(allow_negative_numbers = true)]
+    Replan(replan::ReplanArgs),
     /// Open the layout editor (with no arguments at all: on the demo factory).
     Edit(edit::EditArgs),
     /// Plan the built-in demo factory and print a summary.
@@ -68,6 +73,7 @@ where
         Some(Command::Path(a)) => path::run(&a),
         Some(Command::Edit(a)) => edit::run(&a),
         Some(Command::Simulate(a)) => simulate::run(&a),
+        Some(Command::Replan(a)) => replan::run(&a),
         Some(Command::Demo) => demo::run(),
         None => edit::run(&edit::EditArgs {
             layout: None,

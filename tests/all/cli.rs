@@ -422,3 +422,120 @@ fn simulate_writes_trajectories_and_traffic_off_is_the_layout_switch() {
     let bad = cli(&["simulate", on, "--until", "600", "--traffic", "maybe"]);
     assert_eq!(bad.code, 2, "{}", bad.stderr);
 }
+
+/// A closed box as OBJ text, `x0..x1` by `y0..y1` by `z0..z1`.
+fn box_obj(name: &str, [x0, y0, z0]: [f64; 3], [x1, y1, z1]: [f64; 3]) -> String {
+    let mut s = format!("o {name}\n");
+    for &(x, y, z) in &[
+        (x0, y0, z0),
+        (x1, y0, z0),
+        (x1, y0, z1),
+        (x0, y0, z1),
+        (x0, y1, z0),
+        (x1, y1, z0),
+        (x1, y1, z1),
+        (x0, y1, z1),
+    ] {
+        s += &format!("v {x} {y} {z}\n");
+    }
+    // Outward faces: bottom, top, and the four sides.
+    for f in [
+        [1, 2, 3],
+        [1, 3, 4],
+        [5, 7, 6],
+        [5, 8, 7],
+        [1, 5, 6],
+        [1, 6, 2],
+        [2, 6, 7],
+        [2, 7, 3],
+        [3, 7, 8],
+        [3, 8, 4],
+        [4, 8, 5],
+        [4, 5, 1],
+    ] {
+        s += &format!("f {} {} {}\n", f[0], f[1], f[2]);
+    }
+    s
+}
+
+#[test]
+fn replan_replays_a_drag_locally_and_matches_planning_from_scratch() {
+    let dir = scratch("cli-replan");
+    write(
+        &dir,
+        "floor.obj",
+        "o floor\nv 0 0 0\nv 24 0 0\nv 24 0 10\nv 0 0 10\nf 1 3 2\nf 1 4 3\n",
+    );
+    // A wall across the hall with a gap at its north end, and a crate that can fill it.
+    write(
+        &dir,
+        "wall.obj",
+        box_obj("wall", [11.5, 0.0, 0.0], [12.5, 2.5, 6.5]),
+    );
+    write(
+        &dir,
+        "crate.obj",
+        box_obj("crate", [-1.0, 0.0, -1.0], [1.0, 1.5, 1.0]),
+    );
+    let layout = write(
+        &dir,
+        "hall.toml",
+        "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\nrole = \"floor\"\n\n\
+         [[object]]\nname = \"wall\"\nmesh = \"wall.obj\"\nrole = \"static\"\n\n\
+         [[object]]\nname = \"crate\"\nmesh = \"crate.obj\"\nrole = \"machine\"\nposition = [4.0, 0.0, 2.0]\n\n\
+         [[vehicle]]\nname = \"f\"\nclass = \"forklift\"\nhome = [2.0, 0.0, 8.0]\n\n\
+         [[station]]\nname = \"w\"\nkind = \"source\"\nposition = [3.0, 0.0, 3.0]\ntimes = [10.0]\n\n\
+         [[station]]\nname = \"e\"\nkind = \"sink\"\nposition = [21.0, 0.0, 3.0]\n\n\
+         [[connection]]\nfrom = \"w\"\nto = \"e\"\nvehicles = [\"f\"]\n",
+    );
+    let l = layout.to_str().unwrap();
+    let run = |to: &str, steps: &str| {
+        let out = cli(&["replan", l, "--move", to, "--steps", steps, "--json"]);
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        serde_json::from_str::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    // Dragged into the gap in 6 steps: the way east closes.
+    let shut = run("crate:12.0,0,8.3", "6");
+    assert_eq!(shut["identical"], true, "{shut}");
+    assert_eq!(shut["local"], true, "{shut}");
+    assert_eq!(shut["step_ms"].as_array().unwrap().len(), 6);
+    assert!(shut["full_ms"].as_f64().unwrap() > 0.0);
+    let route = &shut["routes"][0];
+    assert_eq!(route["vehicle"], "f");
+    assert_eq!(
+        (route["from"].as_str(), route["to"].as_str()),
+        (Some("w"), Some("e"))
+    );
+    assert_eq!(route["found"], false, "{shut}");
+    // Dragged along the hall instead: the gap stays open, the route goes through it.
+    let open = run("crate:6.0,0,2.0", "3");
+    assert_eq!(open["identical"], true, "{open}");
+    let route = &open["routes"][0];
+    assert_eq!(route["found"], true, "{open}");
+    let len = route["length_m"].as_f64().unwrap();
+    assert!(len > 18.0 && len < 30.0, "through the gap: {len}");
+    // The summary names the object and the comparison.
+    let text = cli(&["replan", l, "--move", "crate:6,0,2"]);
+    assert_eq!(text.code, 0, "{}", text.stderr);
+    assert!(text.stdout.contains("crate dragged to"), "{}", text.stdout);
+    assert!(
+        text.stdout
+            .contains("identical to planning from scratch: yes"),
+        "{}",
+        text.stdout
+    );
+    // Bad arguments: exit 2 naming what is wrong.
+    for (args, expect) in [
+        (vec!["--move", "forklift:1,0,1"], "no object 'forklift'"),
+        (vec!["--move", "crate:1,0"], "--move"),
+        (vec!["--move", "crate"], "OBJECT:X,Y,Z"),
+        (vec!["--move", "crate:1,0,1", "--steps", "0"], "--steps"),
+    ] {
+        let mut a = vec!["replan", l];
+        a.extend(args);
+        let out = cli(&a);
+        assert_eq!(out.code, 2, "{a:?}: {}", out.stdout);
+        assert!(out.stderr.contains(expect), "{a:?}: {}", out.stderr);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

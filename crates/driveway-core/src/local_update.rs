@@ -306,3 +306,128 @@ impl LocalPlan {
         Some(p.graph.find_path(vox, &p.surface, from, to))
     }
 }
+
+impl LocalPlan {
+    /// Where this plan differs from `other` (planned on the same scene, say from scratch):
+    /// per vehicle, the surface (its spans column by column), the rectangles and the
+    /// portals. Empty when they are the same.
+    pub fn differences(&self, other: &LocalPlan) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.requests.len() != other.requests.len() {
+            out.push("different vehicles".to_string());
+            return out;
+        }
+        for i in 0..self.requests.len() {
+            let name = &self.requests[i].class.name;
+            match (self.vehicle(i), other.vehicle(i)) {
+                (Err(a), Err(b)) if a == b => {}
+                (Ok((va, a)), Ok((vb, b))) => {
+                    if a.surface.cells != b.surface.cells {
+                        out.push(format!(
+                            "{name}: {} cells against {}",
+                            a.surface.cells, b.surface.cells
+                        ));
+                    }
+                    let column = |v: &Voxels, s: &DrivingSurface, c: usize| {
+                        v.column_spans(c)
+                            .map(|k| (v.spans[k], s.reached[k]))
+                            .collect::<Vec<_>>()
+                    };
+                    if let Some(c) = (0..va.columns.len() - 1)
+                        .find(|&c| column(va, &a.surface, c) != column(vb, &b.surface, c))
+                    {
+                        out.push(format!(
+                            "{name}: column ({}, {}) differs",
+                            c as u32 % va.nx,
+                            c as u32 / va.nx
+                        ));
+                    }
+                    if a.rects.rects != b.rects.rects {
+                        out.push(format!(
+                            "{name}: {} rectangles against {}",
+                            a.rects.rects.len(),
+                            b.rects.rects.len()
+                        ));
+                    } else if a.rects.portals != b.rects.portals {
+                        out.push(format!("{name}: portals differ"));
+                    }
+                }
+                (a, b) => out.push(format!(
+                    "{name}: {} against {}",
+                    a.err().map_or("a surface".into(), |e| e.to_string()),
+                    b.err().map_or("a surface".into(), |e| e.to_string())
+                )),
+            }
+        }
+        out
+    }
+}
+
+/// The layouts a drag of object `object` passes through: from where it stands to `to`
+/// (and from its rotation to `rotation_y_deg`, when given) in `steps` equal steps, the
+/// last one at the target.
+pub fn drag_steps(
+    layout: &crate::scene::Layout,
+    object: usize,
+    to: DVec3,
+    rotation_y_deg: Option<f64>,
+    steps: usize,
+) -> Vec<crate::scene::Layout> {
+    let o = &layout.objects[object];
+    let from = DVec3::from(o.position);
+    let (r0, r1) = (o.rotation_y_deg, rotation_y_deg.unwrap_or(o.rotation_y_deg));
+    (1..=steps)
+        .map(|k| {
+            let t = k as f64 / steps as f64;
+            let mut l = layout.clone();
+            let p = if k == steps { to } else { from.lerp(to, t) };
+            l.objects[object].position = p.to_array();
+            l.objects[object].rotation_y_deg = if k == steps { r1 } else { r0 + (r1 - r0) * t };
+            l
+        })
+        .collect()
+}
+
+/// A connection's route for one of its vehicles: from the pickup point of the station it
+/// starts at to the position (drop point) of the station it ends at, as the simulation
+/// drives it.
+#[derive(Debug, Clone)]
+pub struct ConnectionRoute {
+    pub vehicle: String,
+    pub from: String,
+    pub to: String,
+    pub path: PathResult,
+}
+
+/// Every connection's route for each vehicle that may serve it (every planned vehicle when
+/// it names none).
+pub fn connection_routes(layout: &crate::scene::Layout, plan: &LocalPlan) -> Vec<ConnectionRoute> {
+    let station = |name: &str| layout.stations.iter().find(|s| s.name == name);
+    let mut out = Vec::new();
+    for c in &layout.connections {
+        let (Some(a), Some(b)) = (station(&c.from), station(&c.to)) else {
+            continue;
+        };
+        let (a, b) = (a.pickup_point(), DVec3::from(b.position));
+        let names: Vec<&String> = if c.vehicles.is_empty() {
+            plan.requests.iter().map(|r| &r.class.name).collect()
+        } else {
+            c.vehicles.iter().collect()
+        };
+        for v in names {
+            let Some(i) = plan.requests.iter().position(|r| &r.class.name == v) else {
+                continue;
+            };
+            let path = plan.find_path(i, a, b).unwrap_or_else(|| {
+                PathResult::not_found(crate::path::PathError::NoSurface { vehicle: v.clone() })
+            });
+            out.push(ConnectionRoute {
+                vehicle: v.clone(),
+                from: c.from.clone(),
+                to: c.to.clone(),
+                path,
+            });
+        }
+    }
+    out
+}

@@ -85,34 +85,45 @@ pub fn plan(scene: &Scene, params: &VoxelParams, requests: &[ClassRequest]) -> P
 }
 
 /// Where two scenes differ, as a local (x, z) box over the old and new places of every
-/// changed object; `Some(None)` when nothing moved, `None` when they cannot be compared
-/// object by object (added or removed objects, other meshes, another origin).
+/// changed object (matched by name: moved, turned, added or removed); `Some(None)` when
+/// nothing changed, `None` when they cannot be compared (another origin, so another grid).
 pub fn changed_region(old: &Scene, new: &Scene) -> Option<Option<(Vec2, Vec2)>> {
-    if old.origin != new.origin
-        || old.objects.len() != new.objects.len()
-        || old
-            .objects
-            .iter()
-            .zip(&new.objects)
-            .any(|(a, b)| a.triangles != b.triangles)
-    {
+    if old.origin != new.origin {
         return None;
     }
     let mut region: Option<(Vec2, Vec2)> = None;
-    for o in &new.objects {
-        let (a, b) = (
-            &old.triangles[o.triangles.clone()],
-            &new.triangles[o.triangles.clone()],
-        );
-        if a == b {
-            continue;
-        }
-        for p in a.iter().chain(b).flatten() {
+    let mut cover = |tris: &[crate::scene::Triangle]| {
+        for p in tris.iter().flatten() {
             let q = Vec2::new(p.x, p.z);
             region = Some(match region {
                 Some((lo, hi)) => (lo.min(q), hi.max(q)),
                 None => (q, q),
             });
+        }
+    };
+    fn by_name(s: &Scene) -> std::collections::HashMap<&str, std::ops::Range<usize>> {
+        s.objects
+            .iter()
+            .map(|o| (o.name.as_str(), o.triangles.clone()))
+            .collect()
+    }
+    let (old_objects, new_objects) = (by_name(old), by_name(new));
+    for o in &new.objects {
+        let a = &new.triangles[o.triangles.clone()];
+        match old_objects.get(o.name.as_str()) {
+            Some(p) => {
+                let b = &old.triangles[p.clone()];
+                if a != b {
+                    cover(a);
+                    cover(b);
+                }
+            }
+            None => cover(a),
+        }
+    }
+    for o in &old.objects {
+        if !new_objects.contains_key(o.name.as_str()) {
+            cover(&old.triangles[o.triangles.clone()]);
         }
     }
     Some(region)

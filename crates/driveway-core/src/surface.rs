@@ -757,13 +757,14 @@ mod tests {
                     .map(|(_, e)| e.dist2(px, pz).sqrt())
                     .fold(f32::INFINITY, f32::min)
             };
-            let mut wide = vec![false; n];
-            for s in 0..n {
-                if surf.reached[s] {
-                    assert!(dist(s) >= r * (1.0 - 1e-3), "{}: span {s}", class.name);
-                }
-                wide[s] = stands(&surf.tiling.feet, s) && dist(s) >= r + 1.0;
-            }
+            let wide: Vec<bool> = (0..n)
+                .map(|s| {
+                    if surf.reached[s] {
+                        assert!(dist(s) >= r * (1.0 - 1e-3), "{}: span {s}", class.name);
+                    }
+                    stands(&surf.tiling.feet, s) && dist(s) >= r + 1.0
+                })
+                .collect();
             let mut stack = vec![surf.seed as usize];
             let mut seen = vec![false; n];
             seen[surf.seed as usize] = true;

@@ -50,7 +50,7 @@ pub struct Tiling {
     pub(crate) comp: Vec<u16>,
     pub tiles_x: u32,
     pub tiles_z: u32,
-    pub(crate) tiles: Vec<TileState>,
+    pub tiles: Vec<TileState>,
     pub(crate) links_done: Vec<bool>,
     /// Per tile, which of its components the flood reached.
     pub(crate) comp_reached: Vec<Vec<bool>>,
@@ -59,6 +59,12 @@ pub struct Tiling {
     /// Halo of a tile's window (cells).
     pub halo: u32,
     next_version: u64,
+}
+
+/// The columns of cell box `b`, row by row.
+fn columns_in(vox: &Voxels, b: [u32; 4]) -> impl Iterator<Item = usize> + use<> {
+    let nx = vox.nx as usize;
+    (b[2]..b[3]).flat_map(move |z| (b[0]..b[1]).map(move |x| z as usize * nx + x as usize))
 }
 
 /// Tile of a column.
@@ -116,22 +122,7 @@ impl Tiling {
     }
 
     fn columns_of(&self, vox: &Voxels, b: [u32; 4]) -> impl Iterator<Item = usize> + use<> {
-        let nx = vox.nx as usize;
-        (b[2]..b[3]).flat_map(move |z| (b[0]..b[1]).map(move |x| z as usize * nx + x as usize))
-    }
-
-    /// Links of every span in tile `t`'s columns.
-    fn ensure_links(&mut self, vox: &Voxels, r: &Rules, t: usize) {
-        if self.links_done[t] {
-            return;
-        }
-        let b = tile_box(vox, self.tiles_x, t, 0);
-        for c in self.columns_of(vox, b) {
-            for s in vox.column_spans(c) {
-                self.walk[s] = mutual_links(vox, &self.feet, r, s);
-            }
-        }
-        self.links_done[t] = true;
+        columns_in(vox, b)
     }
 
     /// Tiles whose boxes grown by `grow` meet cell box `b`.
@@ -148,55 +139,18 @@ impl Tiling {
         out
     }
 
-    /// Computes tile `t`: clearance over its window, usable spans, components, the links
-    /// leaving it, border edges and floors, lane rules.
-    fn compute_tile(
-        &mut self,
-        vox: &Voxels,
-        r: &Rules,
-        class: &VehicleClass,
-        border: &mut BorderField,
-        lanes: &mut LaneMap,
-        t: usize,
-    ) {
+    /// Computes tile `t` (its links must be known over its window): clearance over the
+    /// window, usable spans, components, the links leaving it, border edges and floors,
+    /// lane masks. Reads only; [`Tiling::apply`] stores the result.
+    fn tile_result(&self, vox: &Voxels, r: &Rules, class: &VehicleClass, t: usize) -> TileResult {
         let win = tile_box(vox, self.tiles_x, t, self.halo);
-        for u in self.tiles_meeting(win, 1) {
-            self.ensure_links(vox, r, u);
-        }
         let core = tile_box(vox, self.tiles_x, t, 0);
         let r2 = r.radius_cells * r.radius_cells;
         let near2 = (r.radius_cells + 2.0) * (r.radius_cells + 2.0);
-        self.next_version += 1;
-        let mut state = TileState {
-            computed: true,
-            version: self.next_version,
-            ..TileState::default()
+        let mut res = TileResult {
+            t,
+            ..TileResult::default()
         };
-        // The border tiles of the core, in the field's grid.
-        let (sx0, sz0) = (core[0] / TILE, core[2] / TILE);
-        let (sx1, sz1) = (core[1].div_ceil(TILE), core[3].div_ceil(TILE));
-        let bx = border.tiles_x;
-        for sz in sz0..sz1 {
-            for sx in sx0..sx1 {
-                let k = (sz * bx + sx) as usize;
-                if let Some(e) = border.tile_edges.get_mut(k) {
-                    e.clear();
-                }
-                if let Some(l) = border.tile_levels.get_mut(k) {
-                    *l = [NO_LEVEL; LEVELS];
-                }
-            }
-        }
-        for c in self.columns_of(vox, core) {
-            for s in vox.column_spans(c) {
-                if let Some(cell) = border.cells.get_mut(s) {
-                    *cell = BorderCell(NO_EDGE);
-                }
-                if let Some(l) = lanes.rule_of.get_mut(s) {
-                    *l = 0;
-                }
-            }
-        }
         // Usable spans of the core, by the clearance over the window.
         let mut usable: Vec<u32> = Vec::new();
         if r.radius_cells <= 0.0 {
@@ -210,8 +164,6 @@ impl Tiling {
         } else {
             let w = Window::new(vox, win);
             let f = w.border_distance(vox, r, &self.feet, &self.walk);
-            // This tile's edges join the field's list; an older copy of them stays unused.
-            let offset = border.edges.len() as u32;
             for c in self.columns_of(vox, core) {
                 for s in vox.column_spans(c) {
                     if !stands(&self.feet, s) {
@@ -219,16 +171,123 @@ impl Tiling {
                     }
                     let k = w.local(vox, s as u32) as usize;
                     if f.nearest[k] != NONE && f.d2[k] < near2 {
-                        border.cells[s] = BorderCell(offset + f.nearest[k]);
+                        res.cells.push((s as u32, f.nearest[k]));
                     }
                     if f.d2[k] >= r2 * (1.0 - 1e-4) {
                         usable.push(s as u32);
                     }
                 }
             }
+            res.edges = f.edges;
+            res.edge_y = f.edge_y;
+            for c in self.columns_of(vox, core) {
+                let (x, z) = (c as u32 % vox.nx / TILE, c as u32 / vox.nx / TILE);
+                for s in vox.column_spans(c) {
+                    if stands(&self.feet, s) {
+                        let k = res.levels.iter().position(|l| l.0 == (x, z));
+                        let k = k.unwrap_or_else(|| {
+                            res.levels.push(((x, z), [NO_LEVEL; LEVELS]));
+                            res.levels.len() - 1
+                        });
+                        add_level(&mut res.levels[k].1, vox, s);
+                    }
+                }
+            }
+        }
+        // Components of the usable spans, linked inside the tile.
+        let cw = Window::new(vox, core);
+        let mut comp = vec![NO_COMP; cw.len];
+        let marker = NO_COMP - 1;
+        for &s in &usable {
+            comp[cw.local(vox, s) as usize] = marker;
+        }
+        let mut stack = Vec::new();
+        for &s in &usable {
+            if comp[cw.local(vox, s) as usize] != marker {
+                continue;
+            }
+            let id = res.comps;
+            res.comps += 1;
+            comp[cw.local(vox, s) as usize] = id;
+            stack.push(s);
+            while let Some(i) = stack.pop() {
+                res.comp.push((i, id));
+                for j in self.walk[i as usize] {
+                    if j == NONE {
+                        continue;
+                    }
+                    let k = cw.local(vox, j);
+                    if k == NONE {
+                        res.out.push((id, j));
+                    } else if comp[k as usize] == marker {
+                        comp[k as usize] = id;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        if !class.lanes.is_empty() {
+            for &s in &usable {
+                let p = vox.to_world(vox.span_point(s as usize));
+                let m = class
+                    .lanes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, z)| z.contains(p))
+                    .fold(0u64, |m, (k, _)| m | 1 << k);
+                res.masks.push((s, m));
+            }
+        }
+        res
+    }
+
+    /// Stores a tile's result in the per-span tables, the border field and the lanes.
+    fn apply(
+        &mut self,
+        vox: &Voxels,
+        class: &VehicleClass,
+        border: &mut BorderField,
+        lanes: &mut LaneMap,
+        res: TileResult,
+    ) {
+        let t = res.t;
+        let core = tile_box(vox, self.tiles_x, t, 0);
+        for c in self.columns_of(vox, core) {
+            for s in vox.column_spans(c) {
+                self.comp[s] = NO_COMP;
+                if let Some(cell) = border.cells.get_mut(s) {
+                    *cell = BorderCell(NO_EDGE);
+                }
+                if let Some(l) = lanes.rule_of.get_mut(s) {
+                    *l = 0;
+                }
+            }
+        }
+        for &(s, k) in &res.comp {
+            self.comp[s as usize] = k;
+        }
+        if !border.cells.is_empty() {
+            // This tile's edges join the field's list; an older copy of them stays unused.
+            let offset = border.edges.len() as u32;
+            for &(s, e) in &res.cells {
+                border.cells[s as usize] = BorderCell(offset + e);
+            }
+            let (sx0, sz0) = (core[0] / TILE, core[2] / TILE);
+            let (sx1, sz1) = (core[1].div_ceil(TILE), core[3].div_ceil(TILE));
+            let bx = border.tiles_x;
+            for sz in sz0..sz1 {
+                for sx in sx0..sx1 {
+                    let k = (sz * bx + sx) as usize;
+                    border.tile_edges[k].clear();
+                    border.tile_levels[k] = [NO_LEVEL; LEVELS];
+                }
+            }
+            for ((x, z), l) in res.levels {
+                border.tile_levels[(z * bx + x) as usize] = l;
+            }
             // Edges within the radius (and a cell) of each border tile of the core.
             let reach = border.radius + 1.0;
-            for (k, e) in f.edges.iter().enumerate() {
+            for (k, e) in res.edges.iter().enumerate() {
                 let (a, b) = e.ends();
                 let lo = (a.min(b) - Vec2::splat(reach)) / TILE as f32;
                 let hi = (a.max(b) + Vec2::splat(reach)) / TILE as f32;
@@ -244,64 +303,11 @@ impl Tiling {
                     }
                 }
             }
-            border.edges.extend(f.edges);
-            border.edge_y.extend(f.edge_y);
-        }
-        if !border.tile_levels.is_empty() {
-            for c in self.columns_of(vox, core) {
-                let (x, z) = (c as u32 % vox.nx / TILE, c as u32 / vox.nx / TILE);
-                for s in vox.column_spans(c) {
-                    if stands(&self.feet, s) {
-                        add_level(&mut border.tile_levels[(z * bx + x) as usize], vox, s);
-                    }
-                }
-            }
-        }
-        // Components of the usable spans, linked inside the tile.
-        for c in self.columns_of(vox, core) {
-            for s in vox.column_spans(c) {
-                self.comp[s] = NO_COMP;
-            }
-        }
-        let marker = NO_COMP - 1;
-        for &s in &usable {
-            self.comp[s as usize] = marker;
-        }
-        let mut stack = Vec::new();
-        for &s in &usable {
-            if self.comp[s as usize] != marker {
-                continue;
-            }
-            let id = state.comps;
-            state.comps += 1;
-            self.comp[s as usize] = id;
-            stack.push(s);
-            while let Some(i) = stack.pop() {
-                for j in self.walk[i as usize] {
-                    if j == NONE {
-                        continue;
-                    }
-                    if tile_of(vox, self.tiles_x, vox.span_column[j as usize] as usize) != t {
-                        state.out.push((id, j));
-                    } else if self.comp[j as usize] == marker {
-                        self.comp[j as usize] = id;
-                        stack.push(j);
-                    }
-                }
-            }
+            border.edges.extend(res.edges);
+            border.edge_y.extend(res.edge_y);
         }
         if !class.lanes.is_empty() {
-            if lanes.rule_of.len() < vox.spans.len() {
-                lanes.rule_of.resize(vox.spans.len(), 0);
-            }
-            for &s in &usable {
-                let p = vox.to_world(vox.span_point(s as usize));
-                let m = class
-                    .lanes
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, z)| z.contains(p))
-                    .fold(0u64, |m, (k, _)| m | 1 << k);
+            for &(s, m) in &res.masks {
                 let next = lanes.rules.len() as u16;
                 let id = *self.lane_ids.entry(m).or_insert(next);
                 if id == next {
@@ -310,9 +316,112 @@ impl Tiling {
                 lanes.rule_of[s as usize] = id;
             }
         }
-        self.comp_reached[t] = vec![false; state.comps as usize];
-        self.tiles[t] = state;
+        self.next_version += 1;
+        self.comp_reached[t] = vec![false; res.comps as usize];
+        self.tiles[t] = TileState {
+            computed: true,
+            version: self.next_version,
+            comps: res.comps,
+            out: res.out,
+            reached: 0,
+        };
     }
+
+    /// Computes tiles `list` (none computed yet), in parallel: first the links over their
+    /// windows, then each tile.
+    fn compute_tiles(
+        &mut self,
+        vox: &Voxels,
+        r: &Rules,
+        class: &VehicleClass,
+        border: &mut BorderField,
+        lanes: &mut LaneMap,
+        list: &[usize],
+    ) {
+        let mut need: Vec<usize> = list
+            .iter()
+            .flat_map(|&t| self.tiles_meeting(tile_box(vox, self.tiles_x, t, self.halo), 1))
+            .filter(|&u| !self.links_done[u])
+            .collect();
+        need.sort_unstable();
+        need.dedup();
+        // Raw links of those tiles and the ring of tiles around them (not yet known there),
+        // then kept where the partner links back: a partner's table, raw or already mutual,
+        // links back exactly when the pair is mutual.
+        let mut raw: Vec<usize> = need
+            .iter()
+            .flat_map(|&u| self.tiles_meeting(tile_box(vox, self.tiles_x, u, 0), 1))
+            .filter(|&u| !self.links_done[u])
+            .collect();
+        raw.sort_unstable();
+        raw.dedup();
+        let tiles_x = self.tiles_x;
+        let per_tile = |list: &[usize], f: &(dyn Fn(usize) -> [u32; 4] + Sync)| {
+            list.par_iter()
+                .map(|&u| {
+                    let b = tile_box(vox, tiles_x, u, 0);
+                    columns_in(vox, b)
+                        .flat_map(|c| vox.column_spans(c))
+                        .map(|s| (s as u32, f(s)))
+                        .collect::<Vec<_>>()
+                })
+                .collect::<Vec<_>>()
+        };
+        let feet = &self.feet;
+        let found = per_tile(&raw, &|s| {
+            if stands(feet, s) {
+                [0, 1, 2, 3].map(|d| raw_link(vox, feet, r, s, d))
+            } else {
+                [NONE; 4]
+            }
+        });
+        for l in found {
+            for (s, w) in l {
+                self.walk[s as usize] = w;
+            }
+        }
+        let walk = &self.walk;
+        let mutual = per_tile(&need, &|s| {
+            let mut l = walk[s];
+            for (d, j) in l.iter_mut().enumerate() {
+                if *j != NONE && walk[*j as usize][(d + 2) % 4] != s as u32 {
+                    *j = NONE;
+                }
+            }
+            l
+        });
+        for (u, l) in need.iter().zip(mutual) {
+            for (s, w) in l {
+                self.walk[s as usize] = w;
+            }
+            self.links_done[*u] = true;
+        }
+        let results: Vec<TileResult> = list
+            .par_iter()
+            .map(|&t| self.tile_result(vox, r, class, t))
+            .collect();
+        for res in results {
+            self.apply(vox, class, border, lanes, res);
+        }
+    }
+}
+
+/// What computing one tile found, before it is stored.
+#[derive(Default)]
+struct TileResult {
+    t: usize,
+    comps: u16,
+    /// Usable spans of the tile with their component.
+    comp: Vec<(u32, u16)>,
+    out: Vec<(u16, u32)>,
+    /// Spans near a border with their nearest edge (in `edges`).
+    cells: Vec<(u32, u32)>,
+    edges: Vec<Edge>,
+    edge_y: Vec<[f32; 2]>,
+    /// Floors per border tile (x, z in the field's grid).
+    levels: Vec<((u32, u32), [Level; LEVELS])>,
+    /// Lanes holding each usable span, as a bit set.
+    masks: Vec<(u32, u64)>,
 }
 
 /// The spans of a window of columns, numbered in raster order.
@@ -360,8 +469,9 @@ impl Window {
         self.base[k as usize] + (s - vox.columns[c as usize])
     }
 
-    /// [`border_distance`] over the walkable spans of the window: the link graph is cut at
-    /// its rim, so the field is exact only deeper inside than the halo.
+    /// The border distance over the walkable spans of the window (vector propagation as
+    /// in the paper's erosion): the link graph is cut at the window's rim, so the field is
+    /// exact only deeper inside than the halo. Runs in the window's own numbering.
     fn border_distance(
         &self,
         vox: &Voxels,
@@ -369,49 +479,61 @@ impl Window {
         feet: &[[f32; 2]],
         links: &[[u32; 4]],
     ) -> WindowField {
+        const OUT: u32 = NONE - 1;
         let n = self.len;
+        // Walkable spans in raster order, their links in local numbers (`OUT`: a link
+        // leaving the window), their cell centres.
         let mut ids: Vec<u32> = Vec::with_capacity(n);
         let mut globals = vec![NONE; n];
+        let mut ll = vec![[NONE; 4]; n];
+        let mut pos = vec![(0.0f32, 0.0f32); n];
         for z in self.b[2]..self.b[3] {
             for x in self.b[0]..self.b[1] {
-                for s in vox.column_spans(vox.column_index(x, z)) {
-                    let k = self.local(vox, s as u32) as usize;
+                let c = vox.column_index(x, z);
+                let k0 = self.base
+                    [((z - self.b[2]) * (self.b[1] - self.b[0]) + (x - self.b[0])) as usize];
+                for (o, s) in vox.column_spans(c).enumerate() {
+                    let k = k0 as usize + o;
                     globals[k] = s as u32;
                     if stands(feet, s) {
-                        ids.push(s as u32);
+                        ids.push(k as u32);
+                        pos[k] = (x as f32 + 0.5, z as f32 + 0.5);
+                        ll[k] = links[s].map(|j| match j {
+                            NONE => NONE,
+                            j => match self.local(vox, j) {
+                                NONE => OUT,
+                                l => l,
+                            },
+                        });
                     }
                 }
             }
         }
-        let loc = |j: u32| if j == NONE { NONE } else { self.local(vox, j) };
         let mut nearest: Vec<u32> = vec![NONE; n];
         let mut d2 = vec![f32::INFINITY; n];
-        let pos = |i: usize| {
-            let (x, z) = vox.span_cell(i);
-            (x as f32 + 0.5, z as f32 + 0.5)
-        };
         let mut edges: Vec<Edge> = Vec::new();
         let mut edge_y: Vec<[f32; 2]> = Vec::new();
         let mut first_side = vec![NONE; n];
         let mut side_edge: Vec<u32> = Vec::new();
-        let side_of = |first_side: &[u32], i: usize, k: usize, d: usize| -> usize {
-            let before = links[i][..d].iter().filter(|&&l| l == NONE).count();
+        let side_of = |first_side: &[u32], ll: &[[u32; 4]], k: usize, d: usize| -> usize {
+            let before = ll[k][..d].iter().filter(|&&l| l == NONE).count();
             first_side[k] as usize + before
         };
-        for &i in &ids {
-            let i = i as usize;
-            let k = self.local(vox, i as u32) as usize;
-            let (px, pz) = pos(i);
-            for (d, &l) in links[i].iter().enumerate() {
-                if l != NONE {
+        for &k in &ids {
+            let k = k as usize;
+            let i = globals[k] as usize;
+            let (px, pz) = pos[k];
+            for d in 0..4 {
+                if ll[k][d] != NONE {
                     continue;
                 }
                 let e = Edge::border(vox, rules, i, d);
-                let prev = links[i][if d % 2 == 0 { 3 } else { 0 }];
-                let pk = loc(prev);
+                // The same side of the cell before this one along the edge: -z for a face
+                // across x, -x for a face across z. It comes earlier in raster order.
+                let pk = ll[k][if d % 2 == 0 { 3 } else { 0 }];
                 let mut id = NONE;
-                if pk != NONE && links[prev as usize][d] == NONE {
-                    let pe = side_edge[side_of(&first_side, prev as usize, pk as usize, d)];
+                if pk < OUT && ll[pk as usize][d] == NONE {
+                    let pe = side_edge[side_of(&first_side, &ll, pk as usize, d)];
                     if edges[pe as usize].extend(&e) {
                         id = pe;
                     }
@@ -430,9 +552,9 @@ impl Window {
                 }
                 side_edge.push(id);
             }
-            for (d, &l) in links[i].iter().enumerate() {
-                if l == NONE {
-                    let id = side_edge[side_of(&first_side, i, k, d)];
+            for d in 0..4 {
+                if ll[k][d] == NONE {
+                    let id = side_edge[side_of(&first_side, &ll, k, d)];
                     let dd = edges[id as usize].dist2(px, pz);
                     if dd < d2[k] {
                         d2[k] = dd;
@@ -442,23 +564,28 @@ impl Window {
             }
         }
         drop(first_side);
-        for &i in &ids {
-            let k = self.local(vox, i) as usize;
+        // A span that borders a wall further on may have met only its own short piece of it.
+        for &k in &ids {
+            let k = k as usize;
             if nearest[k] != NONE {
-                let (px, pz) = pos(i as usize);
+                let (px, pz) = pos[k];
                 d2[k] = edges[nearest[k] as usize].dist2(px, pz);
             }
         }
-        // Steps over links, in local numbers; none beyond the window's rim.
-        let step = |i: u32, d: usize| -> u32 { loc(links[i as usize][d]) };
-        let glob = |k: u32| globals[k as usize];
+        // Steps over links; none beyond the window's rim.
+        let step = |k: u32, d: usize| -> u32 {
+            match ll[k as usize][d] {
+                OUT => NONE,
+                j => j,
+            }
+        };
         let relax = |k: usize, j: u32, nearest: &mut [u32], d2: &mut [f32]| {
             if j == NONE {
                 return;
             }
             let e = nearest[j as usize];
             if e != NONE {
-                let (px, pz) = pos(globals[k] as usize);
+                let (px, pz) = pos[k];
                 let dd = edges[e as usize].dist2(px, pz);
                 if dd < d2[k] {
                     d2[k] = dd;
@@ -466,36 +593,36 @@ impl Window {
                 }
             }
         };
-        let diag = |i: u32, a: usize, b: usize| -> u32 {
-            let j = step(i, a);
+        let diag = |k: u32, a: usize, b: usize| -> u32 {
+            let j = step(k, a);
             if j != NONE {
-                let k = step(glob(j), b);
-                if k != NONE {
-                    return k;
+                let m = step(j, b);
+                if m != NONE {
+                    return m;
                 }
             }
-            let j = step(i, b);
-            if j != NONE { step(glob(j), a) } else { NONE }
+            let j = step(k, b);
+            if j != NONE { step(j, a) } else { NONE }
         };
-        for &i in &ids {
-            let k = self.local(vox, i) as usize;
-            if d2[k] == 0.0 {
+        for &k in &ids {
+            let ku = k as usize;
+            if d2[ku] == 0.0 {
                 continue;
             }
-            relax(k, step(i, 0), &mut nearest, &mut d2);
-            relax(k, step(i, 3), &mut nearest, &mut d2);
-            relax(k, diag(i, 0, 3), &mut nearest, &mut d2);
-            relax(k, diag(i, 2, 3), &mut nearest, &mut d2);
+            relax(ku, step(k, 0), &mut nearest, &mut d2);
+            relax(ku, step(k, 3), &mut nearest, &mut d2);
+            relax(ku, diag(k, 0, 3), &mut nearest, &mut d2);
+            relax(ku, diag(k, 2, 3), &mut nearest, &mut d2);
         }
-        for &i in ids.iter().rev() {
-            let k = self.local(vox, i) as usize;
-            if d2[k] == 0.0 {
+        for &k in ids.iter().rev() {
+            let ku = k as usize;
+            if d2[ku] == 0.0 {
                 continue;
             }
-            relax(k, step(i, 2), &mut nearest, &mut d2);
-            relax(k, step(i, 1), &mut nearest, &mut d2);
-            relax(k, diag(i, 2, 1), &mut nearest, &mut d2);
-            relax(k, diag(i, 0, 1), &mut nearest, &mut d2);
+            relax(ku, step(k, 2), &mut nearest, &mut d2);
+            relax(ku, step(k, 1), &mut nearest, &mut d2);
+            relax(ku, diag(k, 2, 1), &mut nearest, &mut d2);
+            relax(ku, diag(k, 0, 1), &mut nearest, &mut d2);
         }
         WindowField {
             d2,
@@ -631,9 +758,8 @@ impl DrivingSurface {
         let rules = Rules::new(class, vox);
         let mut surf = DrivingSurface::blank(vox, class, DVec3::ZERO, &rules);
         let mut out = Vec::new();
-        for t in surf.tiling.tiles_meeting(b, 0) {
-            surf.ensure_tile(vox, &rules, t);
-        }
+        let list = surf.tiling.tiles_meeting(b, 0);
+        surf.ensure_tiles(vox, &rules, &list);
         for c in surf.tiling.columns_of(vox, b) {
             for s in vox.column_spans(c) {
                 if surf.tiling.comp[s] != NO_COMP {
@@ -644,12 +770,21 @@ impl DrivingSurface {
         out
     }
 
-    fn ensure_tile(&mut self, vox: &Voxels, rules: &Rules, t: usize) {
-        if !self.tiling.tiles[t].computed {
-            let class = self.class.clone();
-            self.tiling
-                .compute_tile(vox, rules, &class, &mut self.border, &mut self.lanes, t);
+    /// Computes those of tiles `list` not computed yet.
+    fn ensure_tiles(&mut self, vox: &Voxels, rules: &Rules, list: &[usize]) {
+        let mut todo: Vec<usize> = list
+            .iter()
+            .copied()
+            .filter(|&t| !self.tiling.tiles[t].computed)
+            .collect();
+        todo.sort_unstable();
+        todo.dedup();
+        if todo.is_empty() {
+            return;
         }
+        let class = self.class.clone();
+        self.tiling
+            .compute_tiles(vox, rules, &class, &mut self.border, &mut self.lanes, &todo);
     }
 
     /// Snaps the seed, floods the components from it and brings the per-span tables of
@@ -665,12 +800,9 @@ impl DrivingSurface {
             cell(local.z - reach, vox.nz),
             cell(local.z + reach, vox.nz) + 1,
         ];
-        for t in self.tiling.tiles_meeting(sb, 0) {
-            self.ensure_tile(vox, rules, t);
-        }
-        for &t in dirty {
-            self.ensure_tile(vox, rules, t);
-        }
+        let mut first = self.tiling.tiles_meeting(sb, 0);
+        first.extend_from_slice(dirty);
+        self.ensure_tiles(vox, rules, &first);
         let tiles_x = self.tiling.tiles_x;
         let seed = {
             let comp = &self.tiling.comp;
@@ -698,21 +830,40 @@ impl DrivingSurface {
         let st = tile_of(vox, tiles_x, vox.span_column[seed as usize] as usize);
         let sc = self.tiling.comp[seed as usize];
         self.tiling.comp_reached[st][sc as usize] = true;
+        // Components whose links lead into tiles not computed yet wait for them: the
+        // flood computes the tiles it reaches a wave at a time, each wave in parallel.
         let mut stack = vec![(st, sc)];
-        while let Some((t, c)) = stack.pop() {
-            for k in 0..self.tiling.tiles[t].out.len() {
-                let (from, j) = self.tiling.tiles[t].out[k];
-                if from != c {
-                    continue;
+        loop {
+            let mut need = Vec::new();
+            let mut waiting = Vec::new();
+            while let Some((t, c)) = stack.pop() {
+                let mut blocked = false;
+                for k in 0..self.tiling.tiles[t].out.len() {
+                    let (from, j) = self.tiling.tiles[t].out[k];
+                    if from != c {
+                        continue;
+                    }
+                    let u = tile_of(vox, tiles_x, vox.span_column[j as usize] as usize);
+                    if !self.tiling.tiles[u].computed {
+                        need.push(u);
+                        blocked = true;
+                        continue;
+                    }
+                    let cj = self.tiling.comp[j as usize];
+                    if cj != NO_COMP && !self.tiling.comp_reached[u][cj as usize] {
+                        self.tiling.comp_reached[u][cj as usize] = true;
+                        stack.push((u, cj));
+                    }
                 }
-                let u = tile_of(vox, tiles_x, vox.span_column[j as usize] as usize);
-                self.ensure_tile(vox, rules, u);
-                let cj = self.tiling.comp[j as usize];
-                if cj != NO_COMP && !self.tiling.comp_reached[u][cj as usize] {
-                    self.tiling.comp_reached[u][cj as usize] = true;
-                    stack.push((u, cj));
+                if blocked {
+                    waiting.push((t, c));
                 }
             }
+            if need.is_empty() {
+                break;
+            }
+            self.ensure_tiles(vox, rules, &need);
+            stack = waiting;
         }
         // Tiles whose reached spans may differ: the dirty ones and those a component of
         // which changed; their neighbours' links into them too.
@@ -720,14 +871,10 @@ impl DrivingSurface {
         for &t in dirty {
             touched[t] = true;
         }
-        for t in 0..nt {
-            let now = &self.tiling.comp_reached[t];
+        for (t, now) in self.tiling.comp_reached.iter().enumerate() {
             let was = old.get(t).map(|v| v.as_slice()).unwrap_or(&[]);
-            if now.iter().any(|&r| r) || was.iter().any(|&r| r) {
-                let same = now.len() == was.len() && now == was;
-                if !same {
-                    touched[t] = true;
-                }
+            if (now.iter().any(|&r| r) || was.iter().any(|&r| r)) && now != was {
+                touched[t] = true;
             }
         }
         let list: Vec<usize> = (0..nt).filter(|&t| touched[t]).collect();

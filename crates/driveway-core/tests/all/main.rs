@@ -5,6 +5,7 @@ mod common;
 mod factory;
 mod files;
 mod input;
+mod local;
 mod meshes;
 mod paths;
 mod properties;

@@ -1,0 +1,277 @@
+//! Local updates equal planning from scratch: the demo factory under moves, turns,
+//! additions and deletions, and random scenes under random edits.
+
+use crate::common::*;
+use driveway_core::factory::{FactoryParams, TRUCK_AWAY_OFFSET, write_assets};
+use driveway_core::local_update::{LocalPlan, connection_routes};
+use driveway_core::pipeline::{ClassRequest, class_requests};
+use driveway_core::scene::builder::SceneBuilder;
+use driveway_core::scene::{Layout, MeshCache, Role, Scene};
+use driveway_core::vehicle::Preset;
+use driveway_core::voxel::{Resolution, VoxelParams};
+use proptest::prelude::*;
+
+/// Plans `scene` from scratch and checks `plan` (updated up to it) against that: surfaces
+/// column by column, rectangles, portals, and paths between the given points.
+fn assert_same(plan: &LocalPlan, points: &[glam::DVec3], what: &str) {
+    let mut plan = plan.clone();
+    plan.settle();
+    let plan = &plan;
+    let fresh = LocalPlan::new(plan.scene.clone(), plan.params, plan.requests.clone());
+    let diff = plan.differences(&fresh);
+    assert!(diff.is_empty(), "{what}: {diff:?}");
+    for i in 0..plan.requests.len() {
+        for (k, &a) in points.iter().enumerate() {
+            let b = points[(k + 1) % points.len()];
+            let (x, y) = (plan.find_path(i, a, b), fresh.find_path(i, a, b));
+            let (Some(x), Some(y)) = (x, y) else {
+                continue;
+            };
+            assert_eq!(x.found, y.found, "{what}: {a} -> {b}");
+            let tol = 1e-6 * x.length_m.max(y.length_m).max(1.0);
+            assert!(
+                (x.length_m - y.length_m).abs() <= tol,
+                "{what}: {a} -> {b}: {} against {} from scratch",
+                x.length_m,
+                y.length_m
+            );
+        }
+    }
+}
+
+struct Demo {
+    dir: std::path::PathBuf,
+    layout: Layout,
+    meshes: MeshCache,
+}
+
+impl Drop for Demo {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn demo() -> Demo {
+    let dir = std::env::temp_dir().join(format!("driveway-local-{}", std::process::id()));
+    write_assets(&dir, &FactoryParams::default()).unwrap();
+    let layout = Layout::load(&dir.join("factory.toml")).unwrap();
+    let mut meshes = MeshCache::new();
+    layout.load_meshes(&mut meshes).unwrap();
+    Demo {
+        dir,
+        layout,
+        meshes,
+    }
+}
+
+fn object(l: &mut Layout, name: &str) -> usize {
+    l.objects.iter().position(|o| o.name == name).unwrap()
+}
+
+/// The truck docked, driven away, a shelf turned, a shelf removed, a machine copied onto
+/// another floor spot, the truck back: after each, the local update equals planning the
+/// same layout from scratch, routes included.
+#[test]
+fn demo_factory_edits_update_locally_as_from_scratch() {
+    let d = demo();
+    let scene = |l: &Layout| l.to_scene_from(&d.meshes).unwrap();
+    let mut l = d.layout.clone();
+    let (_, hi) = scene(&l).local_bounds();
+    let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+    let truck = object(&mut l, "truck");
+    l.objects[truck].position[0] += TRUCK_AWAY_OFFSET;
+    let mut plan = LocalPlan::new(scene(&l), params, class_requests(&l));
+    let points: Vec<glam::DVec3> = l
+        .stations
+        .iter()
+        .map(|s| s.pickup_point())
+        .chain(
+            l.vehicles
+                .iter()
+                .filter_map(|v| v.home.map(glam::DVec3::from)),
+        )
+        .collect();
+    let routes = |plan: &LocalPlan, l: &Layout| {
+        connection_routes(l, plan)
+            .iter()
+            .map(|r| (r.vehicle.clone(), r.path.found))
+            .collect::<Vec<_>>()
+    };
+    let away = routes(&plan, &l);
+    type Edit = Box<dyn Fn(&mut Layout)>;
+    let mut edits: Vec<(&str, Edit)> = vec![
+        (
+            "truck docked",
+            Box::new(|l: &mut Layout| {
+                let k = object(l, "truck");
+                l.objects[k].position[0] -= TRUCK_AWAY_OFFSET;
+            }),
+        ),
+        (
+            "shelf turned",
+            Box::new(|l: &mut Layout| {
+                let k = object(l, "shelf_c1");
+                l.objects[k].rotation_y_deg += 30.0;
+            }),
+        ),
+        (
+            "shelf removed",
+            Box::new(|l: &mut Layout| {
+                let k = object(l, "shelf_d");
+                l.objects.remove(k);
+            }),
+        ),
+        (
+            "machine copied",
+            Box::new(|l: &mut Layout| {
+                let k = object(l, "packer_g1");
+                let mut o = l.objects[k].clone();
+                o.name = "packer_copy".into();
+                o.position[0] += 3.5;
+                o.position[2] += 2.0;
+                l.objects.push(o);
+            }),
+        ),
+    ];
+    let mut docked = None;
+    for (what, edit) in edits.drain(..) {
+        edit(&mut l);
+        let u = plan.apply(scene(&l));
+        assert!(u.local, "{what}: updated locally");
+        assert_same(&plan, &points, what);
+        if what == "truck docked" {
+            docked = Some(routes(&plan, &l));
+        }
+    }
+    // Docking joins the truck's bed to the dock: the truck's connection is served only then.
+    let docked = docked.unwrap();
+    let served = |r: &[(String, bool)]| r.iter().filter(|x| x.1).count();
+    assert!(served(&docked) > served(&away), "{away:?} -> {docked:?}");
+    // Settling computes the landmark tables; queries answer the same.
+    plan.settle();
+    assert_same(&plan, &points, "settled");
+}
+
+/// A random hall: a floor, a deck on a ramp, boxes.
+fn hall(boxes: &[(f64, f64, f64, f64, bool)]) -> Scene {
+    let mut b = SceneBuilder::new();
+    floor(&mut b, 16.0, 12.0);
+    b.cuboid("deck", Role::Floor, d(11.0, 0.0, 0.0), d(16.0, 1.0, 5.0))
+        .ramp("ramp", (4.0, 10.0), (1.0, 3.0), (0.0, 1.0), 0.0, true)
+        .cuboid("roof", Role::Static, d(0.0, 3.8, 0.0), d(16.0, 4.0, 12.0));
+    for (k, &(x, z, w, l, beam)) in boxes.iter().enumerate() {
+        let (y0, y1) = if beam { (1.7, 2.0) } else { (0.0, 1.2) };
+        b.cuboid(
+            &format!("box{k}"),
+            Role::Machine,
+            d(x, y0, z),
+            d(x + w, y1, z + l),
+        );
+    }
+    b.build()
+}
+
+fn requests() -> Vec<ClassRequest> {
+    [
+        (Preset::Forklift, d(1.0, 0.0, 11.0)),
+        (Preset::Worker, d(15.0, 1.0, 1.0)),
+        (Preset::Agv, d(1.0, 0.0, 1.0)),
+    ]
+    .into_iter()
+    .map(|(p, seed)| ClassRequest {
+        class: p.class(),
+        seed,
+    })
+    .collect()
+}
+
+fn boxes() -> impl Strategy<Value = Vec<(f64, f64, f64, f64, bool)>> {
+    prop::collection::vec(
+        (
+            0.0..14.0f64,
+            0.0..10.0f64,
+            0.3..3.0f64,
+            0.3..3.0f64,
+            prop::bool::weighted(0.2),
+        ),
+        1..6,
+    )
+}
+
+/// An edit of the box list: move one, resize it (a stand-in for turning), add or delete.
+fn edits() -> impl Strategy<Value = Vec<(u8, usize, f64, f64)>> {
+    prop::collection::vec((0u8..4, 0usize..8, -3.0..3.0f64, -3.0..3.0f64), 1..5)
+}
+
+fn apply_edit(
+    boxes: &mut Vec<(f64, f64, f64, f64, bool)>,
+    (kind, k, dx, dz): (u8, usize, f64, f64),
+) {
+    let clamp = |v: f64, hi: f64| v.clamp(0.0, hi);
+    let n = boxes.len();
+    match kind {
+        0 | 1 if n > 0 => {
+            let b = &mut boxes[k % n];
+            if kind == 0 {
+                b.0 = clamp(b.0 + dx, 14.0);
+                b.1 = clamp(b.1 + dz, 10.0);
+            } else {
+                (b.2, b.3) = (b.3, b.2);
+            }
+        }
+        2 => boxes.push((
+            clamp(7.0 + dx, 14.0),
+            clamp(6.0 + dz, 10.0),
+            1.0,
+            2.0,
+            dx > 2.0,
+        )),
+        _ if n > 1 => {
+            boxes.remove(k % n);
+        }
+        _ => {}
+    }
+}
+
+fn random_edits_case(start: Vec<(f64, f64, f64, f64, bool)>, edits: Vec<(u8, usize, f64, f64)>) {
+    let scene = hall(&start);
+    let (_, hi) = scene.local_bounds();
+    let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+    let mut plan = LocalPlan::new(scene, params, requests());
+    let points = [
+        d(1.0, 0.0, 11.0),
+        d(15.0, 1.0, 1.0),
+        d(8.0, 0.0, 6.0),
+        d(1.0, 0.0, 1.0),
+    ];
+    let mut boxes = start;
+    for (i, e) in edits.into_iter().enumerate() {
+        apply_edit(&mut boxes, e);
+        plan.apply(hall(&boxes));
+        assert_same(&plan, &points, &format!("edit {i} {e:?} to {boxes:?}"));
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+    #[test]
+    fn random_edits_update_locally_as_from_scratch(start in boxes(), edits in edits()) {
+        random_edits_case(start, edits);
+    }
+}
+
+/// The same, longer: `cargo test -p driveway-core --release -- --ignored random_edits_long`.
+#[test]
+#[ignore]
+fn random_edits_long() {
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases: 400,
+        ..ProptestConfig::default()
+    });
+    runner
+        .run(&(boxes(), edits()), |(start, edits)| {
+            random_edits_case(start, edits);
+            Ok(())
+        })
+        .unwrap();
+}
