@@ -96,11 +96,12 @@ fn cli_surface_json_and_export() {
     // 10 x 10 m minus the worker's 0.3 m radius all round.
     let area = v["area_m2"].as_f64().unwrap();
     assert!((area - 9.4 * 9.4).abs() < 1.0, "{area}");
-    assert_eq!(v["rectangles"], 1);
+    // One rectangle per 3.2 m surface tile the square meets (4 x 4).
+    assert_eq!(v["rectangles"], 16);
     assert_eq!(v["levels"], serde_json::json!([0.0]));
     let text = std::fs::read_to_string(&export).unwrap();
-    assert_eq!(text.lines().filter(|l| l.starts_with("l ")).count(), 1);
-    assert_eq!(text.lines().filter(|l| l.starts_with("v ")).count(), 4);
+    assert_eq!(text.lines().filter(|l| l.starts_with("l ")).count(), 16);
+    assert_eq!(text.lines().filter(|l| l.starts_with("v ")).count(), 64);
     // Human summary.
     let out = cli(&["surface", good.to_str().unwrap(), "--seed", "5,0,5"]);
     assert_eq!(out.code, 0);

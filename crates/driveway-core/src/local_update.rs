@@ -244,6 +244,9 @@ impl LocalPlan {
             s.surface = match std::mem::replace(&mut s.surface, Err(SeedError::NoFloor)) {
                 Ok(mut p) => match p.surface.update(vox, change) {
                     Ok(()) => {
+                        // The old graph shares the rectangles' span table: let go of it so
+                        // the table is updated in place, not copied.
+                        p.graph = NavGraph::default();
                         p.rects.update(vox, &p.surface);
                         p.graph = NavGraph::build_bare(vox, &p.rects);
                         Ok(p)

@@ -57,7 +57,7 @@ struct Strip {
 }
 
 /// The search graph of one driving surface: gate end points joined inside each piece.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct NavGraph {
     cell: f32,
     rects: Vec<FramedRect>,
