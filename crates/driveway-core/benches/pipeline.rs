@@ -5,6 +5,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use driveway_core::factory::{
     BENCHMARK_DETAIL, FactoryParams, factory, named_points, write_assets,
 };
+use driveway_core::local_update::{LocalPlan, connection_routes, drag_steps};
 use driveway_core::path::NavGraph;
 use driveway_core::pipeline::plan_class;
 use driveway_core::pipeline::replan;
@@ -353,11 +354,136 @@ fn warehouse_traffic(c: &mut Criterion) {
     g.finish();
 }
 
+/// Step times of replayed drags, for the median and 95th percentile criterion's means hide.
+fn step_stats(name: &str, steps: &mut [f64]) {
+    steps.sort_by(f64::total_cmp);
+    let q = |p: f64| steps[((steps.len() - 1) as f64 * p).round() as usize];
+    eprintln!(
+        "{name}: {} steps, median {:.2} ms, p95 {:.2} ms, max {:.2} ms",
+        steps.len(),
+        q(0.5),
+        q(0.95),
+        steps[steps.len() - 1]
+    );
+}
+
+/// One drag of `object` there and back in 40 steps per way, every step a local update
+/// with every connection's routes; criterion times one way, the steps are printed.
+fn drag_bench(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    layout: &Layout,
+    meshes: &MeshCache,
+    object: &str,
+    to: DVec3,
+) {
+    let k = layout
+        .objects
+        .iter()
+        .position(|o| o.name == object)
+        .unwrap();
+    let from = DVec3::from(layout.objects[k].position);
+    let scene = layout.to_scene_from(meshes).unwrap();
+    let (_, hi) = scene.local_bounds();
+    let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+    let t = std::time::Instant::now();
+    let mut plan = LocalPlan::from_layout(layout, meshes, params).unwrap();
+    let full_ms = t.elapsed().as_secs_f64() * 1e3;
+    let (vox_bytes, surf_bytes) = plan.memory_bytes();
+    eprintln!(
+        "{name}: {} triangles, full plan {full_ms:.0} ms, voxels {:.0} MB, surfaces with their tiles {:.0} MB",
+        scene.triangles.len(),
+        vox_bytes as f64 / 1e6,
+        surf_bytes as f64 / 1e6
+    );
+    let there = drag_steps(layout, k, to, None, 40);
+    let mut back_from = layout.clone();
+    back_from.objects[k].position = to.to_array();
+    let back = drag_steps(&back_from, k, from, None, 40);
+    let mut forward = true;
+    let mut steps = Vec::new();
+    g.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                for l in if forward { &there } else { &back } {
+                    let t = std::time::Instant::now();
+                    plan.apply_layout(l, meshes).unwrap();
+                    black_box(connection_routes(l, &plan));
+                    let dt = t.elapsed();
+                    steps.push(dt.as_secs_f64() * 1e3);
+                    total += dt;
+                }
+                forward = !forward;
+            }
+            total / 40
+        })
+    });
+    step_stats(name, &mut steps);
+}
+
+/// Local updates while dragging: the demo truck onto the dock, and a machine dragged 8 m
+/// across the ground floor at growing tessellation (the cost of a step should follow what
+/// moved, not the scene's size). Criterion's figure is the mean step.
+fn local_update(c: &mut Criterion) {
+    let mut g = c.benchmark_group("local_update");
+    g.sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(5));
+    for detail in [1, 3, BENCHMARK_DETAIL] {
+        let dir = std::env::temp_dir().join(format!(
+            "driveway-local-bench-{}-{detail}",
+            std::process::id()
+        ));
+        write_assets(
+            &dir,
+            &FactoryParams {
+                detail,
+                truck_docked: false,
+            },
+        )
+        .unwrap();
+        let layout = Layout::load(&dir.join("factory.toml")).unwrap();
+        let mut meshes = MeshCache::new();
+        layout.load_meshes(&mut meshes).unwrap();
+        if detail == 1 {
+            let docked = driveway_core::factory::TRUCK_DOCKED;
+            drag_bench(
+                &mut g,
+                "truck_onto_dock_step",
+                &layout,
+                &meshes,
+                "truck",
+                docked,
+            );
+        }
+        let to = DVec3::from(
+            layout
+                .objects
+                .iter()
+                .find(|o| o.name == "packer_g1")
+                .unwrap()
+                .position,
+        ) + DVec3::X * 8.0;
+        drag_bench(
+            &mut g,
+            &format!("machine_8m_step_detail_{detail}"),
+            &layout,
+            &meshes,
+            "packer_g1",
+            to,
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    g.finish();
+}
+
 criterion_group!(
     benches,
     recast_meshes,
     factory_benchmark,
     editor_replan,
+    local_update,
     demo_simulation,
     warehouse_traffic
 );

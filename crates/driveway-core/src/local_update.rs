@@ -19,7 +19,7 @@
 use crate::path::{NavGraph, PathResult};
 use crate::pipeline::{ClassRequest, changed_region, ms};
 use crate::rects::{FramedRects, framed_rects};
-use crate::scene::Scene;
+use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface, snap_point};
 use crate::vehicle::{Up, VehicleClass};
 use crate::voxel::{VoxelParams, Voxels, voxelize};
@@ -53,6 +53,80 @@ pub struct LocalPlan {
     pub surfaces: Vec<SurfacePlan>,
     /// Per request, the surface it drives on.
     pub vehicle_surface: Vec<usize>,
+    /// The layout the scene was made of, when the plan follows a layout
+    /// ([`LocalPlan::apply_layout`]).
+    pub layout: Option<Layout>,
+}
+
+/// Places again the objects of `scene` (made of `was`) that `now` moves or turns, in
+/// place: the local box they covered and cover now (`Some(None)`: nothing moved). `None`,
+/// with `scene` untouched, when more than that changed: then the scene must be made again.
+fn local_moves(
+    was: &Layout,
+    now: &Layout,
+    meshes: &MeshCache,
+    scene: &mut Scene,
+) -> Option<Option<(glam::Vec2, glam::Vec2)>> {
+    if was.objects.len() != now.objects.len()
+        || scene.objects.len() != now.objects.len()
+        || was.zones != now.zones
+        || was.vehicles != now.vehicles
+        || was.path != now.path
+    {
+        return None;
+    }
+    let mut placed = Vec::new();
+    for (k, (a, b)) in was.objects.iter().zip(&now.objects).enumerate() {
+        if a.name != b.name
+            || a.mesh != b.mesh
+            || a.role != b.role
+            || scene.objects[k].name != b.name
+        {
+            return None;
+        }
+        if a.position == b.position && a.rotation_y_deg == b.rotation_y_deg {
+            continue;
+        }
+        let mesh = now.mesh_of(b, meshes)?;
+        let kept = |o: &crate::scene::LayoutObject| -> Vec<[DVec3; 3]> {
+            o.place(mesh)
+                .into_iter()
+                .filter(crate::scene::usable_triangle)
+                .collect()
+        };
+        let (old, new) = (kept(a), kept(b));
+        let range = scene.objects[k].triangles.clone();
+        if old.len() != new.len() || new.len() != range.len() {
+            return None;
+        }
+        // The origin is the bounds' minimum: it stays only if the object never reached it
+        // and does not go below it.
+        let o = scene.origin;
+        let min = |t: &[[DVec3; 3]]| t.iter().flatten().fold(DVec3::INFINITY, |m, p| m.min(*p));
+        if min(&old).cmple(o).any() || min(&new).cmplt(o).any() {
+            return None;
+        }
+        placed.push((range, new));
+    }
+    let mut region: Option<(glam::Vec2, glam::Vec2)> = None;
+    let mut cover = |tris: &[crate::scene::Triangle]| {
+        for p in tris.iter().flatten() {
+            let q = glam::Vec2::new(p.x, p.z);
+            region = Some(match region {
+                Some((lo, hi)) => (lo.min(q), hi.max(q)),
+                None => (q, q),
+            });
+        }
+    };
+    for (range, new) in placed {
+        cover(&scene.triangles[range.clone()]);
+        let o = scene.origin;
+        for (slot, t) in scene.triangles[range.clone()].iter_mut().zip(&new) {
+            *slot = [0, 1, 2].map(|i| (t[i] - o).as_vec3());
+        }
+        cover(&scene.triangles[range]);
+    }
+    Some(region)
 }
 
 /// What one update cost.
@@ -104,9 +178,58 @@ impl LocalPlan {
             down,
             surfaces: Vec::new(),
             vehicle_surface: Vec::new(),
+            layout: None,
         };
         plan.assign();
         plan
+    }
+
+    /// Plans `layout` from scratch for each of its vehicles with a home.
+    pub fn from_layout(
+        layout: &Layout,
+        meshes: &MeshCache,
+        params: VoxelParams,
+    ) -> crate::error::Result<LocalPlan> {
+        let scene = layout.to_scene_from(meshes)?;
+        let mut plan = LocalPlan::new(scene, params, crate::pipeline::class_requests(layout));
+        plan.layout = Some(layout.clone());
+        Ok(plan)
+    }
+
+    /// Moves the plan to `layout`, an edit of the layout it follows. When only where objects
+    /// stand changed, only those objects' triangles are placed again (the others' are kept
+    /// as they are), and the update is local; any other change (objects added or removed,
+    /// another mesh, a new bounds minimum) makes the scene again and goes through
+    /// [`LocalPlan::apply`]. The vehicles stay those the plan was made for.
+    pub fn apply_layout(
+        &mut self,
+        layout: &Layout,
+        meshes: &MeshCache,
+    ) -> crate::error::Result<UpdateTimes> {
+        let t0 = Instant::now();
+        let region = self
+            .layout
+            .as_ref()
+            .and_then(|was| local_moves(was, layout, meshes, &mut self.scene));
+        match region {
+            Some(region) => {
+                self.layout = Some(layout.clone());
+                Ok(match region {
+                    Some(r) => self.update_region(r, t0),
+                    None => UpdateTimes {
+                        local: true,
+                        ..UpdateTimes::default()
+                    },
+                })
+            }
+            None => {
+                let scene = layout.to_scene_from(meshes)?;
+                self.layout = Some(layout.clone());
+                let mut u = self.apply(scene);
+                u.total_ms = ms(t0);
+                Ok(u)
+            }
+        }
     }
 
     fn voxels(&self, u: Up) -> &Voxels {
@@ -201,34 +324,45 @@ impl LocalPlan {
             }
             Some(Some(r)) => r,
             None => {
-                *self = LocalPlan::new(scene, self.params, std::mem::take(&mut self.requests));
-                let total = ms(t0);
-                return UpdateTimes {
-                    voxels_ms: 0.0,
-                    surfaces_ms: total,
-                    total_ms: total,
-                    local: false,
-                };
+                self.scene = scene;
+                return self.start_over(t0);
             }
         };
+        self.scene = scene;
+        self.update_region(region, t0)
+    }
+
+    /// Fresh plan of the current scene, for a change no local update covers.
+    fn start_over(&mut self, t0: Instant) -> UpdateTimes {
+        let layout = self.layout.take();
+        *self = LocalPlan::new(
+            std::mem::take(&mut self.scene),
+            self.params,
+            std::mem::take(&mut self.requests),
+        );
+        self.layout = layout;
+        let total = ms(t0);
+        UpdateTimes {
+            voxels_ms: 0.0,
+            surfaces_ms: total,
+            total_ms: total,
+            local: false,
+        }
+    }
+
+    /// The local update once `self.scene` is the new scene and `region` where it changed.
+    fn update_region(&mut self, region: (glam::Vec2, glam::Vec2), t0: Instant) -> UpdateTimes {
         let params = self.params;
+        let scene = &self.scene;
         let (up, down) = (self.up.as_mut(), self.down.as_mut());
         let (cu, cd) = rayon::join(
-            || up.map(|v| v.update_columns(&scene, &params, false, region)),
-            || down.map(|v| v.update_columns(&scene, &params, true, region)),
+            || up.map(|v| v.update_columns(scene, &params, false, region)),
+            || down.map(|v| v.update_columns(scene, &params, true, region)),
         );
         if matches!(cu, Some(None)) || matches!(cd, Some(None)) {
             // The grid itself changed (the scene grew): from scratch.
-            *self = LocalPlan::new(scene, params, std::mem::take(&mut self.requests));
-            let total = ms(t0);
-            return UpdateTimes {
-                voxels_ms: 0.0,
-                surfaces_ms: total,
-                total_ms: total,
-                local: false,
-            };
+            return self.start_over(t0);
         }
-        self.scene = scene;
         let voxels_ms = ms(t0);
         let t = Instant::now();
         let (cu, cd) = (cu.flatten(), cd.flatten());
@@ -283,6 +417,30 @@ impl LocalPlan {
             total_ms: ms(t0),
             local: true,
         }
+    }
+
+    /// Bytes held: the voxels, and the per-span tables of all surfaces (what the tiles and
+    /// the local updates keep besides the plan itself is part of it).
+    pub fn memory_bytes(&self) -> (usize, usize) {
+        let vox = self.up.as_ref().map_or(0, |v| v.memory_bytes())
+            + self.down.as_ref().map_or(0, |v| v.memory_bytes());
+        let surfaces = self
+            .surfaces
+            .iter()
+            .filter_map(|s| s.surface.as_ref().ok())
+            .map(|p| {
+                let s = &p.surface;
+                let t = &s.tiling;
+                s.reached.len()
+                    + s.links.len() * 16
+                    + s.border.cells.len() * 4
+                    + s.border.edges.len() * std::mem::size_of::<crate::surface::Edge>()
+                    + s.lanes.rule_of.len() * 2
+                    + t.memory_bytes()
+                    + p.rects.index.span_local.len() * 4
+            })
+            .sum();
+        (vox, surfaces)
     }
 
     /// Computes the landmark tables the local updates left out (when the drag rests).

@@ -752,6 +752,7 @@ fn window_band(
             t,
             objects[i],
             (r0.max(z0), r1.min(z1 - 1)),
+            (x0, x1 - 1),
             cs,
             ch,
         );
@@ -971,7 +972,7 @@ fn rasterize(
                     continue;
                 }
                 let rows = (r0.max(z0), r1.min(z1 - 1));
-                rasterize_tri(&mut band, t, objects[i], rows, cs, ch);
+                rasterize_tri(&mut band, t, objects[i], rows, (0, nx - 1), cs, ch);
             }
             Some(band)
         })
@@ -1023,6 +1024,7 @@ fn rasterize_tri(
     t: &Triangle,
     object: u32,
     (r0, r1): (u32, u32),
+    (xa, xb): (u32, u32),
     cs: f32,
     ch: f32,
 ) {
@@ -1083,7 +1085,9 @@ fn rasterize_tri(
     // Fast path: the whole triangle lies in one cell (typical for detailed machine meshes).
     let poly = Poly::from_tri(t);
     if c0 == c1 && whole_z0 == whole_z1 && r0 == r1 {
-        add(band, c0, r0, &poly);
+        if (xa..=xb).contains(&c0) {
+            add(band, c0, r0, &poly);
+        }
         return;
     }
     // A piece thinner than this is only a touching edge of a non-vertical triangle.
@@ -1109,7 +1113,8 @@ fn rasterize_tri(
         }
         let a = ((rx0 * inv).floor().max(0.0) as u32).min(nx - 1);
         let b = ((rx1 * inv).floor().max(0.0) as u32).min(nx - 1);
-        for x in a..=b {
+        // Only the columns asked for (a window being rasterized again).
+        for x in a.max(xa)..=b.min(xb) {
             let xs = x as f32 * cs;
             if !vertical
                 && inside(xs, zs)

@@ -460,6 +460,29 @@ pub struct Layout {
     pub path: PathBuf,
 }
 
+impl LayoutObject {
+    /// Its mesh's triangles where it stands (world).
+    pub fn place(&self, mesh: &ObjMesh) -> Vec<[DVec3; 3]> {
+        let (s, c) = self.rotation_y_deg.to_radians().sin_cos();
+        let pos = DVec3::from(self.position);
+        // Rotation about +Y by the given angle (counter-clockwise seen from above).
+        let place = |p: Vec3| {
+            let p = p.as_dvec3();
+            DVec3::new(c * p.x + s * p.z, p.y, -s * p.x + c * p.z) + pos
+        };
+        mesh.objects
+            .iter()
+            .flat_map(|(_, t)| t.iter())
+            .map(|t| t.map(place))
+            .collect()
+    }
+}
+
+/// Whether `from_world_objects` keeps a triangle: finite, not degenerate.
+pub fn usable_triangle(t: &[DVec3; 3]) -> bool {
+    t.iter().all(|p| p.is_finite()) && (t[1] - t[0]).cross(t[2] - t[0]).length() > 1e-10
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct LayoutObject {
@@ -702,6 +725,11 @@ impl Layout {
     }
 
     /// Places the objects from already loaded meshes (see [`Layout::load_meshes`]).
+    /// The mesh of object `o` as loaded, if it is.
+    pub fn mesh_of<'a>(&self, o: &LayoutObject, cache: &'a MeshCache) -> Option<&'a ObjMesh> {
+        cache.get(&self.base_dir().join(&o.mesh)).map(|m| &**m)
+    }
+
     pub fn to_scene_from(&self, cache: &MeshCache) -> Result<Scene> {
         let dir = self.base_dir();
         let mut objects = Vec::with_capacity(self.objects.len());
@@ -714,19 +742,7 @@ impl Layout {
                     format!("mesh of '{}' is not loaded", o.name),
                 )
             })?;
-            let (s, c) = o.rotation_y_deg.to_radians().sin_cos();
-            let pos = DVec3::from(o.position);
-            // Rotation about +Y by the given angle (counter-clockwise seen from above).
-            let place = |p: Vec3| {
-                let p = p.as_dvec3();
-                DVec3::new(c * p.x + s * p.z, p.y, -s * p.x + c * p.z) + pos
-            };
-            let tris: Vec<[DVec3; 3]> = mesh
-                .objects
-                .iter()
-                .flat_map(|(_, t)| t.iter())
-                .map(|t| t.map(place))
-                .collect();
+            let tris = o.place(mesh);
             objects.push(WorldObject {
                 name: o.name.clone(),
                 role: o.role,

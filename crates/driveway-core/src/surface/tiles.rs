@@ -32,8 +32,10 @@ pub struct TileState {
     /// Components of usable spans linked inside the tile.
     pub comps: u16,
     /// Links from a usable span of the tile to a walkable span of another tile:
-    /// (component, that span).
-    pub out: Vec<(u16, u32)>,
+    /// (component, that tile, that span), sorted, so a component's links are one run:
+    /// `out[out_start[c]..out_start[c + 1]]`.
+    pub out: Vec<(u16, u32, u32)>,
+    pub out_start: Vec<u32>,
     /// Reached spans in the tile.
     pub reached: u32,
 }
@@ -121,6 +123,20 @@ impl Tiling {
         }
     }
 
+    /// Bytes of the per-span tables and tiles kept for updates.
+    pub fn memory_bytes(&self) -> usize {
+        self.feet.len() * 8
+            + self.walk.len() * 16
+            + self.comp.len() * 2
+            + self
+                .tiles
+                .iter()
+                .map(|t| {
+                    t.out.len() * 12 + t.out_start.len() * 4 + std::mem::size_of::<TileState>()
+                })
+                .sum::<usize>()
+    }
+
     fn columns_of(&self, vox: &Voxels, b: [u32; 4]) -> impl Iterator<Item = usize> + use<> {
         columns_in(vox, b)
     }
@@ -152,82 +168,102 @@ impl Tiling {
             ..TileResult::default()
         };
         // Usable spans of the core, by the clearance over the window.
-        let mut usable: Vec<u32> = Vec::new();
+        let mut usable: Vec<(u32, u32, u32)> = Vec::new();
+        let xz = |c: usize| (c as u32 % vox.nx, c as u32 / vox.nx);
         if r.radius_cells <= 0.0 {
             for c in self.columns_of(vox, core) {
+                let (x, z) = xz(c);
                 for s in vox.column_spans(c) {
                     if stands(&self.feet, s) {
-                        usable.push(s as u32);
+                        usable.push((s as u32, x, z));
                     }
                 }
             }
         } else {
             let w = Window::new(vox, win);
             let f = w.border_distance(vox, r, &self.feet, &self.walk);
+            let wx = win[1] - win[0];
             for c in self.columns_of(vox, core) {
-                for s in vox.column_spans(c) {
+                let (x, z) = xz(c);
+                let k0 = w.base[((z - win[2]) * wx + (x - win[0])) as usize] as usize;
+                for (o, s) in vox.column_spans(c).enumerate() {
                     if !stands(&self.feet, s) {
                         continue;
                     }
-                    let k = w.local(vox, s as u32) as usize;
+                    let k = f.wl[k0 + o] as usize;
                     if f.nearest[k] != NONE && f.d2[k] < near2 {
                         res.cells.push((s as u32, f.nearest[k]));
                     }
                     if f.d2[k] >= r2 * (1.0 - 1e-4) {
-                        usable.push(s as u32);
+                        usable.push((s as u32, x, z));
                     }
                 }
             }
             res.edges = f.edges;
             res.edge_y = f.edge_y;
+            // The floors of each border tile of the core, in order.
+            let (sx0, sz0) = (core[0] / TILE, core[2] / TILE);
+            let sw = core[1].div_ceil(TILE) - sx0;
+            let sh = core[3].div_ceil(TILE) - sz0;
+            let mut levels = vec![[NO_LEVEL; LEVELS]; (sw * sh) as usize];
             for c in self.columns_of(vox, core) {
-                let (x, z) = (c as u32 % vox.nx / TILE, c as u32 / vox.nx / TILE);
+                let (x, z) = xz(c);
+                let l = &mut levels[((z / TILE - sz0) * sw + (x / TILE - sx0)) as usize];
                 for s in vox.column_spans(c) {
                     if stands(&self.feet, s) {
-                        let k = res.levels.iter().position(|l| l.0 == (x, z));
-                        let k = k.unwrap_or_else(|| {
-                            res.levels.push(((x, z), [NO_LEVEL; LEVELS]));
-                            res.levels.len() - 1
-                        });
-                        add_level(&mut res.levels[k].1, vox, s);
+                        add_level(l, vox, s);
                     }
                 }
             }
+            res.levels = (0..sh)
+                .flat_map(|z| (0..sw).map(move |x| (x, z)))
+                .zip(levels)
+                .map(|((x, z), l)| ((sx0 + x, sz0 + z), l))
+                .collect();
         }
         // Components of the usable spans, linked inside the tile.
         let cw = Window::new(vox, core);
+        let cwx = core[1] - core[0];
         let mut comp = vec![NO_COMP; cw.len];
         let marker = NO_COMP - 1;
-        for &s in &usable {
-            comp[cw.local(vox, s) as usize] = marker;
+        let local = |s: u32, x: u32, z: u32| {
+            cw.base[((z - core[2]) * cwx + (x - core[0])) as usize]
+                + (s - vox.columns[vox.column_index(x, z)])
+        };
+        for &(s, x, z) in &usable {
+            comp[local(s, x, z) as usize] = marker;
         }
         let mut stack = Vec::new();
-        for &s in &usable {
-            if comp[cw.local(vox, s) as usize] != marker {
+        for &(s, x, z) in &usable {
+            if comp[local(s, x, z) as usize] != marker {
                 continue;
             }
             let id = res.comps;
             res.comps += 1;
-            comp[cw.local(vox, s) as usize] = id;
-            stack.push(s);
-            while let Some(i) = stack.pop() {
+            comp[local(s, x, z) as usize] = id;
+            stack.push((s, x, z));
+            while let Some((i, x, z)) = stack.pop() {
                 res.comp.push((i, id));
-                for j in self.walk[i as usize] {
+                for (d, &j) in self.walk[i as usize].iter().enumerate() {
                     if j == NONE {
                         continue;
                     }
-                    let k = cw.local(vox, j);
-                    if k == NONE {
-                        res.out.push((id, j));
-                    } else if comp[k as usize] == marker {
-                        comp[k as usize] = id;
-                        stack.push(j);
+                    let (tx, tz) = ((x as i32 + DX[d]) as u32, (z as i32 + DZ[d]) as u32);
+                    if tx < core[0] || tx >= core[1] || tz < core[2] || tz >= core[3] {
+                        let u = (tz / SURFACE_TILE) * self.tiles_x + tx / SURFACE_TILE;
+                        res.out.push((id, u, j));
+                        continue;
+                    }
+                    let k = local(j, tx, tz) as usize;
+                    if comp[k] == marker {
+                        comp[k] = id;
+                        stack.push((j, tx, tz));
                     }
                 }
             }
         }
         if !class.lanes.is_empty() {
-            for &s in &usable {
+            for &(s, _, _) in &usable {
                 let p = vox.to_world(vox.span_point(s as usize));
                 let m = class
                     .lanes
@@ -318,11 +354,22 @@ impl Tiling {
         }
         self.next_version += 1;
         self.comp_reached[t] = vec![false; res.comps as usize];
+        let mut out = res.out;
+        out.sort_unstable();
+        out.dedup();
+        let mut out_start = vec![0u32; res.comps as usize + 1];
+        for &(c, _, _) in &out {
+            out_start[c as usize + 1] += 1;
+        }
+        for c in 0..res.comps as usize {
+            out_start[c + 1] += out_start[c];
+        }
         self.tiles[t] = TileState {
             computed: true,
             version: self.next_version,
             comps: res.comps,
-            out: res.out,
+            out,
+            out_start,
             reached: 0,
         };
     }
@@ -413,7 +460,7 @@ struct TileResult {
     comps: u16,
     /// Usable spans of the tile with their component.
     comp: Vec<(u32, u16)>,
-    out: Vec<(u16, u32)>,
+    out: Vec<(u16, u32, u32)>,
     /// Spans near a border with their nearest edge (in `edges`).
     cells: Vec<(u32, u32)>,
     edges: Vec<Edge>,
@@ -434,6 +481,8 @@ struct Window {
 }
 
 struct WindowField {
+    /// Per span of the window, its number in `d2` and `nearest` (`NONE`: not walkable).
+    wl: Vec<u32>,
     d2: Vec<f32>,
     nearest: Vec<u32>,
     edges: Vec<Edge>,
@@ -457,18 +506,6 @@ impl Window {
         }
     }
 
-    /// Local number of span `s`, `NONE` outside the window.
-    #[inline]
-    fn local(&self, vox: &Voxels, s: u32) -> u32 {
-        let c = vox.span_column[s as usize];
-        let (x, z) = (c % vox.nx, c / vox.nx);
-        if x < self.b[0] || x >= self.b[1] || z < self.b[2] || z >= self.b[3] {
-            return NONE;
-        }
-        let k = (z - self.b[2]) * (self.b[1] - self.b[0]) + (x - self.b[0]);
-        self.base[k as usize] + (s - vox.columns[c as usize])
-    }
-
     /// The border distance over the walkable spans of the window (vector propagation as
     /// in the paper's erosion): the link graph is cut at the window's rim, so the field is
     /// exact only deeper inside than the halo. Runs in the window's own numbering.
@@ -480,35 +517,57 @@ impl Window {
         links: &[[u32; 4]],
     ) -> WindowField {
         const OUT: u32 = NONE - 1;
-        let n = self.len;
-        // Walkable spans in raster order, their links in local numbers (`OUT`: a link
-        // leaving the window), their cell centres.
-        let mut ids: Vec<u32> = Vec::with_capacity(n);
-        let mut globals = vec![NONE; n];
-        let mut ll = vec![[NONE; 4]; n];
-        let mut pos = vec![(0.0f32, 0.0f32); n];
+        // Walkable spans in raster order get the numbers 0..n (`wl`: per span of the
+        // window, its number or `NONE`); then their links in those numbers (`OUT`: a link
+        // leaving the window) and their cell centres.
+        let mut wl = vec![NONE; self.len];
+        let mut globals: Vec<u32> = Vec::new();
+        let mut pos: Vec<(f32, f32)> = Vec::new();
+        let w = self.b[1] - self.b[0];
         for z in self.b[2]..self.b[3] {
             for x in self.b[0]..self.b[1] {
                 let c = vox.column_index(x, z);
-                let k0 = self.base
-                    [((z - self.b[2]) * (self.b[1] - self.b[0]) + (x - self.b[0])) as usize];
+                let k0 = self.base[((z - self.b[2]) * w + (x - self.b[0])) as usize];
                 for (o, s) in vox.column_spans(c).enumerate() {
-                    let k = k0 as usize + o;
-                    globals[k] = s as u32;
                     if stands(feet, s) {
-                        ids.push(k as u32);
-                        pos[k] = (x as f32 + 0.5, z as f32 + 0.5);
-                        ll[k] = links[s].map(|j| match j {
-                            NONE => NONE,
-                            j => match self.local(vox, j) {
-                                NONE => OUT,
-                                l => l,
-                            },
-                        });
+                        wl[k0 as usize + o] = globals.len() as u32;
+                        globals.push(s as u32);
+                        pos.push((x as f32 + 0.5, z as f32 + 0.5));
                     }
                 }
             }
         }
+        let n = globals.len();
+        let ll: Vec<[u32; 4]> = (0..n)
+            .map(|k| {
+                let s = globals[k] as usize;
+                let (x, z) = (pos[k].0 as i64, pos[k].1 as i64);
+                let mut l = [NONE; 4];
+                for (d, &j) in links[s].iter().enumerate() {
+                    if j == NONE {
+                        continue;
+                    }
+                    // A link leads to the next column that way: its number from that
+                    // column's first span, no division.
+                    let (tx, tz) = (x + DX[d] as i64, z + DZ[d] as i64);
+                    l[d] = if tx < self.b[0] as i64
+                        || tx >= self.b[1] as i64
+                        || tz < self.b[2] as i64
+                        || tz >= self.b[3] as i64
+                    {
+                        OUT
+                    } else {
+                        let (tx, tz) = (tx as u32, tz as u32);
+                        let tc = vox.column_index(tx, tz);
+                        let k = self.base[((tz - self.b[2]) * w + (tx - self.b[0])) as usize]
+                            + (j - vox.columns[tc]);
+                        wl[k as usize]
+                    };
+                }
+                l
+            })
+            .collect();
+        let ids: Vec<u32> = (0..n as u32).collect();
         let mut nearest: Vec<u32> = vec![NONE; n];
         let mut d2 = vec![f32::INFINITY; n];
         let mut edges: Vec<Edge> = Vec::new();
@@ -625,6 +684,7 @@ impl Window {
             relax(ku, diag(k, 0, 1), &mut nearest, &mut d2);
         }
         WindowField {
+            wl,
             d2,
             nearest,
             edges,
@@ -838,12 +898,11 @@ impl DrivingSurface {
             let mut waiting = Vec::new();
             while let Some((t, c)) = stack.pop() {
                 let mut blocked = false;
-                for k in 0..self.tiling.tiles[t].out.len() {
-                    let (from, j) = self.tiling.tiles[t].out[k];
-                    if from != c {
-                        continue;
-                    }
-                    let u = tile_of(vox, tiles_x, vox.span_column[j as usize] as usize);
+                let run = &self.tiling.tiles[t].out_start;
+                let (k0, k1) = (run[c as usize] as usize, run[c as usize + 1] as usize);
+                for k in k0..k1 {
+                    let (_, u, j) = self.tiling.tiles[t].out[k];
+                    let u = u as usize;
                     if !self.tiling.tiles[u].computed {
                         need.push(u);
                         blocked = true;

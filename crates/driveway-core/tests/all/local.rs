@@ -80,7 +80,7 @@ fn demo_factory_edits_update_locally_as_from_scratch() {
     let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
     let truck = object(&mut l, "truck");
     l.objects[truck].position[0] += TRUCK_AWAY_OFFSET;
-    let mut plan = LocalPlan::new(scene(&l), params, class_requests(&l));
+    let mut plan = LocalPlan::from_layout(&l, &d.meshes, params).unwrap();
     let points: Vec<glam::DVec3> = l
         .stations
         .iter()
@@ -136,8 +136,12 @@ fn demo_factory_edits_update_locally_as_from_scratch() {
     let mut docked = None;
     for (what, edit) in edits.drain(..) {
         edit(&mut l);
-        let u = plan.apply(scene(&l));
+        let u = plan.apply_layout(&l, &d.meshes).unwrap();
         assert!(u.local, "{what}: updated locally");
+        // Only the moved objects were placed again, to the same triangles.
+        let whole = scene(&l);
+        assert!(plan.scene.triangles == whole.triangles, "{what}");
+        assert_eq!(plan.scene.origin, whole.origin, "{what}");
         assert_same(&plan, &points, what);
         if what == "truck docked" {
             docked = Some(routes(&plan, &l));
