@@ -103,6 +103,7 @@ pub fn run(a: &ReplanArgs) -> Result<()> {
     layout.load_meshes(&mut meshes)?;
     let scene = layout.to_scene_from(&meshes)?;
     let params = a.grid.params(&scene, &a.layout)?;
+    drop(scene);
     let requests = class_requests(&layout);
     if requests.is_empty() {
         return Err(InputError::file(
@@ -111,14 +112,13 @@ pub fn run(a: &ReplanArgs) -> Result<()> {
             "no [[vehicle]] with a home to plan for",
         ));
     }
-    let mut plan = LocalPlan::new(scene, params, requests.clone());
+    let mut plan = LocalPlan::from_layout(&layout, &meshes, params)?;
     let mut step_ms = Vec::with_capacity(a.steps);
     let mut local = true;
     let mut last = layout.clone();
     for step in drag_steps(&layout, object, to, a.rotate, a.steps) {
         let t = Instant::now();
-        let scene = step.to_scene_from(&meshes)?;
-        let u = plan.apply(scene);
+        let u = plan.apply_layout(&step, &meshes)?;
         let _routes = connection_routes(&step, &plan);
         step_ms.push(ms(t));
         local &= u.local;

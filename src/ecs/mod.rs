@@ -3,14 +3,17 @@
 //! `AsyncComputeTaskPool` task and a result for an outdated snapshot is dropped. Runs under
 //! `MinimalPlugins` (no window, no rendering).
 
+mod drag;
 mod live;
 mod replan;
 mod routes;
 
+pub use drag::{DragPreview, Preview};
 pub use live::{LiveSimulation, SimControl};
 pub use replan::Planning;
 pub use routes::Routes;
 
+use drag::*;
 use live::*;
 use replan::*;
 use routes::*;
@@ -84,6 +87,7 @@ impl Plugin for PlanningPlugin {
             .init_resource::<PlanConfig>()
             .insert_resource(Planning::first())
             .init_resource::<Routes>()
+            .init_resource::<DragPreview>()
             .init_resource::<LiveSimulation>()
             .add_message::<DocumentEdit>()
             .add_message::<DragEnded>()
@@ -91,7 +95,14 @@ impl Plugin for PlanningPlugin {
             .add_systems(
                 Update,
                 (
-                    (apply_edits, start_replan, finish_replan, update_routes)
+                    (
+                        apply_edits,
+                        start_replan,
+                        finish_replan,
+                        update_routes,
+                        finish_local_update,
+                        start_local_update,
+                    )
                         .chain()
                         .in_set(PlanningSet),
                     run_live_simulation.in_set(LiveSimulationSet),

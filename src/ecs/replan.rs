@@ -57,6 +57,11 @@ impl Planning {
         self.released.or(self.last_edit)
     }
 
+    /// A drag is streaming moves in and has not ended.
+    pub fn dragging(&self) -> bool {
+        self.streaming && self.unreleased
+    }
+
     /// A replan task is in flight.
     pub fn running(&self) -> bool {
         self.task.is_some()

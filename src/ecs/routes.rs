@@ -21,13 +21,22 @@ impl Routes {
             ..Default::default()
         }
     }
+
+    /// Routes a drag's local update found for a newer layout than the full plan's.
+    pub(super) fn show_preview(&mut self, generation: u64, results: Vec<PathResult>) {
+        self.results = results;
+        self.generation = Some(generation);
+        self.computed_for = self.requests.clone();
+    }
 }
 
 pub(super) fn update_routes(planning: Res<Planning>, mut routes: ResMut<Routes>) {
     let Some(result) = planning.result.as_ref() else {
         return;
     };
-    if routes.generation == Some(result.generation) && routes.computed_for == routes.requests {
+    let newer = routes.generation.is_some_and(|g| g >= result.generation);
+    if newer && routes.computed_for == routes.requests {
+        // This plan's routes, or a drag's local update of a newer layout.
         return;
     }
     let results = routes

@@ -399,10 +399,44 @@ pub(super) fn bands(
     out
 }
 
-/// Rebuilds the retained rectangle frames when a new plan arrives (not every frame).
+const RECT_GREEN: Color = Color::srgb(0.05, 0.85, 0.15);
+
+/// One vehicle's rectangle frames as a retained gizmo, shown as the panel's toggle says.
+fn spawn_rect_overlay(
+    commands: &mut Commands,
+    view: &mut View,
+    gizmos: &mut Assets<GizmoAsset>,
+    name: &str,
+    asset: GizmoAsset,
+) {
+    let first = view.show_rects.is_empty();
+    let shown = *view.show_rects.entry(name.to_string()).or_insert(first);
+    commands.spawn((
+        Gizmo {
+            handle: gizmos.add(asset),
+            line_config: GizmoLineConfig {
+                width: 1.5,
+                ..default()
+            },
+            ..default()
+        },
+        if shown {
+            Visibility::Visible
+        } else {
+            Visibility::Hidden
+        },
+        RectOverlay {
+            vehicle: name.to_string(),
+        },
+    ));
+}
+
+/// Rebuilds the retained rectangle frames when a new plan arrives (not every frame), or a
+/// drag's local update.
 pub(super) fn rebuild_overlays(
     mut commands: Commands,
     planning: Res<Planning>,
+    drag: Res<crate::ecs::DragPreview>,
     mut view: ResMut<View>,
     mut gizmos: ResMut<Assets<GizmoAsset>>,
     old: Query<Entity, With<RectOverlay>>,
@@ -410,6 +444,28 @@ pub(super) fn rebuild_overlays(
     let Some(result) = planning.result.as_ref() else {
         return;
     };
+    // A drag's local update of a newer layout goes first.
+    if let Some(p) = drag
+        .latest
+        .as_ref()
+        .filter(|p| p.generation > result.generation)
+    {
+        if view.drawn_generation != Some(p.generation) {
+            view.drawn_generation = Some(p.generation);
+            for e in &old {
+                commands.entity(e).despawn();
+            }
+            for (name, outlines) in &p.rects {
+                let mut asset = GizmoAsset::new();
+                for o in outlines {
+                    let q = o.map(|v| v.as_vec3());
+                    asset.linestrip([q[0], q[1], q[2], q[3], q[0]], RECT_GREEN);
+                }
+                spawn_rect_overlay(&mut commands, &mut view, &mut gizmos, name, asset);
+            }
+        }
+        return;
+    }
     if view.drawn_generation == Some(result.generation) {
         return;
     }
@@ -428,32 +484,19 @@ pub(super) fn rebuild_overlays(
             levels = driveway_core::surface::levels(vox, &p.surface);
         }
         let mut asset = GizmoAsset::new();
-        let green = Color::srgb(0.05, 0.85, 0.15);
         for r in &p.rects.rects {
             let pts = r
                 .outline(vox.cell)
                 .map(|q| vox.to_world(q + Vec3::Y * 0.03).as_vec3());
-            asset.linestrip([pts[0], pts[1], pts[2], pts[3], pts[0]], green);
+            asset.linestrip([pts[0], pts[1], pts[2], pts[3], pts[0]], RECT_GREEN);
         }
-        let name = c.request.class.name.clone();
-        let first = view.show_rects.is_empty();
-        let shown = *view.show_rects.entry(name.clone()).or_insert(first);
-        commands.spawn((
-            Gizmo {
-                handle: gizmos.add(asset),
-                line_config: GizmoLineConfig {
-                    width: 1.5,
-                    ..default()
-                },
-                ..default()
-            },
-            if shown {
-                Visibility::Visible
-            } else {
-                Visibility::Hidden
-            },
-            RectOverlay { vehicle: name },
-        ));
+        spawn_rect_overlay(
+            &mut commands,
+            &mut view,
+            &mut gizmos,
+            &c.request.class.name,
+            asset,
+        );
     }
     // First plan: cut the roof away above the highest floor unless the user chose a cut.
     if view.levels.is_empty()

@@ -485,3 +485,95 @@ fn an_edit_that_cannot_be_planned_says_why_and_keeps_the_last_plan() {
     );
     assert_plan_matches_fresh(&app);
 }
+
+/// While a drag streams moves in (the full replan waiting for the pointer to rest), each
+/// new position is updated locally: previews of newer layouts arrive without a full
+/// replan, and the last one shows what planning that layout from scratch gives.
+#[test]
+fn a_drag_updates_rectangles_and_routes_locally_while_the_full_replan_waits() {
+    let mut app = app_with_truck_away("ecs-drag-local");
+    app.world_mut()
+        .resource_mut::<driveway::ecs::PlanConfig>()
+        .debounce = Duration::from_secs(3600);
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    assert!(!truck_bed_route(&mut app).found, "the truck is away");
+    let planned = app
+        .world()
+        .resource::<Planning>()
+        .result
+        .clone()
+        .unwrap()
+        .generation;
+    let wait_for_preview = |app: &mut App| {
+        let t = std::time::Instant::now();
+        loop {
+            app.update();
+            let drag = app.world().resource::<driveway::ecs::DragPreview>();
+            let latest = app.world().resource::<Planning>().generation;
+            if !drag.running() && drag.latest.as_ref().is_some_and(|p| p.generation == latest) {
+                return;
+            }
+            assert!(t.elapsed() < Duration::from_secs(120), "no preview");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    };
+    // A drag in steps onto the dock, frame after frame (as a pointer sends them: each
+    // move within the debounce of the one before), then the pointer holds still.
+    let steps = 6;
+    for k in 1..=steps {
+        let mut p = TRUCK_DOCKED;
+        p.x += TRUCK_AWAY_OFFSET * (1.0 - k as f64 / steps as f64);
+        move_truck(&mut app, p);
+        app.update();
+    }
+    wait_for_preview(&mut app);
+    let world = app.world();
+    let planning = world.resource::<Planning>();
+    assert_eq!(
+        planning.result.as_ref().unwrap().generation,
+        planned,
+        "no full replan during the drag"
+    );
+    let drag = world.resource::<driveway::ecs::DragPreview>();
+    assert!(drag.shown >= 1, "{} previews", drag.shown);
+    let preview = drag.latest.clone().unwrap();
+    // The routes follow: the docked truck's bed is reachable in the preview.
+    let routes = world.resource::<Routes>();
+    assert_eq!(routes.generation, Some(preview.generation));
+    assert!(routes.results[0].found, "the bed is reached once docked");
+    // The preview's rectangles are those of planning the docked layout from scratch.
+    let doc = world.resource::<driveway::ecs::Document>();
+    let fresh = driveway_core::pipeline::replan(
+        &doc.layout,
+        &doc.meshes,
+        driveway_core::voxel::Resolution::Cell(0.1),
+        0,
+        None,
+    );
+    let fresh = fresh.planned.unwrap();
+    for (name, outlines) in &preview.rects {
+        let c = fresh
+            .classes
+            .iter()
+            .find(|c| &c.request.class.name == name)
+            .unwrap();
+        let vox = fresh.voxels_for(&c.request.class);
+        let expect: Vec<_> = c
+            .plan
+            .as_ref()
+            .unwrap()
+            .rects
+            .rects
+            .iter()
+            .map(|r| {
+                r.outline(vox.cell)
+                    .map(|q| vox.to_world(q + glam::Vec3::Y * 0.03))
+            })
+            .collect();
+        assert!(outlines == &expect, "{name}");
+    }
+    // Letting go plans the final layout in full.
+    app.world_mut().write_message(driveway::ecs::DragEnded);
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    assert!(truck_bed_route(&mut app).found);
+}

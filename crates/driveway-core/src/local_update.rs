@@ -196,6 +196,56 @@ impl LocalPlan {
         Ok(plan)
     }
 
+    /// A local plan with the pieces of a pipeline result (copied): what a drag starts from
+    /// in the editor. `None` when the result has no plan or scene.
+    pub fn from_output(out: &crate::pipeline::PlanOutput, layout: &Layout) -> Option<LocalPlan> {
+        let planned = out.planned.as_ref()?;
+        let scene = out.scene.as_deref()?.clone();
+        let vox = planned.up.as_ref().or(planned.down.as_ref())?;
+        let params = VoxelParams {
+            cell: vox.cell,
+            cell_height: vox.cell_height,
+        };
+        let requests: Vec<ClassRequest> =
+            planned.classes.iter().map(|c| c.request.clone()).collect();
+        let mut plan = LocalPlan {
+            scene,
+            params,
+            requests,
+            up: planned.up.clone(),
+            down: planned.down.clone(),
+            surfaces: Vec::new(),
+            vehicle_surface: Vec::new(),
+            layout: Some(layout.clone()),
+        };
+        // Surfaces as `assign` shares them: the first of its limits that holds the seed.
+        for (i, c) in planned.classes.iter().enumerate() {
+            if plan.find_surface(i).is_some() {
+                continue;
+            }
+            let graph = planned.graphs.get(i).cloned().flatten();
+            let surface = match &c.plan {
+                Ok(p) => {
+                    let graph = graph.map(|g| (*g).clone())?;
+                    Ok(SurfacePieces {
+                        surface: p.surface.clone(),
+                        rects: p.rects.clone(),
+                        graph,
+                    })
+                }
+                Err(e) => Err(e.clone()),
+            };
+            plan.surfaces.push(SurfacePlan {
+                request: c.request.clone(),
+                surface,
+            });
+        }
+        plan.vehicle_surface = (0..plan.requests.len())
+            .map(|i| plan.find_surface(i))
+            .collect::<Option<Vec<_>>>()?;
+        Some(plan)
+    }
+
     /// Moves the plan to `layout`, an edit of the layout it follows. When only where objects
     /// stand changed, only those objects' triangles are placed again (the others' are kept
     /// as they are), and the update is local; any other change (objects added or removed,

@@ -4,7 +4,7 @@
 use crate::common::*;
 use driveway_core::factory::{FactoryParams, TRUCK_AWAY_OFFSET, write_assets};
 use driveway_core::local_update::{LocalPlan, connection_routes};
-use driveway_core::pipeline::{ClassRequest, class_requests};
+use driveway_core::pipeline::ClassRequest;
 use driveway_core::scene::builder::SceneBuilder;
 use driveway_core::scene::{Layout, MeshCache, Role, Scene};
 use driveway_core::vehicle::Preset;

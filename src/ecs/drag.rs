@@ -1,0 +1,183 @@
+//! Local updates while a drag is under way: the rectangles and routes follow the pointer.
+//!
+//! The full replan waits for the pointer to rest (or for the release); meanwhile every new
+//! position of the dragged object is brought into a [`LocalPlan`] kept in a background task
+//! (voxels, surfaces, rectangles and graphs updated only where the object was and is), and
+//! the rectangles' outlines and the routes of the result come back as a [`Preview`]. The
+//! view draws the preview until the full plan of a newer layout is in.
+
+use super::*;
+use bevy::tasks::{AsyncComputeTaskPool, Task};
+use driveway_core::local_update::LocalPlan;
+use driveway_core::path::{PathError, PathResult};
+use driveway_core::pipeline::{class_requests, ms};
+use glam::DVec3;
+use std::sync::{Arc, Mutex};
+
+/// What a local update shows: the layout's generation, each vehicle's rectangle outlines
+/// (world corners) and the route requests' results.
+#[derive(Debug)]
+pub struct Preview {
+    pub generation: u64,
+    pub rects: Vec<(String, Vec<[DVec3; 4]>)>,
+    pub routes: Vec<PathResult>,
+    pub requests: Vec<RouteRequest>,
+    /// From the move to the updated routes (ms).
+    pub update_ms: f64,
+}
+
+/// The drag's local plan and its latest preview.
+#[derive(Resource, Default)]
+pub struct DragPreview {
+    pub latest: Option<Arc<Preview>>,
+    /// Previews shown since the editor opened.
+    pub shown: u64,
+    state: Arc<Mutex<Option<LocalPlan>>>,
+    task: Option<LocalTask>,
+}
+
+struct LocalTask {
+    done: Arc<Mutex<Option<Preview>>>,
+    _task: Task<()>,
+}
+
+impl DragPreview {
+    /// A local update is in flight.
+    pub fn running(&self) -> bool {
+        self.task.is_some()
+    }
+}
+
+/// Starts a local update of the newest layout while a drag streams moves in (the full
+/// replan is waiting for the pointer to rest), one at a time.
+pub(super) fn start_local_update(
+    doc: Res<Document>,
+    planning: Res<Planning>,
+    routes: Res<Routes>,
+    mut drag: ResMut<DragPreview>,
+) {
+    if drag.task.is_some() || !planning.dragging() {
+        return;
+    }
+    let generation = planning.generation;
+    let shown = drag.latest.as_ref().map_or(0, |p| p.generation);
+    let planned = planning.result.as_ref().map_or(0, |r| r.generation);
+    if shown >= generation || planned >= generation {
+        return;
+    }
+    let Some(base) = planning.result.clone().filter(|r| r.error.is_none()) else {
+        return;
+    };
+    let layout = doc.layout.clone();
+    let meshes = doc.meshes.clone();
+    let requests = routes.requests.clone();
+    let state = drag.state.clone();
+    let wake = planning.wake.clone();
+    let done = Arc::new(Mutex::new(None));
+    let slot = done.clone();
+    let task = AsyncComputeTaskPool::get().spawn(async move {
+        let t = std::time::Instant::now();
+        let preview = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let mut guard = state.lock().unwrap_or_else(|e| e.into_inner());
+            // The vehicles are what the plan was made for: another set of them (an edit of
+            // a vehicle) waits for the full replan.
+            let want = class_requests(&layout);
+            let fits = |p: &LocalPlan| p.requests == want;
+            if !guard.as_ref().is_some_and(fits) {
+                *guard = LocalPlan::from_output(&base, &layout).filter(fits);
+            }
+            let plan = guard.as_mut()?;
+            if plan.apply_layout(&layout, &meshes).is_err() {
+                *guard = None;
+                return None;
+            }
+            Some(preview_of(plan, generation, requests, t))
+        }))
+        .unwrap_or_else(|panic| {
+            let why = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown".into());
+            warn!("the drag's local update failed: {why}");
+            None
+        });
+        *slot.lock().unwrap_or_else(|e| e.into_inner()) = preview;
+        if let Some(wake) = wake {
+            wake();
+        }
+    });
+    drag.task = Some(LocalTask { done, _task: task });
+}
+
+fn preview_of(
+    plan: &LocalPlan,
+    generation: u64,
+    requests: Vec<RouteRequest>,
+    t: std::time::Instant,
+) -> Preview {
+    let rects = (0..plan.requests.len())
+        .filter_map(|i| {
+            let (vox, p) = plan.vehicle(i).ok()?;
+            let outlines = p
+                .rects
+                .rects
+                .iter()
+                .map(|r| {
+                    r.outline(vox.cell)
+                        .map(|q| vox.to_world(q + glam::Vec3::Y * 0.03))
+                })
+                .collect();
+            Some((plan.requests[i].class.name.clone(), outlines))
+        })
+        .collect();
+    let routes = requests
+        .iter()
+        .map(|r| {
+            plan.requests
+                .iter()
+                .position(|q| q.class.name == r.vehicle)
+                .and_then(|i| plan.find_path(i, r.from, r.to))
+                .unwrap_or_else(|| {
+                    PathResult::not_found(PathError::NoSurface {
+                        vehicle: r.vehicle.clone(),
+                    })
+                })
+        })
+        .collect();
+    Preview {
+        generation,
+        rects,
+        routes,
+        requests,
+        update_ms: ms(t),
+    }
+}
+
+/// Takes a finished local update's preview, and shows its routes.
+pub(super) fn finish_local_update(
+    planning: Res<Planning>,
+    mut drag: ResMut<DragPreview>,
+    mut routes: ResMut<Routes>,
+) {
+    let Some(task) = drag.task.as_ref() else {
+        return;
+    };
+    let Some(preview) = task.done.lock().unwrap_or_else(|e| e.into_inner()).take() else {
+        if task._task.is_finished() {
+            drag.task = None;
+        }
+        return;
+    };
+    drag.task = None;
+    let planned = planning.result.as_ref().map_or(0, |r| r.generation);
+    if preview.generation <= planned {
+        // The full plan of this layout or a newer one is in already.
+        return;
+    }
+    if preview.requests == routes.requests {
+        routes.show_preview(preview.generation, preview.routes.clone());
+    }
+    drag.shown += 1;
+    drag.latest = Some(Arc::new(preview));
+}
