@@ -24,6 +24,9 @@ pub struct Planning {
     unreleased: bool,
     /// The last edit came shortly after the one before (a drag): wait out the debounce.
     streaming: bool,
+    /// When each of the latest generations' edits came in (a drag's local updates show
+    /// generations older than the newest).
+    edits: std::collections::VecDeque<(u64, Instant)>,
     /// Edit-to-result time of the last swapped-in result (ms).
     pub last_latency_ms: Option<f64>,
     /// Results dropped because a newer edit came in meanwhile.
@@ -55,6 +58,14 @@ impl Planning {
     /// When the last edit was complete: for a drag, its release. Latencies count from here.
     pub fn last_edit(&self) -> Option<Instant> {
         self.released.or(self.last_edit)
+    }
+
+    /// When the edit that made generation `g` came in, for the latest few.
+    pub fn edit_time(&self, g: u64) -> Option<Instant> {
+        if g == self.generation {
+            return self.last_edit();
+        }
+        self.edits.iter().find(|e| e.0 == g).map(|e| e.1)
     }
 
     /// A drag is streaming moves in and has not ended.
@@ -109,6 +120,11 @@ pub(super) fn apply_edits(
                 .last_edit
                 .is_some_and(|t| now - t < Duration::from_millis(250));
             planning.last_edit = Some(now);
+            let g = planning.generation;
+            planning.edits.push_back((g, now));
+            if planning.edits.len() > 64 {
+                planning.edits.pop_front();
+            }
             planning.released = None;
             planning.unreleased = true;
         }

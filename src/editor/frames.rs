@@ -96,9 +96,8 @@ pub(super) fn pace_frames(
         && shown.is_none_or(|(seen, _)| seen != g)
     {
         *shown = Some((g, 0));
-        if g == asks.planning.generation
-            && let Some(edit) = asks.planning.last_edit()
-        {
+        // A drag's local update may show an older generation than the newest edit's.
+        if let Some(edit) = asks.planning.edit_time(g) {
             *frame_plan = FramePlan(Some((g, edit)));
         }
     }
