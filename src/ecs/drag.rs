@@ -178,6 +178,12 @@ pub(super) fn finish_local_update(
     if preview.requests == routes.requests {
         routes.show_preview(preview.generation, preview.routes.clone());
     }
+    info!(
+        "local update of generation {} in {:.0} ms ({:.0} ms after its edit)",
+        preview.generation,
+        preview.update_ms,
+        planning.edit_time(preview.generation).map_or(f64::NAN, ms)
+    );
     drag.shown += 1;
     drag.latest = Some(Arc::new(preview));
 }

@@ -22,7 +22,7 @@ use crate::rects::{FramedRects, framed_rects};
 use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface, snap_point};
 use crate::vehicle::{Up, VehicleClass};
-use crate::voxel::{VoxelParams, Voxels, voxelize};
+use crate::voxel::{TriangleGrid, VoxelParams, Voxels, voxelize};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -56,6 +56,9 @@ pub struct LocalPlan {
     /// The layout the scene was made of, when the plan follows a layout
     /// ([`LocalPlan::apply_layout`]).
     pub layout: Option<Layout>,
+    /// The triangles over each part of the ground, kept while objects only move: a window
+    /// is rasterized again without reading the whole scene.
+    pub index: Option<TriangleGrid>,
 }
 
 /// Places again the objects of `scene` (made of `was`) that `now` moves or turns, in
@@ -66,6 +69,7 @@ fn local_moves(
     now: &Layout,
     meshes: &MeshCache,
     scene: &mut Scene,
+    index: &mut TriangleGrid,
 ) -> Option<Option<(glam::Vec2, glam::Vec2)>> {
     if was.objects.len() != now.objects.len()
         || scene.objects.len() != now.objects.len()
@@ -118,13 +122,29 @@ fn local_moves(
             });
         }
     };
+    let mut whole_extent = false;
+    let local_max = |t: &[crate::scene::Triangle]| {
+        t.iter()
+            .flatten()
+            .fold(glam::Vec3::NEG_INFINITY, |m, p| m.max(*p))
+    };
     for (range, new) in placed {
-        cover(&scene.triangles[range.clone()]);
+        let old = &scene.triangles[range.clone()];
+        cover(old);
+        // An object that held the scene's far corner may have taken it along.
+        whole_extent |= local_max(old).cmpge(index.extent).any();
+        index.remove(range.clone(), old);
         let o = scene.origin;
         for (slot, t) in scene.triangles[range.clone()].iter_mut().zip(&new) {
             *slot = [0, 1, 2].map(|i| (t[i] - o).as_vec3());
         }
-        cover(&scene.triangles[range]);
+        let placed = &scene.triangles[range.clone()];
+        cover(placed);
+        index.extent = index.extent.max(local_max(placed));
+        index.insert(range, placed);
+    }
+    if whole_extent {
+        index.extent = scene.local_bounds().1.max(glam::Vec3::ZERO);
     }
     Some(region)
 }
@@ -179,6 +199,7 @@ impl LocalPlan {
             surfaces: Vec::new(),
             vehicle_surface: Vec::new(),
             layout: None,
+            index: None,
         };
         plan.assign();
         plan
@@ -217,6 +238,7 @@ impl LocalPlan {
             surfaces: Vec::new(),
             vehicle_surface: Vec::new(),
             layout: Some(layout.clone()),
+            index: None,
         };
         // Surfaces as `assign` shares them: the first of its limits that holds the seed.
         for (i, c) in planned.classes.iter().enumerate() {
@@ -257,10 +279,12 @@ impl LocalPlan {
         meshes: &MeshCache,
     ) -> crate::error::Result<UpdateTimes> {
         let t0 = Instant::now();
+        let scene = &mut self.scene;
+        let index = self.index.get_or_insert_with(|| TriangleGrid::new(scene));
         let region = self
             .layout
             .as_ref()
-            .and_then(|was| local_moves(was, layout, meshes, &mut self.scene));
+            .and_then(|was| local_moves(was, layout, meshes, scene, index));
         match region {
             Some(region) => {
                 self.layout = Some(layout.clone());
@@ -379,6 +403,7 @@ impl LocalPlan {
             }
         };
         self.scene = scene;
+        self.index = None;
         self.update_region(region, t0)
     }
 
@@ -404,10 +429,11 @@ impl LocalPlan {
     fn update_region(&mut self, region: (glam::Vec2, glam::Vec2), t0: Instant) -> UpdateTimes {
         let params = self.params;
         let scene = &self.scene;
+        let index = self.index.as_ref();
         let (up, down) = (self.up.as_mut(), self.down.as_mut());
         let (cu, cd) = rayon::join(
-            || up.map(|v| v.update_columns(scene, &params, false, region)),
-            || down.map(|v| v.update_columns(scene, &params, true, region)),
+            || up.map(|v| v.update_columns(scene, &params, false, region, index)),
+            || down.map(|v| v.update_columns(scene, &params, true, region, index)),
         );
         if matches!(cu, Some(None)) || matches!(cd, Some(None)) {
             // The grid itself changed (the scene grew): from scratch.

@@ -699,7 +699,11 @@ fn window_band(
     params: &VoxelParams,
     mirror: bool,
     (lo, hi): (glam::Vec2, glam::Vec2),
+    index: Option<&TriangleGrid>,
 ) -> Option<(Band, [u32; 4], usize, Option<f32>)> {
+    if let Some(grid) = index {
+        return window_band_indexed(old, scene, params, mirror, (lo, hi), grid);
+    }
     let (tris, objects, extent, mirror_height) = prepared(scene, mirror);
     let cs = params.cell;
     let ch = params.cell_height;
@@ -760,6 +764,192 @@ fn window_band(
     Some((band, [x0, x1, z0, z1], tris.len(), mirror_height))
 }
 
+/// Which triangles lie over each square of the ground (local x, z), and the scene's extent:
+/// what lets a local update rasterize a window again without reading the whole scene.
+#[derive(Debug, Clone)]
+pub struct TriangleGrid {
+    size: f32,
+    nx: u32,
+    nz: u32,
+    buckets: Vec<Vec<u32>>,
+    /// The scene's local extent (its bounds' maximum, at least zero).
+    pub extent: Vec3,
+}
+
+impl TriangleGrid {
+    /// Squares of this side (m).
+    const SIZE: f32 = 2.0;
+
+    pub fn new(scene: &Scene) -> TriangleGrid {
+        let (_, hi) = scene.local_bounds();
+        let extent = hi.max(Vec3::ZERO);
+        let nx = ((extent.x / Self::SIZE).ceil() as u32).max(1);
+        let nz = ((extent.z / Self::SIZE).ceil() as u32).max(1);
+        let mut g = TriangleGrid {
+            size: Self::SIZE,
+            nx,
+            nz,
+            buckets: vec![Vec::new(); (nx * nz) as usize],
+            extent,
+        };
+        g.insert(0..scene.triangles.len(), &scene.triangles);
+        g
+    }
+
+    /// Squares `[x0, x1, z0, z1]` (inclusive) over the box, clamped to the grid.
+    fn squares(&self, lo: glam::Vec2, hi: glam::Vec2) -> [u32; 4] {
+        let c = |v: f32, n: u32| ((v / self.size).floor().max(0.0) as u32).min(n - 1);
+        [
+            c(lo.x, self.nx),
+            c(hi.x, self.nx),
+            c(lo.y, self.nz),
+            c(hi.y, self.nz),
+        ]
+    }
+
+    fn tri_squares(&self, t: &Triangle) -> [u32; 4] {
+        let lo = glam::Vec2::new(
+            t[0].x.min(t[1].x).min(t[2].x),
+            t[0].z.min(t[1].z).min(t[2].z),
+        );
+        let hi = glam::Vec2::new(
+            t[0].x.max(t[1].x).max(t[2].x),
+            t[0].z.max(t[1].z).max(t[2].z),
+        );
+        self.squares(lo, hi)
+    }
+
+    /// Adds triangles `ids` (`tris[k]` is triangle `ids.start + k`).
+    pub fn insert(&mut self, ids: Range<usize>, tris: &[Triangle]) {
+        for (i, t) in ids.zip(tris) {
+            let [x0, x1, z0, z1] = self.tri_squares(t);
+            for z in z0..=z1 {
+                for x in x0..=x1 {
+                    self.buckets[(z * self.nx + x) as usize].push(i as u32);
+                }
+            }
+        }
+    }
+
+    /// Takes triangles `ids` out, as they were (`tris`).
+    pub fn remove(&mut self, ids: Range<usize>, tris: &[Triangle]) {
+        let mut seen = std::collections::HashSet::new();
+        for t in tris {
+            let [x0, x1, z0, z1] = self.tri_squares(t);
+            for z in z0..=z1 {
+                for x in x0..=x1 {
+                    let b = (z * self.nx + x) as usize;
+                    if seen.insert(b) {
+                        let (a, e) = (ids.start as u32, ids.end as u32);
+                        self.buckets[b].retain(|&k| k < a || k >= e);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The triangles over the box, in scene order.
+    fn near(&self, lo: glam::Vec2, hi: glam::Vec2) -> Vec<u32> {
+        let [x0, x1, z0, z1] = self.squares(lo, hi);
+        let mut out = Vec::new();
+        for z in z0..=z1 {
+            for x in x0..=x1 {
+                out.extend_from_slice(&self.buckets[(z * self.nx + x) as usize]);
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+}
+
+/// [`window_band`] reading only the triangles the grid has near the window.
+fn window_band_indexed(
+    old: &Voxels,
+    scene: &Scene,
+    params: &VoxelParams,
+    mirror: bool,
+    (lo, hi): (glam::Vec2, glam::Vec2),
+    grid: &TriangleGrid,
+) -> Option<(Band, [u32; 4], usize, Option<f32>)> {
+    let extent = grid.extent;
+    let mirror_height = mirror.then_some(extent.y);
+    let cs = params.cell;
+    let ch = params.cell_height;
+    let nx = ((extent.x / cs).ceil() as u32).max(1);
+    let nz = ((extent.z / cs).ceil() as u32).max(1);
+    if nx != old.nx
+        || nz != old.nz
+        || cs != old.cell
+        || ch != old.cell_height
+        || scene.origin != old.origin
+        || mirror_height != old.mirror_height
+    {
+        return None;
+    }
+    let cell_of = |v: f32, n: u32| ((v / cs).floor() as i64).clamp(0, n as i64 - 1) as u32;
+    let (x0, x1) = (
+        cell_of(lo.x, nx).saturating_sub(1),
+        (cell_of(hi.x, nx) + 2).min(nx),
+    );
+    let (z0, z1) = (
+        cell_of(lo.y, nz).saturating_sub(1),
+        (cell_of(hi.y, nz) + 2).min(nz),
+    );
+    let mut band = Band::new(z0, z1, nx, cs, ch);
+    let (wx0, wx1) = (x0 as f32 * cs, x1 as f32 * cs);
+    let (wz0, wz1) = (z0 as f32 * cs, z1 as f32 * cs);
+    let inv = 1.0 / cs;
+    let near = grid.near(
+        glam::Vec2::new(wx0 - cs, wz0 - cs),
+        glam::Vec2::new(wx1 + cs, wz1 + cs),
+    );
+    // The object of a triangle: objects hold consecutive ranges.
+    let object_of = |i: usize| {
+        scene
+            .objects
+            .partition_point(|o| o.triangles.end <= i)
+            .min(scene.objects.len().saturating_sub(1)) as u32
+    };
+    for i in near {
+        let i = i as usize;
+        let t = match mirror_height {
+            Some(h) => {
+                let t = &scene.triangles[i];
+                let f = |p: Vec3| Vec3::new(p.x, h - p.y, p.z);
+                [f(t[0]), f(t[2]), f(t[1])]
+            }
+            None => scene.triangles[i],
+        };
+        let (tx0, tx1) = (
+            t[0].x.min(t[1].x).min(t[2].x),
+            t[0].x.max(t[1].x).max(t[2].x),
+        );
+        let (tz0, tz1) = (
+            t[0].z.min(t[1].z).min(t[2].z),
+            t[0].z.max(t[1].z).max(t[2].z),
+        );
+        if tx1 < wx0 - cs || tx0 > wx1 + cs || tz1 < wz0 - cs || tz0 > wz1 + cs {
+            continue;
+        }
+        let r0 = ((tz0 * inv).floor().max(0.0) as u32).min(nz - 1);
+        let r1 = ((tz1 * inv).floor().max(0.0) as u32).min(nz - 1);
+        if r1 < z0 || r0 >= z1 {
+            continue;
+        }
+        rasterize_tri(
+            &mut band,
+            &t,
+            object_of(i),
+            (r0.max(z0), r1.min(z1 - 1)),
+            (x0, x1 - 1),
+            cs,
+            ch,
+        );
+    }
+    Some((band, [x0, x1, z0, z1], scene.triangles.len(), mirror_height))
+}
+
 /// `voxelize` for a scene that differs from the one `old` was made of only inside the local
 /// box `lo..hi` (x, z; the old and new places of moved objects): re-rasterizes the columns
 /// of that box and copies the others. The result equals a full `voxelize`. `None` when the
@@ -776,7 +966,7 @@ pub fn revoxelize(
         return None;
     }
     let (band, [x0, x1, z0, z1], triangles, mirror_height) =
-        window_band(old, scene, params, mirror, region)?;
+        window_band(old, scene, params, mirror, region, None)?;
     let (nx, nz, cs, ch) = (old.nx, old.nz, old.cell, old.cell_height);
     let mut columns = Vec::with_capacity(old.columns.len());
     let mut spans = Vec::with_capacity(old.spans.len() + band.pool.len());
@@ -884,9 +1074,10 @@ impl Voxels {
         params: &VoxelParams,
         mirror: bool,
         region: (glam::Vec2, glam::Vec2),
+        index: Option<&TriangleGrid>,
     ) -> Option<ColumnChange> {
         let (band, [x0, x1, z0, z1], triangles, _) =
-            window_band(self, scene, params, mirror, region)?;
+            window_band(self, scene, params, mirror, region, index)?;
         let nx = self.nx;
         let mut dead = Vec::new();
         let mut fresh = Vec::new();
