@@ -54,6 +54,9 @@ pub struct Tiling {
     pub tiles_z: u32,
     pub tiles: Vec<TileState>,
     pub(crate) links_done: Vec<bool>,
+    /// Per tile: its spans hold their raw links at least (computed as the ring of tiles
+    /// whose links were made mutual), so they need not be searched again.
+    pub(crate) raw_done: Vec<bool>,
     /// Per tile, which of its components the flood reached.
     pub(crate) comp_reached: Vec<Vec<bool>>,
     /// Lane rule ids by the set of lanes holding a span.
@@ -114,6 +117,7 @@ impl Tiling {
             tiles_z,
             tiles: vec![TileState::default(); nt],
             links_done: vec![false; nt],
+            raw_done: vec![false; nt],
             comp_reached: vec![Vec::new(); nt],
             lane_ids: std::collections::HashMap::from([(0, 0)]),
             // The clearance radius, the two cells the border field keeps beyond it, and
@@ -398,7 +402,7 @@ impl Tiling {
         let mut raw: Vec<usize> = need
             .iter()
             .flat_map(|&u| self.tiles_meeting(tile_box(vox, self.tiles_x, u, 0), 1))
-            .filter(|&u| !self.links_done[u])
+            .filter(|&u| !self.links_done[u] && !self.raw_done[u])
             .collect();
         raw.sort_unstable();
         raw.dedup();
@@ -422,10 +426,11 @@ impl Tiling {
                 [NONE; 4]
             }
         });
-        for l in found {
+        for (u, l) in raw.iter().zip(found) {
             for (s, w) in l {
                 self.walk[s as usize] = w;
             }
+            self.raw_done[*u] = true;
         }
         let walk = &self.walk;
         let mutual = per_tile(&need, &|s| {
