@@ -640,7 +640,8 @@ pub struct ConnectionRoute {
 /// it names none).
 pub fn connection_routes(layout: &crate::scene::Layout, plan: &LocalPlan) -> Vec<ConnectionRoute> {
     let station = |name: &str| layout.stations.iter().find(|s| s.name == name);
-    let mut out = Vec::new();
+    // Every (connection, vehicle) pair first, then the searches on all cores.
+    let mut pairs = Vec::new();
     for c in &layout.connections {
         let (Some(a), Some(b)) = (station(&c.from), station(&c.to)) else {
             continue;
@@ -652,19 +653,23 @@ pub fn connection_routes(layout: &crate::scene::Layout, plan: &LocalPlan) -> Vec
             c.vehicles.iter().collect()
         };
         for v in names {
-            let Some(i) = plan.requests.iter().position(|r| &r.class.name == v) else {
-                continue;
-            };
+            if let Some(i) = plan.requests.iter().position(|r| &r.class.name == v) {
+                pairs.push((c, v, i, a, b));
+            }
+        }
+    }
+    pairs
+        .into_par_iter()
+        .map(|(c, v, i, a, b)| {
             let path = plan.find_path(i, a, b).unwrap_or_else(|| {
                 PathResult::not_found(crate::path::PathError::NoSurface { vehicle: v.clone() })
             });
-            out.push(ConnectionRoute {
+            ConnectionRoute {
                 vehicle: v.clone(),
                 from: c.from.clone(),
                 to: c.to.clone(),
                 path,
-            });
-        }
-    }
-    out
+            }
+        })
+        .collect()
 }
