@@ -1031,7 +1031,9 @@ pub fn revoxelize(
 /// The columns an in-place update rewrote, and the span slots it freed.
 #[derive(Debug, Clone, Default)]
 pub struct ColumnChange {
-    /// Cell window `x0..x1` by `z0..z1` whose columns were rasterized again.
+    /// The columns whose spans changed (row-major indices), and their bounding window
+    /// `x0..x1` by `z0..z1` (empty when none did).
+    pub columns: Vec<u32>,
     pub x0: u32,
     pub x1: u32,
     pub z0: u32,
@@ -1081,12 +1083,20 @@ impl Voxels {
         let nx = self.nx;
         let mut dead = Vec::new();
         let mut fresh = Vec::new();
+        let mut changed = Vec::new();
+        let mut b = [u32::MAX, 0, u32::MAX, 0];
         for z in z0..z1 {
             for x in x0..x1 {
                 let c = (z * nx + x) as usize;
                 fresh.clear();
                 band.column_spans(((z - z0) * nx + x) as usize, &mut fresh);
                 let (s0, s1) = (self.columns[c] as usize, self.ends[c] as usize);
+                // A column the object neither left nor entered keeps its spans as they are.
+                if fresh[..] == self.spans[s0..s1] {
+                    continue;
+                }
+                changed.push(c as u32);
+                b = [b[0].min(x), b[1].max(x + 1), b[2].min(z), b[3].max(z + 1)];
                 let start = if fresh.len() <= s1 - s0 {
                     s0
                 } else {
@@ -1112,11 +1122,15 @@ impl Voxels {
             *last = self.spans.len() as u32;
         }
         self.triangles = triangles;
+        if changed.is_empty() {
+            b = [x0, x0, z0, z0];
+        }
         Some(ColumnChange {
-            x0,
-            x1,
-            z0,
-            z1,
+            x0: b[0],
+            x1: b[1],
+            z0: b[2],
+            z1: b[3],
+            columns: changed,
             dead,
         })
     }

@@ -782,36 +782,45 @@ impl DrivingSurface {
                 *l = 0;
             }
         }
-        let b = [change.x0, change.x1, change.z0, change.z1];
-        for c in t.columns_of(vox, b) {
-            for s in vox.column_spans(c) {
+        for &c in &change.columns {
+            for s in vox.column_spans(c as usize) {
                 t.feet[s] = foothold(vox, &rules, &self.class, s);
             }
         }
-        // Links change in the window and the ring of columns around it.
-        let ring = [
-            b[0].saturating_sub(1),
-            (b[1] + 1).min(vox.nx),
-            b[2].saturating_sub(1),
-            (b[3] + 1).min(vox.nz),
-        ];
-        for c in t.columns_of(vox, ring) {
-            for s in vox.column_spans(c) {
+        // Links change in the changed columns and the ones next to them; a span's border
+        // sides read its links and the columns next to it: a tile is dirty when its window
+        // comes within two columns of a changed one.
+        let (nx, nz) = (vox.nx as i64, vox.nz as i64);
+        let mut ring: Vec<u32> = Vec::with_capacity(change.columns.len() * 5);
+        let mut dirty: Vec<usize> = Vec::new();
+        let reach = (t.halo + 2) as i64;
+        let ts = SURFACE_TILE as i64;
+        for &c in &change.columns {
+            let (x, z) = ((c % vox.nx) as i64, (c / vox.nx) as i64);
+            for (dx, dz) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)] {
+                let (px, pz) = (x + dx, z + dz);
+                if px >= 0 && pz >= 0 && px < nx && pz < nz {
+                    ring.push((pz * nx + px) as u32);
+                }
+            }
+            let span = |v: i64, n: i64| ((v - reach).max(0) / ts, ((v + reach).min(n - 1)) / ts);
+            let ((tx0, tx1), (tz0, tz1)) = (span(x, nx), span(z, nz));
+            for tz in tz0..=tz1 {
+                for tx in tx0..=tx1 {
+                    dirty.push((tz * t.tiles_x as i64 + tx) as usize);
+                }
+            }
+        }
+        ring.sort_unstable();
+        ring.dedup();
+        for c in ring {
+            for s in vox.column_spans(c as usize) {
                 t.walk[s] = mutual_links(vox, &t.feet, &rules, s);
             }
         }
-        // A span's border sides read its links and the columns next to it.
-        let ring2 = [
-            ring[0].saturating_sub(1),
-            (ring[1] + 1).min(vox.nx),
-            ring[2].saturating_sub(1),
-            (ring[3] + 1).min(vox.nz),
-        ];
-        let dirty: Vec<usize> = t
-            .tiles_meeting(ring2, t.halo)
-            .into_iter()
-            .filter(|&u| t.tiles[u].computed)
-            .collect();
+        dirty.sort_unstable();
+        dirty.dedup();
+        dirty.retain(|&u| t.tiles[u].computed);
         for &u in &dirty {
             t.tiles[u].computed = false;
         }
