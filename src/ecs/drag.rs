@@ -82,9 +82,17 @@ pub(super) fn start_local_update(
             // The vehicles are what the plan was made for: another set of them (an edit of
             // a vehicle) waits for the full replan.
             let want = class_requests(&layout);
-            let fits = |p: &LocalPlan| p.requests == want;
+            // And the grid of the last full plan (the cell size is an edit too).
+            let cell = base
+                .planned
+                .as_ref()
+                .and_then(|p| p.up.as_ref().or(p.down.as_ref()))
+                .map(|v| (v.cell, v.cell_height));
+            let fits = |p: &LocalPlan| {
+                p.requests == want && cell == Some((p.params.cell, p.params.cell_height))
+            };
             if !guard.as_ref().is_some_and(fits) {
-                *guard = LocalPlan::from_output(&base, &layout).filter(fits);
+                *guard = LocalPlan::from_output(&base).filter(fits);
             }
             let plan = guard.as_mut()?;
             if plan.apply_layout(&layout, &meshes).is_err() {

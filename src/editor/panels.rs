@@ -53,6 +53,7 @@ pub(super) struct PanelState<'w> {
     live: Res<'w, LiveSimulation>,
     controls: MessageWriter<'w, SimControl>,
     stats: ResMut<'w, LiveStats>,
+    drag: Res<'w, crate::ecs::DragPreview>,
 }
 
 pub(super) fn panels(mut contexts: EguiContexts, mut p: PanelState) -> Result {
@@ -123,7 +124,22 @@ fn file_bar(ui: &mut egui::Ui, p: &mut PanelState) {
 
 /// Whether the plan is up to date, its stage timings and the last edit's latency.
 fn planning_status(ui: &mut egui::Ui, p: &PanelState) {
-    if p.planning.busy() {
+    let planned = p.planning.result.as_ref().map_or(0, |r| r.generation);
+    let following = p
+        .drag
+        .latest
+        .as_ref()
+        .filter(|d| d.generation > planned && p.planning.dragging());
+    if let Some(d) = following {
+        // The drag's local updates: what the view shows while the full replan waits.
+        ui.label(
+            egui::RichText::new(format!(
+                "following the drag: edit {} updated locally in {:.0} ms",
+                d.generation, d.update_ms
+            ))
+            .color(egui::Color32::from_rgb(90, 170, 90)),
+        );
+    } else if p.planning.busy() {
         // No spinner: it would redraw every frame and slow the replan it reports on.
         ui.label(
             egui::RichText::new(format!("replanning edit {}…", p.planning.generation))

@@ -218,8 +218,9 @@ impl LocalPlan {
     }
 
     /// A local plan with the pieces of a pipeline result (copied): what a drag starts from
-    /// in the editor. `None` when the result has no plan or scene.
-    pub fn from_output(out: &crate::pipeline::PlanOutput, layout: &Layout) -> Option<LocalPlan> {
+    /// in the editor. `None` when the result has no plan or scene. The layout it was made
+    /// of is not known, so the first [`LocalPlan::apply_layout`] compares whole scenes.
+    pub fn from_output(out: &crate::pipeline::PlanOutput) -> Option<LocalPlan> {
         let planned = out.planned.as_ref()?;
         let scene = out.scene.as_deref()?.clone();
         let vox = planned.up.as_ref().or(planned.down.as_ref())?;
@@ -237,7 +238,7 @@ impl LocalPlan {
             down: planned.down.clone(),
             surfaces: Vec::new(),
             vehicle_surface: Vec::new(),
-            layout: Some(layout.clone()),
+            layout: None,
             index: None,
         };
         // Surfaces as `assign` shares them: the first of its limits that holds the seed.

@@ -52,7 +52,9 @@ impl Drop for Demo {
 }
 
 fn demo() -> Demo {
-    let dir = std::env::temp_dir().join(format!("driveway-local-{}", std::process::id()));
+    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("driveway-local-{}-{k}", std::process::id()));
     write_assets(&dir, &FactoryParams::default()).unwrap();
     let layout = Layout::load(&dir.join("factory.toml")).unwrap();
     let mut meshes = MeshCache::new();
@@ -154,6 +156,28 @@ fn demo_factory_edits_update_locally_as_from_scratch() {
     // Settling computes the landmark tables; queries answer the same.
     plan.settle();
     assert_same(&plan, &points, "settled");
+}
+
+/// A local plan taken over from a pipeline result (as the editor's drag does) and moved to
+/// another layout at once equals planning that layout from scratch.
+#[test]
+fn a_plan_taken_from_a_pipeline_result_updates_to_the_next_layout() {
+    let d = demo();
+    let mut away = d.layout.clone();
+    let truck = object(&mut away, "truck");
+    away.objects[truck].position[0] += TRUCK_AWAY_OFFSET;
+    let res = Resolution::Cell(0.1);
+    let out = driveway_core::pipeline::replan(&away, &d.meshes, res, 1, None);
+    let mut plan = LocalPlan::from_output(&out).unwrap();
+    assert!(plan.layout.is_none(), "the layout of a result is not known");
+    let u = plan.apply_layout(&d.layout, &d.meshes).unwrap();
+    assert!(u.local);
+    assert_same(&plan, &[], "taken over, then docked");
+    // And goes on locally from there.
+    let mut l = d.layout.clone();
+    l.objects[truck].position[2] += 0.5;
+    assert!(plan.apply_layout(&l, &d.meshes).unwrap().local);
+    assert_same(&plan, &[], "then nudged");
 }
 
 /// A random hall: a floor, a deck on a ramp, boxes.
