@@ -122,7 +122,7 @@ impl Tiling {
             lane_ids: std::collections::HashMap::from([(0, 0)]),
             // The clearance radius, the two cells the border field keeps beyond it, and
             // the cell a border face may reach into.
-            halo: (r.radius_cells.max(0.0).ceil() as u32) + 4,
+            halo: (r.radius_cells.max(0.0).ceil() as u32) + 3,
             next_version: 0,
         }
     }
