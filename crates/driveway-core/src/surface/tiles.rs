@@ -481,7 +481,7 @@ struct Window {
     b: [u32; 4],
     /// Local number of the first span of each window column.
     base: Vec<u32>,
-    /// Walkable spans in raster order (global ids).
+    /// Spans in the window.
     len: usize,
 }
 
@@ -572,7 +572,6 @@ impl Window {
                 l
             })
             .collect();
-        let ids: Vec<u32> = (0..n as u32).collect();
         let mut nearest: Vec<u32> = vec![NONE; n];
         let mut d2 = vec![f32::INFINITY; n];
         let mut edges: Vec<Edge> = Vec::new();
@@ -583,7 +582,7 @@ impl Window {
             let before = ll[k][..d].iter().filter(|&&l| l == NONE).count();
             first_side[k] as usize + before
         };
-        for &k in &ids {
+        for k in 0..n as u32 {
             let k = k as usize;
             let i = globals[k] as usize;
             let (px, pz) = pos[k];
@@ -629,7 +628,7 @@ impl Window {
         }
         drop(first_side);
         // A span that borders a wall further on may have met only its own short piece of it.
-        for &k in &ids {
+        for k in 0..n as u32 {
             let k = k as usize;
             if nearest[k] != NONE {
                 let (px, pz) = pos[k];
@@ -668,7 +667,7 @@ impl Window {
             let j = step(k, b);
             if j != NONE { step(j, a) } else { NONE }
         };
-        for &k in &ids {
+        for k in 0..n as u32 {
             let ku = k as usize;
             if d2[ku] == 0.0 {
                 continue;
@@ -678,7 +677,7 @@ impl Window {
             relax(ku, diag(k, 0, 3), &mut nearest, &mut d2);
             relax(ku, diag(k, 2, 3), &mut nearest, &mut d2);
         }
-        for &k in ids.iter().rev() {
+        for k in (0..n as u32).rev() {
             let ku = k as usize;
             if d2[ku] == 0.0 {
                 continue;
