@@ -102,11 +102,7 @@ pub(super) fn start_local_update(
             Some(preview_of(plan, generation, requests, t))
         }))
         .unwrap_or_else(|panic| {
-            let why = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown".into());
+            let why = panic_message(&*panic);
             warn!("the drag's local update failed: {why}");
             None
         });

@@ -38,6 +38,15 @@ pub struct DocumentEdit(pub Edit);
 #[derive(Message, Debug, Clone, Copy)]
 pub struct DragEnded;
 
+/// What a caught panic said, for the message that reports it.
+fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown".into())
+}
+
 /// How replanning runs.
 #[derive(Resource, Debug, Clone)]
 pub struct PlanConfig {

@@ -202,11 +202,7 @@ pub(super) fn start_replan(
             })
         }))
         .unwrap_or_else(|panic| {
-            let why = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown".into());
+            let why = panic_message(&*panic);
             PlanOutput {
                 generation,
                 planned: None,

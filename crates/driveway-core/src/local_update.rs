@@ -17,11 +17,12 @@
 //! surface (same limits, seed on it) share one here as in [`crate::pipeline::plan`].
 
 use crate::path::{NavGraph, PathResult};
-use crate::pipeline::{ClassRequest, changed_region, ms};
+// Surfaces are shared between classes with the same limits.
+use crate::pipeline::{ClassRequest, changed_region, ms, surface_key as key};
 use crate::rects::{FramedRects, framed_rects};
 use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface, snap_point};
-use crate::vehicle::{Up, VehicleClass};
+use crate::vehicle::Up;
 use crate::voxel::{TriangleGrid, VoxelParams, Voxels, voxelize};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -158,17 +159,6 @@ pub struct UpdateTimes {
     /// Whether the update was local (false: the scenes could not be compared object by
     /// object, and everything was planned from scratch).
     pub local: bool,
-}
-
-/// Surfaces are shared between classes with the same limits.
-fn key(c: &VehicleClass) -> (u32, u32, u32, u32, Up) {
-    (
-        c.height.to_bits(),
-        c.width.to_bits(),
-        c.max_slope_deg.to_bits(),
-        c.max_step.to_bits(),
-        c.up,
-    )
 }
 
 fn pieces(vox: &Voxels, r: &ClassRequest) -> Result<SurfacePieces, SeedError> {

@@ -61,6 +61,17 @@ impl Planned {
     }
 }
 
+/// Classes with the same key see the same driving surface from the same seed.
+pub(crate) fn surface_key(c: &VehicleClass) -> (u32, u32, u32, u32, Up) {
+    (
+        c.height.to_bits(),
+        c.width.to_bits(),
+        c.max_slope_deg.to_bits(),
+        c.max_step.to_bits(),
+        c.up,
+    )
+}
+
 /// A poisoned lock still holds data no panic left half-written here.
 fn unlock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
@@ -178,15 +189,7 @@ pub fn plan_reusing(
     );
     let voxelize_ms = ms(t);
     // Classes that see the same surface (same limits) grow it once when their seeds share it.
-    let key = |c: &VehicleClass| {
-        (
-            c.height.to_bits(),
-            c.width.to_bits(),
-            c.max_slope_deg.to_bits(),
-            c.max_step.to_bits(),
-            c.up,
-        )
-    };
+    let key = surface_key;
     let firsts: Vec<usize> = (0..requests.len())
         .filter(|&i| (0..i).all(|j| key(&requests[j].class) != key(&requests[i].class)))
         .collect();

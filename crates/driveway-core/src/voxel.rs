@@ -705,36 +705,78 @@ fn window_band(
         return window_band_indexed(old, scene, params, mirror, (lo, hi), grid);
     }
     let (tris, objects, extent, mirror_height) = prepared(scene, mirror);
-    let cs = params.cell;
-    let ch = params.cell_height;
-    let nx = ((extent.x / cs).ceil() as u32).max(1);
-    let nz = ((extent.z / cs).ceil() as u32).max(1);
-    if nx != old.nx
-        || nz != old.nz
-        || cs != old.cell
-        || ch != old.cell_height
-        || scene.origin != old.origin
-        || mirror_height != old.mirror_height
-    {
-        return None;
-    }
-    // The window, one cell wider all round: a triangle on a cell border touches both.
-    let cell_of = |v: f32, n: u32| ((v / cs).floor() as i64).clamp(0, n as i64 - 1) as u32;
-    let (x0, x1) = (
-        cell_of(lo.x, nx).saturating_sub(1),
-        (cell_of(hi.x, nx) + 2).min(nx),
-    );
-    let (z0, z1) = (
-        cell_of(lo.y, nz).saturating_sub(1),
-        (cell_of(hi.y, nz) + 2).min(nz),
-    );
-    let mut band = Band::new(z0, z1, nx, cs, ch);
-    let (wx0, wx1) = (x0 as f32 * cs, x1 as f32 * cs);
-    let (wz0, wz1) = (z0 as f32 * cs, z1 as f32 * cs);
-    let inv = 1.0 / cs;
+    let mut w = RasterWindow::new(old, scene, params, extent, mirror_height, (lo, hi))?;
     // Every triangle reaching into the window, in scene order (tie rules see the same
     // sequence as a full run); columns outside the window are not used.
     for (i, t) in tris.iter().enumerate() {
+        w.add(t, objects[i]);
+    }
+    Some((w.band, w.b, tris.len(), mirror_height))
+}
+
+/// A window of columns being rasterized again.
+struct RasterWindow {
+    band: Band,
+    /// `[x0, x1, z0, z1]` in cells.
+    b: [u32; 4],
+    cell: f32,
+    cell_height: f32,
+    nz: u32,
+}
+
+impl RasterWindow {
+    /// The window over the local box (one cell wider all round: a triangle on a cell border
+    /// touches both); `None` when the scene's grid is not `old`'s any more.
+    fn new(
+        old: &Voxels,
+        scene: &Scene,
+        params: &VoxelParams,
+        extent: Vec3,
+        mirror_height: Option<f32>,
+        (lo, hi): (glam::Vec2, glam::Vec2),
+    ) -> Option<RasterWindow> {
+        let cs = params.cell;
+        let ch = params.cell_height;
+        let nx = ((extent.x / cs).ceil() as u32).max(1);
+        let nz = ((extent.z / cs).ceil() as u32).max(1);
+        if nx != old.nx
+            || nz != old.nz
+            || cs != old.cell
+            || ch != old.cell_height
+            || scene.origin != old.origin
+            || mirror_height != old.mirror_height
+        {
+            return None;
+        }
+        let cell_of = |v: f32, n: u32| ((v / cs).floor() as i64).clamp(0, n as i64 - 1) as u32;
+        let b = [
+            cell_of(lo.x, nx).saturating_sub(1),
+            (cell_of(hi.x, nx) + 2).min(nx),
+            cell_of(lo.y, nz).saturating_sub(1),
+            (cell_of(hi.y, nz) + 2).min(nz),
+        ];
+        Some(RasterWindow {
+            band: Band::new(b[2], b[3], nx, cs, ch),
+            b,
+            cell: cs,
+            cell_height: ch,
+            nz,
+        })
+    }
+
+    /// The window in local metres, a cell wider: what a triangle must reach into.
+    fn reach(&self) -> (glam::Vec2, glam::Vec2) {
+        let (cs, b) = (self.cell, self.b);
+        (
+            glam::Vec2::new(b[0] as f32 * cs - cs, b[2] as f32 * cs - cs),
+            glam::Vec2::new(b[1] as f32 * cs + cs, b[3] as f32 * cs + cs),
+        )
+    }
+
+    /// Rasterizes the part of triangle `t` in the window.
+    fn add(&mut self, t: &Triangle, object: u32) {
+        let (cs, [x0, x1, z0, z1]) = (self.cell, self.b);
+        let (lo, hi) = self.reach();
         let (tx0, tx1) = (
             t[0].x.min(t[1].x).min(t[2].x),
             t[0].x.max(t[1].x).max(t[2].x),
@@ -743,25 +785,25 @@ fn window_band(
             t[0].z.min(t[1].z).min(t[2].z),
             t[0].z.max(t[1].z).max(t[2].z),
         );
-        if tx1 < wx0 - cs || tx0 > wx1 + cs || tz1 < wz0 - cs || tz0 > wz1 + cs {
-            continue;
+        if tx1 < lo.x || tx0 > hi.x || tz1 < lo.y || tz0 > hi.y {
+            return;
         }
-        let r0 = ((tz0 * inv).floor().max(0.0) as u32).min(nz - 1);
-        let r1 = ((tz1 * inv).floor().max(0.0) as u32).min(nz - 1);
+        let inv = 1.0 / cs;
+        let r0 = ((tz0 * inv).floor().max(0.0) as u32).min(self.nz - 1);
+        let r1 = ((tz1 * inv).floor().max(0.0) as u32).min(self.nz - 1);
         if r1 < z0 || r0 >= z1 {
-            continue;
+            return;
         }
         rasterize_tri(
-            &mut band,
+            &mut self.band,
             t,
-            objects[i],
+            object,
             (r0.max(z0), r1.min(z1 - 1)),
             (x0, x1 - 1),
             cs,
-            ch,
+            self.cell_height,
         );
     }
-    Some((band, [x0, x1, z0, z1], tris.len(), mirror_height))
 }
 
 /// Which triangles lie over each square of the ground (local x, z), and the scene's extent:
@@ -874,36 +916,8 @@ fn window_band_indexed(
 ) -> Option<(Band, [u32; 4], usize, Option<f32>)> {
     let extent = grid.extent;
     let mirror_height = mirror.then_some(extent.y);
-    let cs = params.cell;
-    let ch = params.cell_height;
-    let nx = ((extent.x / cs).ceil() as u32).max(1);
-    let nz = ((extent.z / cs).ceil() as u32).max(1);
-    if nx != old.nx
-        || nz != old.nz
-        || cs != old.cell
-        || ch != old.cell_height
-        || scene.origin != old.origin
-        || mirror_height != old.mirror_height
-    {
-        return None;
-    }
-    let cell_of = |v: f32, n: u32| ((v / cs).floor() as i64).clamp(0, n as i64 - 1) as u32;
-    let (x0, x1) = (
-        cell_of(lo.x, nx).saturating_sub(1),
-        (cell_of(hi.x, nx) + 2).min(nx),
-    );
-    let (z0, z1) = (
-        cell_of(lo.y, nz).saturating_sub(1),
-        (cell_of(hi.y, nz) + 2).min(nz),
-    );
-    let mut band = Band::new(z0, z1, nx, cs, ch);
-    let (wx0, wx1) = (x0 as f32 * cs, x1 as f32 * cs);
-    let (wz0, wz1) = (z0 as f32 * cs, z1 as f32 * cs);
-    let inv = 1.0 / cs;
-    let near = grid.near(
-        glam::Vec2::new(wx0 - cs, wz0 - cs),
-        glam::Vec2::new(wx1 + cs, wz1 + cs),
-    );
+    let mut w = RasterWindow::new(old, scene, params, extent, mirror_height, (lo, hi))?;
+    let (near_lo, near_hi) = w.reach();
     // The object of a triangle: objects hold consecutive ranges.
     let object_of = |i: usize| {
         scene
@@ -911,7 +925,7 @@ fn window_band_indexed(
             .partition_point(|o| o.triangles.end <= i)
             .min(scene.objects.len().saturating_sub(1)) as u32
     };
-    for i in near {
+    for i in grid.near(near_lo, near_hi) {
         let i = i as usize;
         let t = match mirror_height {
             Some(h) => {
@@ -921,33 +935,9 @@ fn window_band_indexed(
             }
             None => scene.triangles[i],
         };
-        let (tx0, tx1) = (
-            t[0].x.min(t[1].x).min(t[2].x),
-            t[0].x.max(t[1].x).max(t[2].x),
-        );
-        let (tz0, tz1) = (
-            t[0].z.min(t[1].z).min(t[2].z),
-            t[0].z.max(t[1].z).max(t[2].z),
-        );
-        if tx1 < wx0 - cs || tx0 > wx1 + cs || tz1 < wz0 - cs || tz0 > wz1 + cs {
-            continue;
-        }
-        let r0 = ((tz0 * inv).floor().max(0.0) as u32).min(nz - 1);
-        let r1 = ((tz1 * inv).floor().max(0.0) as u32).min(nz - 1);
-        if r1 < z0 || r0 >= z1 {
-            continue;
-        }
-        rasterize_tri(
-            &mut band,
-            &t,
-            object_of(i),
-            (r0.max(z0), r1.min(z1 - 1)),
-            (x0, x1 - 1),
-            cs,
-            ch,
-        );
+        w.add(&t, object_of(i));
     }
-    Some((band, [x0, x1, z0, z1], scene.triangles.len(), mirror_height))
+    Some((w.band, w.b, scene.triangles.len(), mirror_height))
 }
 
 /// `voxelize` for a scene that differs from the one `old` was made of only inside the local
