@@ -44,6 +44,19 @@ struct RouteOut {
 }
 
 #[derive(Serialize)]
+struct StageMedians {
+    voxels: f64,
+    surfaces: f64,
+    routes: f64,
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(0.0)
+}
+
+#[derive(Serialize)]
 struct Report {
     object: String,
     steps: usize,
@@ -51,6 +64,9 @@ struct Report {
     full_ms: f64,
     /// Each step, from the move to the updated routes (ms).
     step_ms: Vec<f64>,
+    /// Medians over the steps of their parts (ms): voxels, surfaces with rectangles and
+    /// graphs, routes.
+    stage_median_ms: StageMedians,
     /// Whether every step could be updated locally (false: some step changed the grid,
     /// and that step planned from scratch).
     local: bool,
@@ -114,13 +130,18 @@ pub fn run(a: &ReplanArgs) -> Result<()> {
     }
     let mut plan = LocalPlan::from_layout(&layout, &meshes, params)?;
     let mut step_ms = Vec::with_capacity(a.steps);
+    let (mut voxels_ms, mut surfaces_ms, mut routes_ms) = (Vec::new(), Vec::new(), Vec::new());
     let mut local = true;
     let mut last = layout.clone();
     for step in drag_steps(&layout, object, to, a.rotate, a.steps) {
         let t = Instant::now();
         let u = plan.apply_layout(&step, &meshes)?;
+        let r = Instant::now();
         let _routes = connection_routes(&step, &plan);
+        routes_ms.push(ms(r));
         step_ms.push(ms(t));
+        voxels_ms.push(u.voxels_ms);
+        surfaces_ms.push(u.surfaces_ms);
         local &= u.local;
         last = step;
     }
@@ -147,6 +168,11 @@ pub fn run(a: &ReplanArgs) -> Result<()> {
         steps: a.steps,
         full_ms: round(full_ms, 3),
         step_ms: step_ms.iter().map(|&v| round(v, 3)).collect(),
+        stage_median_ms: StageMedians {
+            voxels: round(median(&voxels_ms), 3),
+            surfaces: round(median(&surfaces_ms), 3),
+            routes: round(median(&routes_ms), 3),
+        },
         local,
         identical: differences.is_empty(),
         differences,

@@ -426,37 +426,14 @@ fn simulate_writes_trajectories_and_traffic_off_is_the_layout_switch() {
 
 /// A closed box as OBJ text, `x0..x1` by `y0..y1` by `z0..z1`.
 fn box_obj(name: &str, [x0, y0, z0]: [f64; 3], [x1, y1, z1]: [f64; 3]) -> String {
-    let mut s = format!("o {name}\n");
-    for &(x, y, z) in &[
-        (x0, y0, z0),
-        (x1, y0, z0),
-        (x1, y0, z1),
-        (x0, y0, z1),
-        (x0, y1, z0),
-        (x1, y1, z0),
-        (x1, y1, z1),
-        (x0, y1, z1),
-    ] {
-        s += &format!("v {x} {y} {z}\n");
-    }
-    // Outward faces: bottom, top, and the four sides.
-    for f in [
-        [1, 2, 3],
-        [1, 3, 4],
-        [5, 7, 6],
-        [5, 8, 7],
-        [1, 5, 6],
-        [1, 6, 2],
-        [2, 6, 7],
-        [2, 7, 3],
-        [3, 7, 8],
-        [3, 8, 4],
-        [4, 8, 5],
-        [4, 5, 1],
-    ] {
-        s += &format!("f {} {} {}\n", f[0], f[1], f[2]);
-    }
-    s
+    let mut b = driveway_core::scene::builder::SceneBuilder::new();
+    b.cuboid(
+        name,
+        driveway_core::scene::Role::Static,
+        glam::DVec3::new(x0, y0, z0),
+        glam::DVec3::new(x1, y1, z1),
+    );
+    b.to_obj()
 }
 
 #[test]
@@ -501,6 +478,12 @@ fn replan_replays_a_drag_locally_and_matches_planning_from_scratch() {
     assert_eq!(shut["local"], true, "{shut}");
     assert_eq!(shut["step_ms"].as_array().unwrap().len(), 6);
     assert!(shut["full_ms"].as_f64().unwrap() > 0.0);
+    for part in ["voxels", "surfaces", "routes"] {
+        assert!(
+            shut["stage_median_ms"][part].as_f64().unwrap() >= 0.0,
+            "{shut}"
+        );
+    }
     let route = &shut["routes"][0];
     assert_eq!(route["vehicle"], "f");
     assert_eq!(
