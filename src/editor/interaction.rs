@@ -43,7 +43,7 @@ pub(super) fn start_drag(
     doc: Res<Document>,
     mut view: ResMut<View>,
 ) {
-    if zones::start_zone(&ev, &mut view) || ev.button != PointerButton::Primary {
+    if zones::start_zone(&ev, &mut view, &doc) || ev.button != PointerButton::Primary {
         return;
     }
     let Ok(v) = objects.get(ev.entity) else {

@@ -192,7 +192,7 @@ pub const HELP: &[(&str, &str)] = &[
     ),
     (
         "left drag, zone tool on",
-        "draw a traffic zone on a floor (Zones section: rule, vehicles, place, delete)",
+        "draw a traffic zone on a floor; a drag inside a zone moves it (Zones section: rule, vehicles, place, delete)",
     ),
     ("click", "select an object"),
     (

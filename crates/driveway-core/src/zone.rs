@@ -59,6 +59,20 @@ impl Zone {
         inside
     }
 
+    /// The same zone moved by (dx, dz) over the floor: box corners or polygon corners alike.
+    pub fn shifted(&self, dx: f64, dz: f64) -> Zone {
+        let mut z = self.clone();
+        for c in [&mut z.min, &mut z.max].into_iter().flatten() {
+            c[0] += dx;
+            c[2] += dz;
+        }
+        for c in z.polygon.iter_mut().flatten() {
+            c[0] += dx;
+            c[1] += dz;
+        }
+        z
+    }
+
     /// Whether it carries a rule for motion (one-way or a speed limit).
     pub fn is_lane(&self) -> bool {
         !self.forbidden && (self.direction.is_some() || self.speed_limit.is_some())

@@ -400,22 +400,47 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
         ],
         stations: scenario_stations(&lm),
         connections: scenario_connections(),
-        // Forklifts slow to walking pace where the worker walks on floor 3.
-        zones: vec![crate::zone::Zone {
-            name: "worker_area".into(),
-            min: Some([0.0, FLOOR_HEIGHTS[2] - 1.0, 10.0]),
-            max: Some([14.0, FLOOR_HEIGHTS[2] + 2.0, 30.0]),
-            polygon: None,
-            y: None,
-            direction: None,
-            speed_limit: Some(1.0),
-            forbidden: false,
-            vehicles: vec!["forklift".into()],
-        }],
+        zones: scenario_zones(),
         traffic: None,
         path: PathBuf::new(),
     };
     layout.save(&dir.join("factory.toml"))
+}
+
+/// Forklifts slow to walking pace where the worker walks on floor 3, and drive one way round
+/// the robot platform there: west along its north side, east along its south side.
+fn scenario_zones() -> Vec<crate::zone::Zone> {
+    let f3 = FLOOR_HEIGHTS[2];
+    let zone = |name: &str, (x0, x1): (f64, f64), (z0, z1): (f64, f64)| crate::zone::Zone {
+        name: name.into(),
+        min: Some([x0, f3 - 1.0, z0]),
+        max: Some([x1, f3 + 2.0, z1]),
+        polygon: None,
+        y: None,
+        direction: None,
+        speed_limit: None,
+        forbidden: false,
+        vehicles: vec!["forklift".into()],
+    };
+    let (px0, px1) = PLATFORM_X;
+    vec![
+        crate::zone::Zone {
+            speed_limit: Some(1.0),
+            ..zone("worker_area", (0.0, 14.0), (10.0, 30.0))
+        },
+        crate::zone::Zone {
+            direction: Some([-1.0, 0.0]),
+            ..zone(
+                "loop_north",
+                (px0, px1),
+                (PLATFORM_Z.1, RAMP_B_Z.0 - OPENING_MARGIN),
+            )
+        },
+        crate::zone::Zone {
+            direction: Some([1.0, 0.0]),
+            ..zone("loop_south", (px0, px1), (0.0, PLATFORM_Z.0))
+        },
+    ]
 }
 
 /// The paper's material flow: welding robots on floor 3 make work pieces, the belt carries
