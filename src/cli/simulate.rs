@@ -195,8 +195,8 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     }
     if report.traffic {
         println!(
-            "  traffic on: {} drives waited for another vehicle",
-            report.traffic_conflicts
+            "  traffic on: {} drives waited for another vehicle, {} drove round vehicles standing in their way",
+            report.traffic_conflicts, report.traffic_detours
         );
     } else {
         println!("  traffic off: vehicles drive as if alone");

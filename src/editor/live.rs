@@ -418,8 +418,8 @@ pub(super) fn live_simulation_ui(
     {
         let wait: f64 = r.vehicles.iter().map(|v| v.traffic_wait_s).sum();
         ui.label(format!(
-            "traffic: {} drives waited, {:.0} s stopped in all",
-            r.traffic_conflicts, wait
+            "traffic: {} drives waited, {} drove round, {:.0} s stopped in all",
+            r.traffic_conflicts, r.traffic_detours, wait
         ));
     }
     if let Some(r) = &stats.report {

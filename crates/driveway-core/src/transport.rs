@@ -129,4 +129,20 @@ impl Travel for PathTravel {
         }
         self.find(vehicle, from, to).ok().map(|r| r.1)
     }
+
+    fn detour(
+        &mut self,
+        vehicle: usize,
+        from: DVec3,
+        to: DVec3,
+        avoid: &[(DVec3, f64)],
+        max_time: f64,
+    ) -> Option<Route> {
+        let (p, vox, g) = self.plan.vehicle(&self.vehicles[vehicle])?;
+        let r = g.find_path_avoiding(vox, &p.surface, from, to, avoid, max_time);
+        r.found.then_some(Route {
+            points: r.points,
+            times: r.times,
+        })
+    }
 }

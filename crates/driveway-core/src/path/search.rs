@@ -153,6 +153,81 @@ impl NavGraph {
         }
     }
 
+    /// A way from `from` to `to` that keeps clear of the discs `avoid` (world centre, radius
+    /// in metres, on the centre's floor) and takes at most about `max_time` seconds: every
+    /// rectangle a disc touches is closed, except the start's and the goal's. The path is the funnel's through the open rectangles (the
+    /// shortcuts over surface cells would not see the discs); the one-way rules are obeyed
+    /// as in `find_path`. For driving round vehicles that stand in the way.
+    pub fn find_path_avoiding(
+        &self,
+        vox: &Voxels,
+        surf: &DrivingSurface,
+        from: DVec3,
+        to: DVec3,
+        avoid: &[(DVec3, f64)],
+        max_time: f64,
+    ) -> PathResult {
+        let snap = |w: DVec3, end: &'static str| -> Result<(u32, Vec3), PathError> {
+            let l = vox.to_local(w);
+            let s = snap_point(vox, l, |s| surf.reached[s]).map_err(|_| PathError::OffSurface {
+                end,
+                point: w,
+                class: surf.class.name.clone(),
+            })?;
+            let r = self.index.rect_of(vox, s as usize);
+            Ok((r, self.on_rect(r, Vec2::new(l.x, l.z))))
+        };
+        let ((rs, ps), (rg, pg)) = match (snap(from, "start"), snap(to, "goal")) {
+            (Ok(a), Ok(b)) => (a, b),
+            (Err(e), _) | (_, Err(e)) => return PathResult::not_found(e),
+        };
+        let discs: Vec<(Vec3, f32)> = avoid
+            .iter()
+            .map(|&(c, r)| (vox.to_local(c), r as f32))
+            .collect();
+        let c = self.cell;
+        let closed = |piece: u32| {
+            let Some(rc) = self.rects.get(piece as usize) else {
+                return false;
+            };
+            discs.iter().any(|&(d, r)| {
+                let x = d.x.clamp(rc.x0 as f32 * c, rc.x1 as f32 * c);
+                let z = d.z.clamp(rc.z0 as f32 * c, rc.z1 as f32 * c);
+                let y = rc.height_at(x / c, z / c);
+                (x - d.x).hypot(z - d.z) < r && (y - d.y).abs() < 1.5
+            })
+        };
+        // Costs are lengths, slowed in speed-limited lanes: never more than time x speed.
+        let limit = (max_time * surf.class.speed as f64) as f32;
+        let Some((pieces, hops)) = self.corridor_skipping(rs, ps, rg, pg, closed, limit) else {
+            return PathResult::not_found(PathError::Unreachable {
+                class: surf.class.name.clone(),
+            });
+        };
+        let straight = self.straighten(&pieces, ps, pg);
+        let world = |l: &[Vec3]| l.iter().map(|&p| vox.to_world(p)).collect::<Vec<DVec3>>();
+        let (points, times) = [straight, simplify(hops)]
+            .into_iter()
+            .enumerate()
+            .filter(|(i, l)| *i == 1 || !self.directed || self.obeys_one_way(vox, surf, l))
+            .map(|(_, l)| timed(&surf.class, world(&l)))
+            .min_by(|a, b| {
+                a.1.last()
+                    .unwrap_or(&0.0)
+                    .total_cmp(b.1.last().unwrap_or(&0.0))
+            })
+            .expect("the hops always stand");
+        let length_m = points.windows(2).map(|w| w[0].distance(w[1])).sum();
+        PathResult {
+            found: true,
+            points,
+            length_m,
+            time_s: times.last().copied().unwrap_or(0.0),
+            times,
+            reason: None,
+        }
+    }
+
     /// Whether every motion along the local path obeys the one-way rule of the surface
     /// cells it crosses (sampled a quarter cell apart, ends excluded: they lie on borders).
     pub fn obeys_one_way(&self, vox: &Voxels, surf: &DrivingSurface, path: &[Vec3]) -> bool {
@@ -185,6 +260,22 @@ impl NavGraph {
         ps: Vec3,
         rg: u32,
         pg: Vec3,
+    ) -> Option<(Vec<u32>, Vec<Vec3>)> {
+        self.corridor_skipping(rs, ps, rg, pg, |_| false, f32::INFINITY)
+    }
+
+    /// The corridor through pieces other than those `skip` names (the start's and the
+    /// goal's pieces are always open), of cost below `limit`. Skipping pieces only lengthens
+    /// paths, so the landmark bounds stay admissible; the limit bounds the wave when the
+    /// way is shut.
+    pub(super) fn corridor_skipping(
+        &self,
+        rs: u32,
+        ps: Vec3,
+        rg: u32,
+        pg: Vec3,
+        skip: impl Fn(u32) -> bool,
+        limit: f32,
     ) -> Option<(Vec<u32>, Vec<Vec3>)> {
         if rs == rg && self.hop(rs, ps, pg).is_finite() {
             return Some((vec![rs], vec![ps, pg]));
@@ -300,6 +391,9 @@ impl NavGraph {
                             // Going on inside the piece we came through is never shorter.
                             continue;
                         }
+                        if piece != rg && piece != rs && skip(piece) {
+                            continue;
+                        }
                         if piece == rg {
                             let c = gu + self.hop(piece, pu, pg);
                             let sg = &mut state[n];
@@ -312,7 +406,7 @@ impl NavGraph {
                         }
                         // A node whose estimate is past the best path to the goal found so
                         // far cannot improve it (the heuristic is consistent).
-                        let bound = state[n].g;
+                        let bound = state[n].g.min(limit);
                         for &(m, pm) in &self.piece_nodes[piece as usize] {
                             let st = &mut state[m as usize];
                             if st.stamp != now {

@@ -145,6 +145,9 @@ pub(super) struct VehicleState {
     pub(super) parking: Option<DVec3>,
     /// After such a drive on a job: where the job goes on to.
     pub(super) resume: Option<DVec3>,
+    /// The last drive that found no way round the vehicles in it: its ends and where they
+    /// stood. Looking again is pointless until one of them stands elsewhere.
+    pub(super) no_way_round: Option<(DVec3, DVec3, Vec<DVec3>)>,
 }
 
 /// A vehicle waiting to start a drive that others block for now.
@@ -305,6 +308,7 @@ impl Simulation {
                     stall: None,
                     parking: None,
                     resume: None,
+                    no_way_round: None,
                     wear: v
                         .breakdown
                         .as_ref()
@@ -475,6 +479,11 @@ impl Simulation {
             }
             let tr = self.traffic.as_mut().expect("traffic");
             result = tr.plan(v, self.now, &route.points, &route.times);
+        }
+        if let Err(b) = &result
+            && let Some(p) = self.drive_round(travel, v, from, to, &route, b)
+        {
+            result = Ok(p);
         }
         match result {
             Ok(p) => self.start_leg(v, p.points, p.times, p.waits),

@@ -1,7 +1,8 @@
 //! Giving way: what a drive does when vehicles stand in its way for good. Idle or stalled
-//! ones move aside (home, or the nearest free place off the way); otherwise it waits, at its
-//! start or short of the blocked place; when nothing can move, the job fails with the
-//! vehicles and the place named.
+//! ones move aside (home, or the nearest free place off the way); else it goes another way
+//! round them when one is not much longer (any way when they cannot move at all); otherwise
+//! it waits, at its start or short of the blocked place; when nothing can move, the job
+//! fails with the vehicles and the place named.
 
 use super::engine::*;
 use super::*;
@@ -89,6 +90,114 @@ impl Simulation {
         false
     }
 
+    /// Whether vehicle `u` will not move out of anyone's way: idle (it was just asked to move
+    /// aside and could not) or waiting itself.
+    fn stuck(&self, u: usize) -> bool {
+        let s = &self.veh[u];
+        (s.stall.is_some() && s.parking.is_none()) || s.phase == Phase::Idle
+    }
+
+    /// Vehicle `v`'s drive from `from` to `to` along `route` is blocked for good at `b`: a
+    /// way round the vehicles standing in it (a search over the surface's graph with the
+    /// rectangles round them closed), planned in space-time like any drive. A working
+    /// vehicle will leave, so the way round may take at most half as long again as the
+    /// route (30 s more at least); round stuck ones up to three times as long (a minute more
+    /// at least). Vehicles met on the new way are avoided too, three tries at most.
+    pub(super) fn drive_round(
+        &mut self,
+        travel: &mut dyn Travel,
+        v: usize,
+        from: DVec3,
+        to: DVec3,
+        route: &Route,
+        b: &traffic::Blocked,
+    ) -> Option<traffic::Planned> {
+        let body = self.traffic.as_ref()?.body(v)?;
+        let base = *route.times.last()?;
+        // Only when a drive is first blocked: a stalled one waits for what blocks it to move
+        // (looking again at every change costs a search each, and in a jam changes often).
+        if self.veh[v].stall.is_some() {
+            return None;
+        }
+        let budget = if b.by.iter().all(|&u| self.stuck(u)) {
+            base + (2.0 * base).max(60.0)
+        } else {
+            base + (0.5 * base).max(30.0)
+        };
+        let tr = self.traffic.as_ref()?;
+        let stands = b.by.iter().filter_map(|&u| tr.position(u, f64::INFINITY));
+        let situation = (from, to, stands.collect());
+        if self.veh[v].no_way_round.as_ref() == Some(&situation) {
+            return None;
+        }
+        let found = self.find_way_round(travel, v, from, to, b, body, budget);
+        self.veh[v].no_way_round = if found.is_some() {
+            None
+        } else {
+            Some(situation)
+        };
+        found
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn find_way_round(
+        &mut self,
+        travel: &mut dyn Travel,
+        v: usize,
+        from: DVec3,
+        to: DVec3,
+        b: &traffic::Blocked,
+        body: Body,
+        budget: f64,
+    ) -> Option<traffic::Planned> {
+        let mut avoid = b.by.clone();
+        for _ in 0..3 {
+            let tr = self.traffic.as_ref()?;
+            // A disc round where each will stand that the vehicle's centre must keep out of.
+            let discs: Vec<(DVec3, f64)> = avoid
+                .iter()
+                .filter_map(|&u| {
+                    let bu = tr.body(u)?;
+                    // Both bodies turned any way, and the step the drive is checked at.
+                    let r = 0.5 * (bu.length.hypot(bu.width) + body.length.hypot(body.width)) + 0.7;
+                    Some((tr.position(u, f64::INFINITY)?, r))
+                })
+                .collect();
+            // Round a vehicle standing on either end there is no way.
+            let near = |c: DVec3, p: DVec3, r: f64| {
+                (c.y - p.y).abs() < 1.5 && (c.x - p.x).hypot(c.z - p.z) < r
+            };
+            if discs
+                .iter()
+                .any(|&(c, r)| near(c, from, r) || near(c, to, r))
+            {
+                return None;
+            }
+            let way = travel.detour(v, from, to, &discs, budget)?;
+            let now = self.now;
+            let tr = self.traffic.as_mut()?;
+            match tr.plan(v, now, &way.points, &way.times) {
+                Ok(p) => {
+                    tr.detours += 1;
+                    self.note("detour", None, Some(v), None);
+                    return Some(p);
+                }
+                Err(again) => {
+                    let fresh: Vec<usize> = again
+                        .by
+                        .into_iter()
+                        .filter(|u| !avoid.contains(u))
+                        .collect();
+                    if fresh.is_empty() {
+                        return None;
+                    }
+                    avoid.extend(fresh);
+                }
+            }
+        }
+        None
+    }
+
     /// Vehicle `v`'s drive along `route` to `to` is blocked for now at `b`: it drives up to
     /// a body length and a metre short of that place and waits there, unless that place is
     /// on the way of a vehicle in its way to its home (it would shut it in: a truck, a dead
@@ -164,11 +273,7 @@ impl Simulation {
     /// for good (idle with nowhere to move, or stalled itself), its job fails, naming them.
     pub(super) fn stall(&mut self, v: usize, to: DVec3, b: traffic::Blocked) {
         let m = Arc::clone(&self.m);
-        let stuck = |u: usize| {
-            let s = &self.veh[u];
-            // An idle one was just asked to move aside and could not.
-            (s.stall.is_some() && s.parking.is_none()) || s.phase == Phase::Idle
-        };
+        let stuck = |u: usize| self.stuck(u);
         let since = self.veh[v].stall.as_ref().map_or(self.now, |s| s.since);
         if b.by.iter().all(|&u| stuck(u)) {
             let who: Vec<String> =

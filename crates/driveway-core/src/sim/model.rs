@@ -455,6 +455,19 @@ pub trait Travel {
     fn route(&mut self, _vehicle: usize, _from: DVec3, _to: DVec3) -> Option<Arc<Route>> {
         None
     }
+    /// A way that keeps clear of the discs `avoid` (centre, radius in metres: vehicles
+    /// standing in the way) and takes at most about `max_time` seconds. `None` when there
+    /// is none, or the model cannot tell.
+    fn detour(
+        &mut self,
+        _vehicle: usize,
+        _from: DVec3,
+        _to: DVec3,
+        _avoid: &[(DVec3, f64)],
+        _max_time: f64,
+    ) -> Option<Route> {
+        None
+    }
 }
 
 /// Why a layout's stations, connections and vehicles cannot be simulated.

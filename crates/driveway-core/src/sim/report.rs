@@ -80,6 +80,8 @@ pub struct Report {
     /// Whether vehicles saw each other, and how many drives had to wait for another.
     pub traffic: bool,
     pub traffic_conflicts: u64,
+    /// Drives that went another way round vehicles standing in theirs.
+    pub traffic_detours: u64,
     #[serde(skip)]
     pub log: Vec<LogEntry>,
 }
@@ -224,6 +226,7 @@ impl Simulation {
             failures: self.failures.clone(),
             traffic: self.traffic.is_some(),
             traffic_conflicts: self.traffic.as_ref().map_or(0, |t| t.conflicts),
+            traffic_detours: self.traffic.as_ref().map_or(0, |t| t.detours),
             log: self.log.clone(),
         }
     }

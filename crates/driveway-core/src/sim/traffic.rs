@@ -152,6 +152,8 @@ pub struct Traffic {
     done: Option<Vec<(usize, Piece)>>,
     /// Drives that had to wait for another vehicle.
     pub conflicts: u64,
+    /// Drives that went round vehicles standing in their way.
+    pub detours: u64,
     /// Per vehicle, how often its committed motion changed.
     moves: Vec<u64>,
 }
@@ -182,6 +184,7 @@ impl Traffic {
             stacked: Vec::new(),
             done: record.then(Vec::new),
             conflicts: 0,
+            detours: 0,
             moves: vec![0; homes.len()],
         };
         for u in 0..homes.len() {

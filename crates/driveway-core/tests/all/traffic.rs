@@ -256,7 +256,7 @@ fn a_vehicle_parked_in_the_corridor_moves_aside_and_a_deadlock_fails_with_names(
     // a one-cell-wide dead end leaves it nowhere): the forklift behind fails, named.
     let quads = [[0.0, 0.0, 10.0, 10.0], [10.0, 3.9, 22.0, 6.1]];
     let text = "[[vehicle]]\nname = \"stuck\"\nclass = \"forklift\"\nhome = [20.0, 0.0, 5.0]\n\n\
-                [[vehicle]]\nname = \"mover\"\nclass = \"forklift\"\nhome = [3.0, 0.0, 5.0]\n\n\
+                [[vehicle]]\nname = \"mover\"\nclass = \"forklift\"\nhome = [2.5, 0.0, 8.5]\n\n\
                 [[station]]\nname = \"a\"\nkind = \"source\"\nposition = [2.0, 0.0, 2.0]\ntimes = [10.0]\n\n\
                 [[station]]\nname = \"b\"\nkind = \"sink\"\nposition = [21.0, 0.0, 5.0]\n\n\
                 [[connection]]\nfrom = \"a\"\nto = \"b\"\nvehicles = [\"mover\"]\n";
@@ -270,6 +270,97 @@ fn a_vehicle_parked_in_the_corridor_moves_aside_and_a_deadlock_fails_with_names(
         "{why}"
     );
     assert_eq!(r.tokens_failed, 1);
+}
+
+/// Two 10 x 10 m halls joined by two 2.2 m corridors, south (z 0.5-2.7) and north
+/// (z 7.3-9.5); `loader` loads for 200 s at a station in the south corridor while `mover`
+/// carries a token from the west hall's south side to the east hall's.
+fn two_corridors(name: &str) -> Layout {
+    let quads = [
+        [0.0, 0.0, 10.0, 10.0],
+        [10.0, 0.5, 22.0, 2.7],
+        [10.0, 7.3, 22.0, 9.5],
+        [22.0, 0.0, 32.0, 10.0],
+    ];
+    let text = "[[vehicle]]\nname = \"loader\"\nclass = \"forklift\"\nhome = [6.0, 0.0, 5.0]\nload_time = 200.0\nunload_time = 5.0\n\n\
+                [[vehicle]]\nname = \"mover\"\nclass = \"forklift\"\nhome = [2.5, 0.0, 8.5]\nload_time = 5.0\nunload_time = 5.0\n\n\
+                [[station]]\nname = \"corridor_shelf\"\nkind = \"source\"\nposition = [16.0, 0.0, 1.6]\ntimes = [0.0]\n\n\
+                [[station]]\nname = \"east_bay\"\nkind = \"sink\"\nposition = [29.0, 0.0, 8.0]\n\n\
+                [[station]]\nname = \"west_in\"\nkind = \"source\"\nposition = [2.0, 0.0, 1.6]\ntimes = [30.0]\n\n\
+                [[station]]\nname = \"east_out\"\nkind = \"sink\"\nposition = [30.0, 0.0, 1.6]\n\n\
+                [[connection]]\nfrom = \"corridor_shelf\"\nto = \"east_bay\"\nvehicles = [\"loader\"]\n\n\
+                [[connection]]\nfrom = \"west_in\"\nto = \"east_out\"\nvehicles = [\"mover\"]\n";
+    layout(name, &quads, text)
+}
+
+#[test]
+fn a_drive_goes_round_a_vehicle_working_in_its_way_by_the_other_corridor() {
+    let l = two_corridors("traffic-round");
+    let until = 900.0;
+    let (r, rows) = run(&l, until, true, 1);
+    assert!(r.failures.is_empty(), "{:?}", r.failures);
+    assert_eq!(first_overlap(&rows, &bodies(&l), until, 0.05), None);
+    assert_eq!(r.tokens_delivered, 2, "{r:?}");
+    assert!(r.traffic_detours >= 1, "{r:?}");
+    // The mover crossed by the north corridor while the loader stood in the south one, and
+    // was delivered long before the loader's 200 s of loading ended.
+    // A motion of the mover past the corridors' middle (x = 16) north of z = 7.
+    let by_north = |rows: &[TrajectoryRow]| {
+        let mover: Vec<_> = rows.iter().filter(|r| r.vehicle == "mover").collect();
+        mover.windows(2).any(|w| {
+            w[0].z > 7.0 && w[1].z > 7.0 && w[0].x.min(w[1].x) < 16.0 && w[0].x.max(w[1].x) > 16.0
+        })
+    };
+    assert!(by_north(&rows), "{rows:?}");
+    let c = r
+        .connections
+        .iter()
+        .find(|c| c.from == "west_in")
+        .expect("the mover's line");
+    assert!(c.transport_mean_s < 60.0, "{c:?}");
+    // Driving as if alone (traffic off), the mover takes the south corridor.
+    let (off, off_rows) = run(&l, until, false, 1);
+    assert_eq!(off.traffic_detours, 0);
+    assert!(!by_north(&off_rows), "{off_rows:?}");
+}
+
+#[test]
+fn a_way_round_discs_keeps_clear_of_them_or_is_refused() {
+    use driveway_core::sim::Travel;
+    let l = two_corridors("traffic-round-path");
+    let (mut travel, _) = PathTravel::new(&l, Resolution::Cell(0.1)).unwrap();
+    let mover = l.vehicles.iter().position(|v| v.name == "mover").unwrap();
+    let (from, to) = (DVec3::new(2.0, 0.0, 1.6), DVec3::new(30.0, 0.0, 1.6));
+    let straight = travel.route(mover, from, to).unwrap();
+    assert!(straight.points.iter().all(|p| p.z < 3.0), "south corridor");
+    let disc = (DVec3::new(16.0, 0.0, 1.6), 2.0);
+    let way = travel
+        .detour(mover, from, to, &[disc], 120.0)
+        .expect("north");
+    // Its own check: every segment's closest point to the disc's centre.
+    for w in way.points.windows(2) {
+        let d = w[1] - w[0];
+        let t = ((disc.0 - w[0]).dot(d) / d.length_squared().max(1e-12)).clamp(0.0, 1.0);
+        let q = w[0] + d * t;
+        assert!(
+            q.distance(disc.0) >= disc.1,
+            "{:?} passes at {}",
+            w,
+            q.distance(disc.0)
+        );
+    }
+    assert!(way.points.iter().any(|p| p.z > 7.0));
+    let length: f64 = way.points.windows(2).map(|w| w[0].distance(w[1])).sum();
+    let speed = l.vehicles[mover].vehicle_class().speed as f64;
+    assert!((way.times.last().unwrap() - length / speed).abs() < 1e-6);
+    // Not within 10 s; and with both corridors shut there is no way.
+    assert!(travel.detour(mover, from, to, &[disc], 10.0).is_none());
+    let north = (DVec3::new(16.0, 0.0, 8.4), 2.0);
+    assert!(
+        travel
+            .detour(mover, from, to, &[disc, north], 600.0)
+            .is_none()
+    );
 }
 
 /// A 30 x 20 m hall split by a wall with two 2.4 m gaps, two lines crossing it.
