@@ -356,6 +356,10 @@ fn warehouse_traffic(c: &mut Criterion) {
 
 /// Step times of replayed drags, for the median and 95th percentile criterion's means hide.
 fn step_stats(name: &str, steps: &mut [f64]) {
+    // Criterion skips the bench when a filter leaves it out: nothing to report.
+    if steps.is_empty() {
+        return;
+    }
     steps.sort_by(f64::total_cmp);
     let q = |p: f64| steps[((steps.len() - 1) as f64 * p).round() as usize];
     eprintln!(

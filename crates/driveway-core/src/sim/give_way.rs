@@ -7,6 +7,9 @@
 use super::engine::*;
 use super::*;
 
+/// A wait this short (s) is waited out rather than driven round.
+const SHORT_WAIT_S: f64 = 20.0;
+
 impl Simulation {
     /// Sends idle vehicle `u`, which stands in the way of vehicle `v`'s drive along `way`,
     /// home, or else to the nearest free place clear of that way (rings of places round it
@@ -119,10 +122,26 @@ impl Simulation {
         if self.veh[v].stall.is_some() {
             return None;
         }
+        // Going round pays only when waiting would be long: not for a vehicle about to
+        // finish loading or unloading.
+        let left = |u: usize| {
+            let s = &self.veh[u];
+            let m = &self.m.vehicles[u];
+            match s.phase {
+                _ if s.stall.is_some() => f64::INFINITY,
+                Phase::Loading => s.since + m.load_time - self.now,
+                Phase::Unloading => s.since + m.unload_time - self.now,
+                _ => f64::INFINITY,
+            }
+        };
+        let wait = b.by.iter().map(|&u| left(u)).fold(0.0, f64::max);
+        if wait < SHORT_WAIT_S {
+            return None;
+        }
         let budget = if b.by.iter().all(|&u| self.stuck(u)) {
             base + (2.0 * base).max(60.0)
         } else {
-            base + (0.5 * base).max(30.0)
+            base + (0.5 * base).max(30.0).min(wait)
         };
         let tr = self.traffic.as_ref()?;
         let stands = b.by.iter().filter_map(|&u| tr.position(u, f64::INFINITY));
