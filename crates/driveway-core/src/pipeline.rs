@@ -62,13 +62,17 @@ impl Planned {
 }
 
 /// Classes with the same key see the same driving surface from the same seed.
-pub(crate) fn surface_key(c: &VehicleClass) -> (u32, u32, u32, u32, Up) {
+pub(crate) fn surface_key(c: &VehicleClass) -> (u32, u32, u32, u32, Up, String) {
     (
         c.height.to_bits(),
         c.width.to_bits(),
         c.max_slope_deg.to_bits(),
         c.max_step.to_bits(),
         c.up,
+        // The zones that apply to this vehicle shape its surface (no entry) and its
+        // rectangles and graph (lanes): two vehicles of a class differ when a zone names
+        // one. Debug prints every float so that it reads back exactly.
+        format!("{:?}{:?}", c.no_go, c.lanes),
     )
 }
 

@@ -372,3 +372,30 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn a_zone_for_one_vehicle_leaves_another_of_its_class_alone_when_both_are_planned() {
+    use driveway_core::sim::Travel;
+    use driveway_core::transport::PathTravel;
+    use driveway_core::voxel::Resolution;
+    let dir = scratch("zones-one-of-a-class");
+    write(&dir, "floor.obj", floor_obj(&[[0.0, 0.0, 20.0, 10.0]]));
+    let (from, to) = (DVec3::new(2.0, 0.0, 5.0), DVec3::new(18.0, 0.0, 5.0));
+    for (kept_out, free) in [("agv_2", "agv_1"), ("agv_1", "agv_2")] {
+        let text = format!(
+            "[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\nrole = \"floor\"\n\n\
+             [[vehicle]]\nname = \"agv_1\"\nclass = \"agv\"\nhome = [2.0, 0.0, 5.0]\n\n\
+             [[vehicle]]\nname = \"agv_2\"\nclass = \"agv\"\nhome = [2.0, 0.0, 3.0]\n\n\
+             [[zone]]\nname = \"wall\"\nmin = [9.0, -1.0, -1.0]\nmax = [11.0, 3.0, 11.0]\n\
+             forbidden = true\nvehicles = [\"{kept_out}\"]\n"
+        );
+        let layout = Layout::load(&write(&dir, "plant.toml", text)).unwrap();
+        let (mut travel, _) = PathTravel::new(&layout, Resolution::Cell(0.1)).unwrap();
+        let index = |n: &str| layout.vehicles.iter().position(|v| v.name == n).unwrap();
+        assert!(travel.route(index(free), from, to).is_some(), "{free} crosses");
+        assert!(
+            travel.route(index(kept_out), from, to).is_none(),
+            "{kept_out} is kept out"
+        );
+    }
+}
