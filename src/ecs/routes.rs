@@ -43,7 +43,9 @@ pub(super) fn update_routes(planning: Res<Planning>, mut routes: ResMut<Routes>)
         .requests
         .iter()
         .map(|r| match result.vehicle(&r.vehicle) {
-            Some((plan, vox, graph)) => graph.find_path(vox, &plan.surface, r.from, r.to),
+            Some((plan, vox, graph)) => graph
+                .find_path(vox, &plan.surface, r.from, r.to)
+                .for_vehicle(&r.vehicle),
             None => PathResult::not_found(PathError::NoSurface {
                 vehicle: r.vehicle.clone(),
             }),

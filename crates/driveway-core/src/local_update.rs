@@ -241,8 +241,8 @@ impl LocalPlan {
                 Ok(p) => {
                     let graph = graph.map(|g| (*g).clone())?;
                     Ok(SurfacePieces {
-                        surface: p.surface.clone(),
-                        rects: p.rects.clone(),
+                        surface: (*p.surface).clone(),
+                        rects: (*p.rects).clone(),
                         graph,
                     })
                 }
@@ -531,7 +531,12 @@ impl LocalPlan {
     /// A path for request `i` from `from` to `to` (world).
     pub fn find_path(&self, i: usize, from: DVec3, to: DVec3) -> Option<PathResult> {
         let (vox, p) = self.vehicle(i).ok()?;
-        Some(p.graph.find_path(vox, &p.surface, from, to))
+        let name = &self.requests[i].class.name;
+        Some(
+            p.graph
+                .find_path(vox, &p.surface, from, to)
+                .for_vehicle(name),
+        )
     }
 }
 

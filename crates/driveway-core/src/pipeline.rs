@@ -24,8 +24,10 @@ pub struct ClassRequest {
 
 #[derive(Debug, Clone)]
 pub struct ClassPlan {
-    pub surface: DrivingSurface,
-    pub rects: FramedRects,
+    /// Shared by the vehicles of one surface key (a fleet of 50 forklifts holds one copy);
+    /// its `class` is the first of them unless another's speed or size differs.
+    pub surface: Arc<DrivingSurface>,
+    pub rects: Arc<FramedRects>,
     pub surface_ms: f64,
     pub rects_ms: f64,
 }
@@ -301,7 +303,7 @@ pub fn plan_reusing(
             return None;
         }
         if let Ok(plan) = &mut plan {
-            plan.surface.class = r.class.clone();
+            own_class(&mut plan.surface, &r.class);
         }
         Some((plan, graph.filter(|_| with_graphs)))
     };
@@ -345,7 +347,7 @@ pub fn plan_reusing(
         if plans[i].is_none() {
             let (mut p, graph) = plans[first_of(i)].clone().expect("first planned");
             if let Ok(p) = &mut p {
-                p.surface.class = requests[i].class.clone();
+                own_class(&mut p.surface, &requests[i].class);
             }
             plans[i] = Some((p, graph));
         }
@@ -380,6 +382,19 @@ pub fn plan_reusing(
     })
 }
 
+/// A surface shared by vehicles of one key serves `class` as it is when only the name
+/// differs (paths rename their errors: [`crate::path::PathError::for_vehicle`]); a
+/// different speed or size, which times and bodies read, gets its own copy.
+fn own_class(surface: &mut Arc<DrivingSurface>, class: &VehicleClass) {
+    let same = VehicleClass {
+        name: surface.class.name.clone(),
+        ..class.clone()
+    };
+    if surface.class != same {
+        Arc::make_mut(surface).class = class.clone();
+    }
+}
+
 /// Surface + rectangles for one class over existing voxels.
 pub fn plan_class(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Result<ClassPlan, SeedError> {
     let t = Instant::now();
@@ -388,8 +403,8 @@ pub fn plan_class(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Result<Cla
     let t = Instant::now();
     let rects = framed_rects(vox, &surface);
     Ok(ClassPlan {
-        surface,
-        rects,
+        surface: Arc::new(surface),
+        rects: Arc::new(rects),
         surface_ms,
         rects_ms: ms(t),
     })

@@ -82,7 +82,7 @@ impl PathTravel {
         let name = &self.vehicles[vehicle];
         let r = match self.plan.vehicle(name) {
             Some((p, vox, g)) => {
-                let r = g.find_path(vox, &p.surface, from, to);
+                let r = g.find_path(vox, &p.surface, from, to).for_vehicle(name);
                 if r.found {
                     let route = Route {
                         points: r.points,

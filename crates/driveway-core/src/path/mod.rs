@@ -138,7 +138,42 @@ pub enum PathError {
     NoSurface { vehicle: String },
 }
 
+impl PathError {
+    /// The same error for vehicle `name`, which asked on a surface it shares with others
+    /// of its kind (the surface names the first of them).
+    pub fn for_vehicle(self, name: &str) -> PathError {
+        let n = name.to_string();
+        match self {
+            PathError::OffSurface { end, point, .. } => PathError::OffSurface {
+                end,
+                point,
+                class: n,
+            },
+            PathError::Unreachable { .. } => PathError::Unreachable { class: n },
+            PathError::AgainstOneWay { zones, .. } => PathError::AgainstOneWay { class: n, zones },
+            PathError::StartNotPlaced {
+                point,
+                cause,
+                nearest,
+                ..
+            } => PathError::StartNotPlaced {
+                point,
+                class: n,
+                cause,
+                nearest,
+            },
+            PathError::NoSurface { .. } => PathError::NoSurface { vehicle: n },
+        }
+    }
+}
+
 impl PathResult {
+    /// Its error, if any, for vehicle `name` (see [`PathError::for_vehicle`]).
+    pub fn for_vehicle(mut self, name: &str) -> PathResult {
+        self.reason = self.reason.map(|r| r.for_vehicle(name));
+        self
+    }
+
     pub fn not_found(reason: PathError) -> PathResult {
         PathResult {
             found: false,

@@ -392,10 +392,62 @@ fn a_zone_for_one_vehicle_leaves_another_of_its_class_alone_when_both_are_planne
         let layout = Layout::load(&write(&dir, "plant.toml", text)).unwrap();
         let (mut travel, _) = PathTravel::new(&layout, Resolution::Cell(0.1)).unwrap();
         let index = |n: &str| layout.vehicles.iter().position(|v| v.name == n).unwrap();
-        assert!(travel.route(index(free), from, to).is_some(), "{free} crosses");
+        assert!(
+            travel.route(index(free), from, to).is_some(),
+            "{free} crosses"
+        );
         assert!(
             travel.route(index(kept_out), from, to).is_none(),
             "{kept_out} is kept out"
         );
+    }
+}
+
+#[test]
+fn a_fleet_of_one_kind_shares_one_surface_and_each_vehicle_hears_its_own_name() {
+    use driveway_core::pipeline::replan;
+    use driveway_core::scene::MeshCache;
+    use driveway_core::sim::{Travel, TravelError};
+    use driveway_core::transport::PathTravel;
+    use driveway_core::voxel::Resolution;
+    use std::sync::Arc;
+    let dir = scratch("zones-fleet-shares");
+    write(&dir, "floor.obj", floor_obj(&[[0.0, 0.0, 20.0, 10.0]]));
+    let mut text =
+        String::from("[[object]]\nname = \"floor\"\nmesh = \"floor.obj\"\nrole = \"floor\"\n\n");
+    for i in 0..6 {
+        text += &format!(
+            "[[vehicle]]\nname = \"fl_{i}\"\nclass = \"forklift\"\nhome = [{}, 0.0, 5.0]\n\n",
+            2.0 + 3.0 * i as f64
+        );
+    }
+    // One of them faster: the same surface, but its own times.
+    text +=
+        "[[vehicle]]\nname = \"fast\"\nclass = \"forklift\"\nspeed = 4.0\nhome = [5.0, 0.0, 8.0]\n";
+    let layout = Layout::load(&write(&dir, "plant.toml", text)).unwrap();
+    let mut meshes = MeshCache::new();
+    layout.load_meshes(&mut meshes).unwrap();
+    let plan = replan(&layout, &meshes, Resolution::Cell(0.1), 0, None);
+    let planned = plan.planned.as_ref().unwrap();
+    let surface = |i: usize| Arc::clone(&planned.classes[i].plan.as_ref().unwrap().surface);
+    for i in 1..6 {
+        assert!(
+            Arc::ptr_eq(&surface(0), &surface(i)),
+            "fl_{i} shares fl_0's"
+        );
+    }
+    assert_eq!(surface(6).class.speed, 4.0);
+    assert_eq!(
+        surface(0).class.speed,
+        layout.vehicles[0].vehicle_class().speed
+    );
+    let (mut travel, _) = PathTravel::new(&layout, Resolution::Cell(0.1)).unwrap();
+    let (a, b) = (DVec3::new(2.0, 0.0, 2.0), DVec3::new(18.0, 0.0, 2.0));
+    let slow = travel.time(3, a, b).unwrap();
+    let fast = travel.time(6, a, b).unwrap();
+    assert!(fast < slow * 0.75, "{fast} s against {slow} s");
+    match travel.time(4, a, DVec3::new(50.0, 0.0, 2.0)) {
+        Err(TravelError::Path(e)) => assert!(e.to_string().contains("'fl_4'"), "{e}"),
+        other => panic!("{other:?}"),
     }
 }
