@@ -567,10 +567,6 @@ pub(super) fn draw_zones(doc: Res<crate::ecs::Document>, view: Res<View>, mut gi
         };
         let (centre, floor) = if let (Some(lo), Some(hi)) = (z.min, z.max) {
             let (lo, hi) = (DVec3::from(lo).as_vec3(), DVec3::from(hi).as_vec3());
-            gizmos.cube(
-                Transform::from_translation((lo + hi) * 0.5).with_scale(hi - lo),
-                color,
-            );
             // The floor it covers: the lowest level inside its heights.
             let floor = view
                 .levels
@@ -583,6 +579,14 @@ pub(super) fn draw_zones(doc: Res<crate::ecs::Document>, view: Res<View>, mut gi
             } else {
                 lo.y.max(0.0)
             };
+            // A zone on a floor the view cuts away goes with it.
+            if view.cut.is_some_and(|c| floor > c) {
+                continue;
+            }
+            gizmos.cube(
+                Transform::from_translation((lo + hi) * 0.5).with_scale(hi - lo),
+                color,
+            );
             let hatch = color.with_alpha(0.35);
             let y = floor + 0.04;
             let mut x = lo.x + 0.5;
@@ -592,6 +596,9 @@ pub(super) fn draw_zones(doc: Res<crate::ecs::Document>, view: Res<View>, mut gi
             }
             ((lo + hi) * 0.5, floor)
         } else if let (Some(poly), Some([y0, y1])) = (&z.polygon, z.y) {
+            if view.cut.is_some_and(|c| y0 as f32 > c) {
+                continue;
+            }
             let ring = |y: f64| {
                 poly.iter()
                     .chain(poly.first())
