@@ -22,6 +22,8 @@ pub struct Preview {
     pub rects: Vec<(String, Vec<[DVec3; 4]>)>,
     pub routes: Vec<PathResult>,
     pub requests: Vec<RouteRequest>,
+    /// Every connection's route on the updated plan.
+    pub connections: Vec<driveway_core::local_update::ConnectionRoute>,
     /// From the move to the updated routes (ms).
     pub update_ms: f64,
 }
@@ -99,7 +101,7 @@ pub(super) fn start_local_update(
                 *guard = None;
                 return None;
             }
-            Some(preview_of(plan, generation, requests, t))
+            Some(preview_of(plan, &layout, generation, requests, t))
         }))
         .unwrap_or_else(|panic| {
             let why = panic_message(&*panic);
@@ -116,6 +118,7 @@ pub(super) fn start_local_update(
 
 fn preview_of(
     plan: &LocalPlan,
+    layout: &driveway_core::scene::Layout,
     generation: u64,
     requests: Vec<RouteRequest>,
     t: std::time::Instant,
@@ -154,6 +157,7 @@ fn preview_of(
         rects,
         routes,
         requests,
+        connections: driveway_core::local_update::connection_routes(layout, plan),
         update_ms: ms(t),
     }
 }
@@ -180,7 +184,11 @@ pub(super) fn finish_local_update(
         return;
     }
     if preview.requests == routes.requests {
-        routes.show_preview(preview.generation, preview.routes.clone());
+        routes.show_preview(
+            preview.generation,
+            preview.routes.clone(),
+            preview.connections.clone(),
+        );
     }
     info!(
         "local update of generation {} in {:.0} ms ({:.0} ms after its edit)",

@@ -119,6 +119,7 @@ impl Plugin for EditorPlugin {
             selected: None,
             route_vehicle: None,
             route_start: None,
+            selected_route: None,
             help: false,
             message: None,
             confirm_quit: false,
@@ -162,6 +163,8 @@ pub(super) struct View {
     pub(super) selected: Option<String>,
     pub(super) route_vehicle: Option<String>,
     pub(super) route_start: Option<DVec3>,
+    /// The connection route highlighted (index into `Routes::connections`).
+    pub(super) selected_route: Option<usize>,
     pub(super) help: bool,
     pub(super) message: Option<String>,
     pub(super) confirm_quit: bool,

@@ -451,6 +451,55 @@ fn simulation(ui: &mut egui::Ui, p: &mut PanelState) {
 
 /// The vehicle for new routes, and every route with its length and time.
 fn routes(ui: &mut egui::Ui, p: &mut PanelState) {
+    ui.checkbox(
+        &mut p.routes.show_connections,
+        "every connection's route, for each of its vehicles",
+    );
+    if p.routes.connections.is_empty() {
+        ui.label("no connections in the layout");
+    }
+    let mut flip = None;
+    for (i, c) in p.routes.connections.iter().enumerate() {
+        ui.horizontal(|ui| {
+            let mut on = !p
+                .routes
+                .hidden
+                .iter()
+                .any(|(f, t)| *f == c.from && *t == c.to);
+            if ui
+                .checkbox(&mut on, "")
+                .on_hover_text("draw this connection's routes")
+                .changed()
+            {
+                flip = Some((c.from.clone(), c.to.clone()));
+            }
+            let what = if c.path.found {
+                format!(
+                    "{} -> {} · {}: {:.1} m, {:.0} s",
+                    c.from, c.to, c.vehicle, c.path.length_m, c.path.time_s
+                )
+            } else {
+                format!("{} -> {} · {}: no path", c.from, c.to, c.vehicle)
+            };
+            let picked = p.view.selected_route == Some(i);
+            let label = ui.selectable_label(picked, what);
+            let label = match &c.path.reason {
+                Some(why) if !c.path.found => label.on_hover_text(why.to_string()),
+                _ => label.on_hover_text("highlight it in the view"),
+            };
+            if label.clicked() {
+                p.view.selected_route = if picked { None } else { Some(i) };
+            }
+        });
+    }
+    if let Some(k) = flip {
+        if let Some(at) = p.routes.hidden.iter().position(|h| *h == k) {
+            p.routes.hidden.remove(at);
+        } else {
+            p.routes.hidden.push(k);
+        }
+    }
+    ui.separator();
     let names: Vec<String> = p
         .doc
         .layout

@@ -537,15 +537,29 @@ pub(super) fn apply_cut(
 
 pub(super) fn draw_paths(routes: Res<Routes>, view: Res<View>, mut gizmos: Gizmos) {
     let red = Color::srgb(0.95, 0.05, 0.05);
-    for r in routes.results.iter().filter(|r| r.found) {
+    let mut draw = |r: &driveway_core::path::PathResult, color: Color, lift: f32| {
         let pts: Vec<Vec3> = r
             .points
             .iter()
-            .map(|p| p.as_vec3() + Vec3::Y * 0.12)
+            .map(|p| p.as_vec3() + Vec3::Y * lift)
             .collect();
-        gizmos.linestrip(pts.iter().copied(), red);
+        gizmos.linestrip(pts.iter().copied(), color);
         // Doubled just above, so the path reads at a distance.
-        gizmos.linestrip(pts.iter().map(|p| *p + Vec3::Y * 0.04), red);
+        gizmos.linestrip(pts.iter().map(|p| *p + Vec3::Y * 0.04), color);
+    };
+    for (i, c) in routes.connections.iter().enumerate() {
+        if !c.path.found || !routes.shows(c) {
+            continue;
+        }
+        if view.selected_route == Some(i) {
+            // The one picked in the Routes panel, in yellow and just above the others.
+            draw(&c.path, Color::srgb(1.0, 0.85, 0.1), 0.2);
+        } else {
+            draw(&c.path, red, 0.12);
+        }
+    }
+    for r in routes.results.iter().filter(|r| r.found) {
+        draw(r, red, 0.12);
     }
     if let Some(s) = view.route_start {
         gizmos.sphere(Isometry3d::from_translation(s.as_vec3()), 0.3, red);

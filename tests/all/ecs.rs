@@ -497,6 +497,22 @@ fn a_drag_updates_rectangles_and_routes_locally_while_the_full_replan_waits() {
         .debounce = Duration::from_secs(3600);
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));
     assert!(!truck_bed_route(&mut app).found, "the truck is away");
+    // Every connection's route for each of its vehicles is there without asking: six in
+    // the demo, all found but the two forklifts' into the truck that is away.
+    let to_truck = |app: &App| {
+        let routes = app.world().resource::<Routes>();
+        assert_eq!(routes.connections.len(), 6, "{:?}", routes.connections);
+        for c in routes.connections.iter().filter(|c| c.to != "truck") {
+            assert!(c.path.found, "{} -> {} by {}", c.from, c.to, c.vehicle);
+        }
+        routes
+            .connections
+            .iter()
+            .filter(|c| c.to == "truck")
+            .map(|c| c.path.found)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(to_truck(&app), [false, false]);
     let planned = app
         .world()
         .resource::<Planning>()
@@ -541,6 +557,7 @@ fn a_drag_updates_rectangles_and_routes_locally_while_the_full_replan_waits() {
     let routes = world.resource::<Routes>();
     assert_eq!(routes.generation, Some(preview.generation));
     assert!(routes.results[0].found, "the bed is reached once docked");
+    assert_eq!(routes.connections_generation, Some(preview.generation));
     // The preview's rectangles are those of planning the docked layout from scratch.
     let doc = world.resource::<driveway::ecs::Document>();
     let fresh = driveway_core::pipeline::replan(
@@ -550,6 +567,20 @@ fn a_drag_updates_rectangles_and_routes_locally_while_the_full_replan_waits() {
         0,
         None,
     );
+    // The connections' routes too (the truck's station stays in the yard: still none).
+    let fresh_routes = fresh.connection_routes(&doc.layout);
+    assert_eq!(fresh_routes.len(), routes.connections.len());
+    for (a, b) in routes.connections.iter().zip(&fresh_routes) {
+        assert_eq!((&a.from, &a.to, &a.vehicle), (&b.from, &b.to, &b.vehicle));
+        assert_eq!(a.path.found, b.path.found, "{} -> {}", a.from, a.to);
+        let (la, lb) = (a.path.length_m, b.path.length_m);
+        assert!(
+            (la - lb).abs() <= 1e-6 * lb.max(1.0),
+            "{} -> {}: {la} vs {lb}",
+            a.from,
+            a.to
+        );
+    }
     let fresh = fresh.planned.unwrap();
     for (name, outlines) in &preview.rects {
         let c = fresh

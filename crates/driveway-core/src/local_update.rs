@@ -635,6 +635,17 @@ pub struct ConnectionRoute {
 /// Every connection's route for each vehicle that may serve it (every planned vehicle when
 /// it names none).
 pub fn connection_routes(layout: &crate::scene::Layout, plan: &LocalPlan) -> Vec<ConnectionRoute> {
+    let planned: Vec<String> = plan.requests.iter().map(|r| r.class.name.clone()).collect();
+    connection_routes_by(layout, &planned, |i, a, b| plan.find_path(i, a, b))
+}
+
+/// [`connection_routes`] over any plan: `planned` names the planned vehicles, `find(i, a, b)`
+/// is vehicle `planned[i]`'s path (`None` without a surface).
+pub fn connection_routes_by(
+    layout: &crate::scene::Layout,
+    planned: &[String],
+    find: impl Fn(usize, DVec3, DVec3) -> Option<PathResult> + Sync,
+) -> Vec<ConnectionRoute> {
     let station = |name: &str| layout.stations.iter().find(|s| s.name == name);
     // Every (connection, vehicle) pair first, then the searches on all cores.
     let mut pairs = Vec::new();
@@ -644,12 +655,12 @@ pub fn connection_routes(layout: &crate::scene::Layout, plan: &LocalPlan) -> Vec
         };
         let (a, b) = (a.pickup_point(), DVec3::from(b.position));
         let names: Vec<&String> = if c.vehicles.is_empty() {
-            plan.requests.iter().map(|r| &r.class.name).collect()
+            planned.iter().collect()
         } else {
             c.vehicles.iter().collect()
         };
         for v in names {
-            if let Some(i) = plan.requests.iter().position(|r| &r.class.name == v) {
+            if let Some(i) = planned.iter().position(|r| r == v) {
                 pairs.push((c, v, i, a, b));
             }
         }
@@ -657,7 +668,7 @@ pub fn connection_routes(layout: &crate::scene::Layout, plan: &LocalPlan) -> Vec
     pairs
         .into_par_iter()
         .map(|(c, v, i, a, b)| {
-            let path = plan.find_path(i, a, b).unwrap_or_else(|| {
+            let path = find(i, a, b).unwrap_or_else(|| {
                 PathResult::not_found(crate::path::PathError::NoSurface { vehicle: v.clone() })
             });
             ConnectionRoute {

@@ -447,6 +447,20 @@ pub struct PlanOutput {
 }
 
 impl PlanOutput {
+    /// Every connection's route for each vehicle that may serve it, on this plan.
+    pub fn connection_routes(&self, layout: &Layout) -> Vec<crate::local_update::ConnectionRoute> {
+        let planned: Vec<String> = self
+            .planned
+            .iter()
+            .flat_map(|p| p.classes.iter().map(|c| c.request.class.name.clone()))
+            .collect();
+        crate::local_update::connection_routes_by(layout, &planned, |i, a, b| {
+            let name = &planned[i];
+            let (plan, vox, graph) = self.vehicle(name)?;
+            Some(graph.find_path(vox, &plan.surface, a, b).for_vehicle(name))
+        })
+    }
+
     /// The result of the vehicle called `name` if it was planned and has no surface: why
     /// (`plan`'s error) and where it would fit (`nearest`).
     pub fn class_error(&self, name: &str) -> Option<&ClassResult> {
