@@ -17,7 +17,7 @@ use std::time::Instant;
 
 #[derive(Args, Debug)]
 pub struct PathArgs {
-    /// Scene: a Wavefront .obj mesh or a .toml layout.
+    /// Scene: a mesh (.obj, .stl, .gltf, .glb; read as Y-up metres) or a .toml layout (whose objects may say `up = "z"` and `unit = "mm"`).
     pub scene: PathBuf,
     /// Start X,Y,Z (world metres).
     #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]

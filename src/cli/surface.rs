@@ -17,7 +17,7 @@ use std::time::Instant;
 
 #[derive(Args, Debug)]
 pub struct SurfaceArgs {
-    /// Scene: a Wavefront .obj mesh or a .toml layout.
+    /// Scene: a mesh (.obj, .stl, .gltf, .glb; read as Y-up metres) or a .toml layout (whose objects may say `up = "z"` and `unit = "mm"`).
     pub scene: PathBuf,
     /// Seed point X,Y,Z (world metres) on the floor to grow from [default: the vehicle's home].
     #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]

@@ -141,10 +141,11 @@ pub(super) fn layout_bounds(doc: &Document) -> (Vec3, Vec3) {
     for o in &doc.layout.objects {
         if let Some(m) = doc.meshes.get(&dir.join(&o.mesh)) {
             let tf = object_transform(o);
+            let frame = o.frame();
             for (_, tris) in &m.objects {
                 for t in tris {
                     for p in t {
-                        let w = tf.transform_point(*p);
+                        let w = tf.transform_point(frame.apply_f32(*p));
                         lo = lo.min(w);
                         hi = hi.max(w);
                     }

@@ -8,9 +8,10 @@ use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 use bevy::tasks::Task;
 use bevy_egui::{EguiContexts, EguiGlobalSettings, EguiPrimaryContextPass, egui};
-use driveway_core::scene::Layout;
+use driveway_core::scene::{Layout, MeshUnit, MeshUp};
 use driveway_core::vehicle::Up;
 use driveway_core::voxel::Resolution;
+use glam::DVec3;
 use std::collections::HashMap;
 
 /// The egui side panel and windows.
@@ -114,7 +115,7 @@ fn file_bar(ui: &mut egui::Ui, p: &mut PanelState) {
             p.dialogs.save_as = Some(spawn_dialog(true, &["toml"]));
         }
         if ui.button("Import OBJ…").clicked() {
-            p.dialogs.import = Some(spawn_dialog(false, &["obj"]));
+            p.dialogs.import = Some(spawn_dialog(false, &driveway_core::scene::MESH_EXTENSIONS));
         }
     });
     if let Some(m) = &p.view.message {
@@ -354,6 +355,43 @@ fn inspector(ui: &mut egui::Ui, p: &mut PanelState) {
             position: pos,
             rotation_y_deg: rot,
         }));
+    }
+    // How the mesh file is read, and the size that gives: a hall 1000 times too big is a
+    // file in millimetres.
+    let (mut up, mut unit) = (o.up, o.unit);
+    ui.horizontal(|ui| {
+        ui.label("file up");
+        for (label, u) in [("y", MeshUp::Y), ("z", MeshUp::Z)] {
+            ui.selectable_value(&mut up, u, label);
+        }
+        ui.label("unit");
+        for u in MeshUnit::ALL {
+            ui.selectable_value(&mut unit, u, u.name());
+        }
+    });
+    if (up, unit) != (o.up, o.unit) {
+        p.edits.write(DocumentEdit(Edit::SetMeshFrame {
+            object: o.name.clone(),
+            up,
+            unit,
+        }));
+    }
+    if let Some(mesh) = p.doc.layout.mesh_of(&o, &p.doc.meshes) {
+        let frame = o.frame();
+        let (lo, hi) = mesh
+            .objects
+            .iter()
+            .flat_map(|(_, t)| t.iter().flatten())
+            .map(|&q| frame.apply(q.as_dvec3()))
+            .fold(
+                (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                |(lo, hi), q| (lo.min(q), hi.max(q)),
+            );
+        let size = hi - lo;
+        ui.label(format!(
+            "size {:.2} × {:.2} × {:.2} m (x, height, z)",
+            size.x, size.y, size.z
+        ));
     }
 }
 

@@ -39,6 +39,8 @@ impl Plugin for SceneViewPlugin {
 pub(super) struct ObjectView {
     pub(super) name: String,
     pub(super) band_min: f32,
+    /// How its mesh was read: a change of up axis or unit makes it anew.
+    pub(super) frame: driveway_core::scene::MeshFrame,
 }
 
 #[derive(Component)]
@@ -98,7 +100,7 @@ pub(super) fn object_transform(o: &LayoutObject) -> Transform {
     )
 }
 
-pub(super) type MeshKey = (PathBuf, i32);
+pub(super) type MeshKey = (PathBuf, i32, driveway_core::scene::MeshFrame);
 
 #[derive(Clone)]
 pub(super) enum RoleMaterial {
@@ -156,13 +158,21 @@ pub(super) fn sync_objects(
     for (e, v, _) in &views {
         present.entry(v.name.clone()).or_default().push(e);
     }
-    for (name, ents) in &present {
-        if doc.object(name).is_none() {
-            for e in ents {
+    let frames: HashMap<String, driveway_core::scene::MeshFrame> = views
+        .iter()
+        .map(|(_, v, _)| (v.name.clone(), v.frame))
+        .collect();
+    present.retain(|name, ents| {
+        let keep = doc
+            .object(name)
+            .is_some_and(|o| frames.get(name) == Some(&o.frame()));
+        if !keep {
+            for e in ents.iter() {
                 commands.entity(*e).despawn();
             }
         }
-    }
+        keep
+    });
     for (_, v, mut tf) in &mut views {
         if let Some(o) = doc.object(&v.name) {
             let t = object_transform(o);
@@ -186,6 +196,7 @@ pub(super) fn sync_objects(
                 ObjectView {
                     name: o.name.clone(),
                     band_min: band,
+                    frame: o.frame(),
                 },
             ));
             match &material {
@@ -367,14 +378,15 @@ pub(super) fn bands(
     meshes: &mut Assets<Mesh>,
 ) -> Vec<(f32, Handle<Mesh>)> {
     let path = dir.join(&o.mesh);
+    let frame = o.frame();
     let all: Vec<[Vec3; 3]> = mesh
         .objects
         .iter()
-        .flat_map(|(_, t)| t.iter().copied())
+        .flat_map(|(_, t)| t.iter().map(|t| t.map(|p| frame.apply_f32(p))))
         .collect();
     if o.role.is_movable() {
         let h = cache
-            .entry((path, i32::MIN))
+            .entry((path, i32::MIN, frame))
             .or_insert_with(|| meshes.add(bevy_mesh(&all)))
             .clone();
         return vec![(o.position[1] as f32, h)];
@@ -389,7 +401,7 @@ pub(super) fn bands(
         .into_iter()
         .map(|(b, tris)| {
             let h = cache
-                .entry((path.clone(), b))
+                .entry((path.clone(), b, frame))
                 .or_insert_with(|| meshes.add(bevy_mesh(&tris)))
                 .clone();
             (b as f32 * 0.5, h)

@@ -49,6 +49,13 @@ pub enum Edit {
     DeleteZone {
         zone: String,
     },
+    /// How an object reads its mesh: the file's up axis and unit (an import that came in
+    /// Z-up or in millimetres is set right here, any object, fixed ones too).
+    SetMeshFrame {
+        object: String,
+        up: crate::scene::MeshUp,
+        unit: crate::scene::MeshUnit,
+    },
     /// The planning grid: not part of the layout, so the document leaves it to the planner.
     SetResolution(Resolution),
     Undo,
@@ -153,6 +160,8 @@ impl Document {
             role: Role::Machine,
             position: [0.0, 0.0, 0.0],
             rotation_y_deg: 0.0,
+            up: Default::default(),
+            unit: Default::default(),
         });
         self.undo.push(before);
         self.redo.clear();
@@ -265,6 +274,16 @@ pub fn apply(layout: &mut Layout, edit: &Edit) -> bool {
             layout.zones.retain(|z| &z.name != zone);
             layout.zones.len() != n
         }
+        Edit::SetMeshFrame { object, up, unit } => {
+            match layout.objects.iter_mut().find(|o| &o.name == object) {
+                Some(o) if (o.up, o.unit) != (*up, *unit) => {
+                    o.up = *up;
+                    o.unit = *unit;
+                    true
+                }
+                _ => false,
+            }
+        }
         Edit::SetResolution(_) | Edit::Undo | Edit::Redo => false,
     }
 }
@@ -292,6 +311,8 @@ mod tests {
             role,
             position: [1.0, 0.0, 1.0],
             rotation_y_deg: 0.0,
+            up: Default::default(),
+            unit: Default::default(),
         }
     }
 

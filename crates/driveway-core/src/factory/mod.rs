@@ -335,6 +335,8 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
         role: Role::Static,
         position: [0.0; 3],
         rotation_y_deg: 0.0,
+        up: Default::default(),
+        unit: Default::default(),
     }];
     for m in movables(params) {
         let mesh = movable_mesh(&m, params.detail);
@@ -348,6 +350,8 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
             role: m.role,
             position: m.position.to_array(),
             rotation_y_deg: m.rotation_y_deg,
+            up: Default::default(),
+            unit: Default::default(),
         });
     }
     let lm = named_points(params);

@@ -4,6 +4,8 @@
 //! from the world origin keeps full f32 precision in everything downstream.
 
 pub mod builder;
+pub mod formats;
+pub use formats::{MeshFrame, MeshUnit, MeshUp};
 
 use crate::error::{InputError, Result};
 use crate::vehicle::{Preset, Up, VehicleClass, VehicleOverrides};
@@ -177,7 +179,7 @@ impl Scene {
             .map(|e| e.to_ascii_lowercase())
         {
             Some(e) if e == "toml" => Layout::load(path)?.to_scene(),
-            Some(e) if e == "obj" => {
+            Some(_) if mesh_kind(path).is_some() => {
                 let mesh = ObjMesh::load(path)?;
                 let objects = mesh
                     .objects
@@ -195,7 +197,7 @@ impl Scene {
             _ => Err(InputError::file(
                 path,
                 None,
-                "unknown scene type: expected a .obj mesh or a .toml layout",
+                "unknown scene type: expected a mesh (.obj, .stl, .gltf, .glb) or a .toml layout",
             )),
         }
     }
@@ -310,6 +312,27 @@ fn face_key(t: &Triangle) -> [u32; 9] {
     key
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshKind {
+    Obj,
+    Stl,
+    Gltf,
+}
+
+/// The mesh format a file's extension names, if any.
+pub fn mesh_kind(path: &Path) -> Option<MeshKind> {
+    let e = path.extension()?.to_str()?.to_ascii_lowercase();
+    match e.as_str() {
+        "obj" => Some(MeshKind::Obj),
+        "stl" => Some(MeshKind::Stl),
+        "gltf" | "glb" => Some(MeshKind::Gltf),
+        _ => None,
+    }
+}
+
+/// The mesh file extensions Driveway reads.
+pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "stl", "gltf", "glb"];
+
 /// Largest OBJ we read (bytes): far above any factory, far below a runaway.
 pub const MAX_OBJ_BYTES: u64 = 4 << 30;
 
@@ -317,9 +340,16 @@ pub const MAX_OBJ_BYTES: u64 = 4 << 30;
 pub const MAX_LAYOUT_BYTES: u64 = 64 << 20;
 
 impl ObjMesh {
+    /// Loads a mesh file by its extension: `.obj`, `.stl`, `.gltf` or `.glb`.
     pub fn load(path: &Path) -> Result<ObjMesh> {
-        let bytes = crate::io::read_input(path, "an OBJ file", MAX_OBJ_BYTES)?;
-        Self::parse(&bytes, path)
+        match mesh_kind(path) {
+            Some(MeshKind::Stl) => formats::load_stl(path),
+            Some(MeshKind::Gltf) => formats::load_gltf(path),
+            _ => {
+                let bytes = crate::io::read_input(path, "an OBJ file", MAX_OBJ_BYTES)?;
+                Self::parse(&bytes, path)
+            }
+        }
     }
 
     /// Parses OBJ text; `path` is only used in messages.
@@ -462,12 +492,21 @@ pub struct Layout {
 
 impl LayoutObject {
     /// Its mesh's triangles where it stands (world).
+    /// How it reads its mesh's coordinates.
+    pub fn frame(&self) -> MeshFrame {
+        MeshFrame {
+            up: self.up,
+            unit: self.unit,
+        }
+    }
+
     pub fn place(&self, mesh: &ObjMesh) -> Vec<[DVec3; 3]> {
         let (s, c) = self.rotation_y_deg.to_radians().sin_cos();
         let pos = DVec3::from(self.position);
+        let frame = self.frame();
         // Rotation about +Y by the given angle (counter-clockwise seen from above).
         let place = |p: Vec3| {
-            let p = p.as_dvec3();
+            let p = frame.apply(p.as_dvec3());
             DVec3::new(c * p.x + s * p.z, p.y, -s * p.x + c * p.z) + pos
         };
         mesh.objects
@@ -494,6 +533,15 @@ pub struct LayoutObject {
     pub position: [f64; 3],
     #[serde(default)]
     pub rotation_y_deg: f64,
+    /// The mesh file's up axis and unit (glTF is Y-up metres by its specification).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub up: MeshUp,
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub unit: MeshUnit,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

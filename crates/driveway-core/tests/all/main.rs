@@ -4,6 +4,7 @@ mod check;
 mod common;
 mod factory;
 mod files;
+mod formats;
 mod input;
 mod local;
 mod meshes;
