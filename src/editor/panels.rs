@@ -114,7 +114,7 @@ fn file_bar(ui: &mut egui::Ui, p: &mut PanelState) {
         if ui.button("Save as…").clicked() {
             p.dialogs.save_as = Some(spawn_dialog(true, &["toml"]));
         }
-        if ui.button("Import OBJ…").clicked() {
+        if ui.button("Import mesh…").clicked() {
             p.dialogs.import = Some(spawn_dialog(false, &driveway_core::scene::MESH_EXTENSIONS));
         }
     });
