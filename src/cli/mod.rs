@@ -95,3 +95,19 @@ where
         }
     }
 }
+
+/// A progress bar on standard error for `len` steps of long work: drawn only on a terminal
+/// (indicatif hides it when stderr is piped or redirected), never with `--json`.
+pub(crate) fn progress(len: u64, what: &'static str, json: bool) -> indicatif::ProgressBar {
+    if json {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{msg} [{bar:30}] {percent:>3}%  {elapsed} elapsed, {eta} left",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_message(what);
+    bar
+}

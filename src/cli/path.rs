@@ -135,7 +135,14 @@ pub fn run(a: &PathArgs) -> Result<()> {
     let mut reports = Vec::new();
     let mut export = String::from("# Driveway paths and framed rectangles\n");
     let mut base = 1usize;
+    // Only many queries take long enough to show progress.
+    let bar = super::progress(
+        queries.len() as u64,
+        "queries",
+        a.json || queries.len() < 1000,
+    );
     for &(from, to) in &queries {
+        bar.inc(1);
         let local = vox.to_local(from);
         let existing = surfaces.iter().position(|(p, _)| {
             driveway_core::surface::snap_point(&vox, local, |s| p.surface.reached[s]).is_ok()
@@ -178,6 +185,7 @@ pub fn run(a: &PathArgs) -> Result<()> {
             reports.push((r, from, to, ms(t)));
         }
     }
+    bar.finish_and_clear();
     let r3 = |v: DVec3| [round(v.x, 4), round(v.y, 4), round(v.z, 4)];
     let out: Vec<PathReport> = reports
         .iter()

@@ -99,7 +99,19 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     let t = Instant::now();
     let mut sim =
         driveway_core::sim::Simulation::new(std::sync::Arc::new(model), a.seed, a.events.is_some());
-    sim.advance(&mut travel, policy.as_mut(), a.until);
+    // In steps, for the progress bar; events run in the same order either way.
+    const STEPS: u64 = 200;
+    let bar = super::progress(STEPS, "simulating", a.json);
+    for k in 1..=STEPS {
+        let t = if k == STEPS {
+            a.until
+        } else {
+            a.until * k as f64 / STEPS as f64
+        };
+        sim.advance(&mut travel, policy.as_mut(), t);
+        bar.set_position(k);
+    }
+    bar.finish_and_clear();
     let report = sim.report();
     let sim_ms = ms(t);
     if let Some(path) = &a.trajectories {
