@@ -28,8 +28,18 @@ impl Plugin for CapturePlugin {
             settle: 3,
         })
         .insert_resource(ScriptedSim(self.sim_time))
+        // A scripted run shows what it was asked for; otherwise the saved choice holds.
+        .insert_resource(AutoPlay(
+            self.screenshot.is_none()
+                && self.sim_time.is_none()
+                && self.whole_run.is_none()
+                && self.then_move.is_none(),
+        ))
         .insert_resource(ScriptedRun(self.whole_run))
-        .add_systems(Update, (capture, scripted_simulation, scripted_whole_run));
+        .add_systems(
+            Update,
+            (capture, scripted_simulation, scripted_whole_run, autoplay),
+        );
     }
 }
 
@@ -168,6 +178,26 @@ pub(super) fn scripted_whole_run(
     if let Some(hours) = script.0.take() {
         dialogs.sim_hours = hours;
         dialogs.simulation = Some(panels::spawn_simulation(doc.layout.clone(), hours));
+    }
+}
+
+/// Start the live simulation once the first plan is in, when the settings say so.
+#[derive(Resource)]
+pub(super) struct AutoPlay(pub(super) bool);
+
+fn autoplay(
+    mut auto: ResMut<AutoPlay>,
+    settings: Res<super::settings::Settings>,
+    planning: Res<Planning>,
+    doc: Res<Document>,
+    mut controls: MessageWriter<SimControl>,
+) {
+    if !auto.0 || planning.busy() || planning.result.is_none() {
+        return;
+    }
+    auto.0 = false;
+    if settings.autoplay && !doc.layout.connections.is_empty() {
+        controls.write(SimControl::Start);
     }
 }
 

@@ -12,6 +12,7 @@ mod interaction;
 mod live;
 mod panels;
 mod scene_view;
+mod settings;
 mod zones;
 
 use camera::*;
@@ -112,6 +113,7 @@ pub struct EditorPlugin {
 impl Plugin for EditorPlugin {
     fn build(&self, app: &mut App) {
         let o = &self.opts;
+        app.insert_resource(settings::Settings::load());
         app.insert_resource(View {
             cut: o.cut,
             show_rects: HashMap::new(),

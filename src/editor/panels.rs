@@ -55,6 +55,7 @@ pub(super) struct PanelState<'w> {
     controls: MessageWriter<'w, SimControl>,
     stats: ResMut<'w, LiveStats>,
     drag: Res<'w, crate::ecs::DragPreview>,
+    settings: ResMut<'w, super::settings::Settings>,
 }
 
 pub(super) fn panels(mut contexts: EguiContexts, mut p: PanelState) -> Result {
@@ -402,6 +403,13 @@ fn simulation(ui: &mut egui::Ui, p: &mut PanelState) {
         return;
     }
     ui.label(egui::RichText::new("Live (animated in the 3D view)").strong());
+    if ui
+        .checkbox(&mut p.settings.autoplay, "play when a layout opens")
+        .on_hover_text("remembered for the next time the editor opens")
+        .changed()
+    {
+        p.settings.save();
+    }
     live_simulation_ui(ui, &p.live, &mut p.controls, &mut p.stats);
     ui.separator();
     ui.label(egui::RichText::new("Whole run (background)").strong());
