@@ -10,7 +10,7 @@ pub struct FactoryArgs {
     #[arg(long, default_value = "assets/factory")]
     pub out: PathBuf,
     /// Tessellation of machines, shelves, conveyors and the truck: 1 is normal;
-    /// 9 reaches the paper's benchmark size (648,140 triangles).
+    /// 9 reaches the paper's benchmark size (648,224 triangles).
     #[arg(long, default_value_t = 1)]
     pub detail: u32,
     /// Park the truck 6 m away from the loading dock.

@@ -6,7 +6,7 @@ use crate::ecs::{Document, LiveSimulation, SimControl};
 use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 use bevy_egui::egui;
-use driveway_core::vehicle::{Preset, VehicleClass};
+use driveway_core::vehicle::{Preset, Up, VehicleClass};
 use std::collections::HashMap;
 
 /// The simulated vehicles in the 3D view.
@@ -288,9 +288,20 @@ pub(super) fn sync_vehicle_models(
         let Some(v) = views.get(m.0) else { continue };
         let p = v.position.as_vec3();
         tf.translation = p;
-        // Yaw along the path, pitched with the ramp it is on.
+        // Yaw along the path, pitched with the ramp it is on; a crane hangs upside down
+        // from its rail.
+        let hangs = doc
+            .layout
+            .vehicles
+            .get(m.0)
+            .is_some_and(|d| d.vehicle_class().up == Up::NegY);
         tf.rotation = Quat::from_rotation_y((-v.heading.z as f32).atan2(v.heading.x as f32))
-            * Quat::from_rotation_z((v.climb as f32).atan());
+            * Quat::from_rotation_z((v.climb as f32).atan())
+            * if hangs {
+                Quat::from_rotation_x(std::f32::consts::PI)
+            } else {
+                Quat::IDENTITY
+            };
         // Vehicles on floors cut away are hidden with them.
         *vis = if p.y < cut {
             Visibility::Inherited

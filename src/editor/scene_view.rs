@@ -549,15 +549,16 @@ pub(super) fn apply_cut(
 
 pub(super) fn draw_paths(routes: Res<Routes>, view: Res<View>, mut gizmos: Gizmos) {
     let red = Color::srgb(0.95, 0.05, 0.05);
+    let cut = view.cut.unwrap_or(f32::INFINITY);
     let mut draw = |r: &driveway_core::path::PathResult, color: Color, lift: f32| {
-        let pts: Vec<Vec3> = r
-            .points
-            .iter()
-            .map(|p| p.as_vec3() + Vec3::Y * lift)
-            .collect();
-        gizmos.linestrip(pts.iter().copied(), color);
-        // Doubled just above, so the path reads at a distance.
-        gizmos.linestrip(pts.iter().map(|p| *p + Vec3::Y * 0.04), color);
+        // The parts on floors the view shows: a route leaves with its floor when cut away.
+        let pts: Vec<Vec3> = r.points.iter().map(|p| p.as_vec3()).collect();
+        for run in pts.split(|p| p.y >= cut) {
+            let run: Vec<Vec3> = run.iter().map(|p| *p + Vec3::Y * lift).collect();
+            gizmos.linestrip(run.iter().copied(), color);
+            // Doubled just above, so the path reads at a distance.
+            gizmos.linestrip(run.iter().map(|p| *p + Vec3::Y * 0.04), color);
+        }
     };
     for (i, c) in routes.connections.iter().enumerate() {
         if !c.path.found || !routes.shows(c) {

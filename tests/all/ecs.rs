@@ -497,11 +497,11 @@ fn a_drag_updates_rectangles_and_routes_locally_while_the_full_replan_waits() {
         .debounce = Duration::from_secs(3600);
     assert!(update_until_planned(&mut app, Duration::from_secs(120)));
     assert!(!truck_bed_route(&mut app).found, "the truck is away");
-    // Every connection's route for each of its vehicles is there without asking: six in
+    // Every connection's route for each of its vehicles is there without asking: seven in
     // the demo, all found but the two forklifts' into the truck that is away.
     let to_truck = |app: &App| {
         let routes = app.world().resource::<Routes>();
-        assert_eq!(routes.connections.len(), 6, "{:?}", routes.connections);
+        assert_eq!(routes.connections.len(), 7, "{:?}", routes.connections);
         for c in routes.connections.iter().filter(|c| c.to != "truck") {
             assert!(c.path.found, "{} -> {} by {}", c.from, c.to, c.vehicle);
         }

@@ -44,6 +44,7 @@ pub fn sim_vehicles(layout: &Layout) -> Result<Vec<SimVehicle>> {
                         length: c.length as f64,
                         width: c.width as f64,
                         height: c.height as f64,
+                        hangs: c.up == crate::vehicle::Up::NegY,
                     }
                 }),
             })

@@ -154,6 +154,31 @@ pub(super) fn pipes(b: &mut SceneBuilder) {
     }
 }
 
+/// The crane runway on the ground floor: a beam hung from the floor-2 slab, the crane
+/// trolley running on its underside (a `-Y` surface), hangers on its top only.
+pub(super) fn crane_runway(b: &mut SceneBuilder) {
+    let ceiling = FLOOR_HEIGHTS[1] - SLAB;
+    let (x0, x1) = CRANE_RAIL_X;
+    let (z0, z1) = (CRANE_RAIL_Z - 0.4, CRANE_RAIL_Z + 0.4);
+    let (name, s) = ("crane_runway", Role::Static);
+    b.cuboid(
+        name,
+        s,
+        d(x0, CRANE_RAIL_UNDERSIDE, z0),
+        d(x1, CRANE_RAIL_UNDERSIDE + 0.2, z1),
+    );
+    let mut x = x0 + 0.5;
+    while x < x1 {
+        b.cuboid(
+            name,
+            s,
+            d(x - 0.05, CRANE_RAIL_UNDERSIDE + 0.2, CRANE_RAIL_Z - 0.05),
+            d(x + 0.05, ceiling, CRANE_RAIL_Z + 0.05),
+        );
+        x += 4.0;
+    }
+}
+
 /// A rolling platform ladder: its platform is too low for a forklift, but people and low
 /// vehicles pass between its legs (open on the x sides; the rungs close the z0 side).
 pub(super) fn step_ladder(b: &mut SceneBuilder) {
@@ -307,6 +332,7 @@ pub(super) fn building() -> SceneBuilder {
     stairs(&mut b);
     railings(&mut b);
     pipes(&mut b);
+    crane_runway(&mut b);
     step_ladder(&mut b);
     b
 }

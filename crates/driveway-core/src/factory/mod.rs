@@ -117,6 +117,10 @@ pub const PIPE_RADIUS: f64 = 0.15;
 
 /// Ground-floor step ladder: min corner (x, z) and platform underside.
 pub const LADDER_MIN: (f64, f64) = (16.0, 8.0);
+/// The ground floor's crane runway: a 0.8 m beam along x at z = 21, its underside 3.3 m up.
+pub const CRANE_RAIL_X: (f64, f64) = (14.0, 38.0);
+pub const CRANE_RAIL_Z: f64 = 21.0;
+pub const CRANE_RAIL_UNDERSIDE: f64 = 3.3;
 pub const LADDER_PLATFORM: f64 = 2.05;
 
 pub const BELT_WIDTH: f64 = 0.6;
@@ -165,7 +169,7 @@ const RAIL_THICKNESS: f64 = 0.05;
 ///
 /// Movable objects are tessellated with `n = detail * k` (k = 1..4 per part), giving
 /// `7932 n² + 456 n` triangles in all, while the building (slabs, walls, ramps, stairs,
-/// rails, pipes, ladder) is a fixed 1544:
+/// rails, pipes, crane runway, ladder) is a fixed 1628:
 ///
 /// | part | triangles at detail n |
 /// |---|---|
@@ -177,8 +181,8 @@ const RAIL_THICKNESS: f64 = 0.05;
 /// | 5 racks (22 posts, 11 braces, 30 decks each) | 5 · 756 n² |
 /// | truck (boxes 792 n², 6 wheels 192 n² + 192 n) | 984 n² + 192 n |
 ///
-/// Detail 1: 7932 + 456 + 1544 = 9,932 triangles. Detail 9: 7932 · 81 + 456 · 9 + 1544 =
-/// 648,140 (detail 8 would give 512,840, detail 10 799,304).
+/// Detail 1: 7932 + 456 + 1628 = 10,016 triangles. Detail 9: 7932 · 81 + 456 · 9 + 1628 =
+/// 648,224 (detail 8 would give 512,924, detail 10 799,388).
 pub const BENCHMARK_DETAIL: u32 = 9;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -401,6 +405,11 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
             vehicle("worker_1", Preset::Worker, lm.worker_floor3),
             vehicle("packet", Preset::Packet, lm.belt_start),
             vehicle("agv_1", Preset::Agv, d(24.0, FLOOR_HEIGHTS[0], 6.0)),
+            vehicle(
+                "crane_1",
+                Preset::Crane,
+                d(26.0, CRANE_RAIL_UNDERSIDE, CRANE_RAIL_Z),
+            ),
         ],
         stations: scenario_stations(&lm),
         connections: scenario_connections(),
@@ -449,7 +458,8 @@ fn scenario_zones() -> Vec<crate::zone::Zone> {
 
 /// The paper's material flow: welding robots on floor 3 make work pieces, the belt carries
 /// them through the packaging machine, forklifts take packed goods to the racks on floor 2
-/// and from there down into the truck; a worker fetches rush orders by the stairs.
+/// and from there down into the truck; a worker fetches rush orders by the stairs; a
+/// ceiling crane carries coils along its runway on the ground floor.
 fn scenario_stations(lm: &NamedPoints) -> Vec<crate::sim::Station> {
     use crate::sim::{Dist, Station, StationKind};
     let st = |name: &str, kind, p: DVec3| Station {
@@ -501,6 +511,21 @@ fn scenario_stations(lm: &NamedPoints) -> Vec<crate::sim::Station> {
             ..st("rush_orders", StationKind::Source, d(6.0, f3, 24.0))
         },
         st("rush_desk", StationKind::Sink, d(6.0, g, 10.0)),
+        // The crane lifts coils from the store at the runway's west end to the press feed
+        // at its east end.
+        Station {
+            interval: Some(Dist::Exponential { mean: 900.0 }),
+            ..st(
+                "coil_store",
+                StationKind::Source,
+                d(CRANE_RAIL_X.0 + 1.0, CRANE_RAIL_UNDERSIDE, CRANE_RAIL_Z),
+            )
+        },
+        st(
+            "press_feed",
+            StationKind::Sink,
+            d(CRANE_RAIL_X.1 - 1.0, CRANE_RAIL_UNDERSIDE, CRANE_RAIL_Z),
+        ),
     ]
 }
 
@@ -520,6 +545,7 @@ fn scenario_connections() -> Vec<crate::sim::Connection> {
         ),
         c("interim_storage", "truck", &["forklift_1", "forklift_2"]),
         c("rush_orders", "rush_desk", &["worker_1"]),
+        c("coil_store", "press_feed", &["crane_1"]),
     ]
 }
 
@@ -570,7 +596,7 @@ mod tests {
                 detail,
                 truck_docked: true,
             };
-            assert_eq!(triangle_count(&p), 7932 * n * n + 456 * n + 1544);
+            assert_eq!(triangle_count(&p), 7932 * n * n + 456 * n + 1628);
         }
         let bench = triangle_count(&FactoryParams {
             detail: BENCHMARK_DETAIL,
@@ -585,7 +611,7 @@ mod tests {
         let p = FactoryParams::default();
         write_assets(&dir, &p).unwrap();
         let layout = Layout::load(&dir.join("factory.toml")).unwrap();
-        assert_eq!(layout.vehicles.len(), 5);
+        assert_eq!(layout.vehicles.len(), 6);
         let loaded = layout.to_scene().unwrap();
         let direct = factory(&p).build();
         assert_eq!(loaded.triangles.len(), direct.triangles.len());

@@ -364,7 +364,6 @@ impl Simulation {
 /// `way`: their circles apart with half a metre to spare, or a floor apart.
 fn clear_of(way: &[DVec3], c: DVec3, a: &Body, b: &Body) -> bool {
     let reach = 0.5 * (a.length.hypot(a.width) + b.length.hypot(b.width)) + 0.5;
-    let h = a.height.max(b.height);
     way.windows(2).all(|w| {
         let d = w[1] - w[0];
         let t = if d.length_squared() > 0.0 {
@@ -373,6 +372,7 @@ fn clear_of(way: &[DVec3], c: DVec3, a: &Body, b: &Body) -> bool {
             0.0
         };
         let q = w[0] + d * t;
-        (c.y - q.y).abs() >= h || DVec3::new(c.x - q.x, 0.0, c.z - q.z).length() >= reach
+        !traffic::share_height(a, c.y, b, [q.y, q.y])
+            || DVec3::new(c.x - q.x, 0.0, c.z - q.z).length() >= reach
     })
 }

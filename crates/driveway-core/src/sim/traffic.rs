@@ -25,6 +25,34 @@ pub struct Body {
     pub length: f64,
     pub width: f64,
     pub height: f64,
+    /// It hangs below its surface (a crane on a rail's underside) instead of standing on it.
+    #[serde(default)]
+    pub hangs: bool,
+}
+
+impl Body {
+    /// The heights it takes up at surface height `y`.
+    pub fn extent(&self, y: f64) -> [f64; 2] {
+        if self.hangs {
+            [y - self.height, y]
+        } else {
+            [y, y + self.height]
+        }
+    }
+}
+
+/// Whether body `a` at height `ya` and body `b` at heights `yb` (low, high: a motion) can
+/// meet. Two standing vehicles meet unless their heights differ by the taller one's height;
+/// with a hanging one, where their bodies' heights overlap (a crane passes over a forklift
+/// on the floor above its rail).
+pub fn share_height(a: &Body, ya: f64, b: &Body, yb: [f64; 2]) -> bool {
+    if !a.hangs && !b.hangs {
+        let h = a.height.max(b.height);
+        return ya > yb[0] - h && ya < yb[1] + h;
+    }
+    let ea = a.extent(ya);
+    let eb = [b.extent(yb[0])[0], b.extent(yb[1])[1]];
+    ea[0] < eb[1] && eb[0] < ea[1]
 }
 
 /// One straight piece of a committed motion: from `p0` at `t0` to `p1` at `t1` facing `dir`
@@ -235,8 +263,7 @@ impl Traffic {
         q: &Piece,
     ) -> Option<[f64; 2]> {
         let (bv, bu) = (self.bodies[v]?, self.bodies[u]?);
-        let h = bv.height.max(bu.height);
-        if y <= q.y[0] - h || y >= q.y[1] + h {
+        if !share_height(&bv, y, &bu, q.y) {
             return None;
         }
         let reach = rect.half.x.hypot(rect.half.y);
