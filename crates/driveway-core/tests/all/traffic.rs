@@ -435,3 +435,40 @@ proptest! {
         prop_assert!(delivered > 0, "{:?}", r);
     }
 }
+
+#[test]
+fn a_hanging_crane_meets_only_vehicles_whose_heights_reach_its_body() {
+    use driveway_core::sim::{Body, share_height};
+    let body = |height: f64, hangs: bool| Body {
+        length: 1.0,
+        width: 1.0,
+        height,
+        hangs,
+    };
+    let crane = body(1.5, true);
+    let forklift = body(2.1, false);
+    // The crane under a rail at 3.3 m takes up 1.8 to 3.3 m.
+    assert!(
+        !share_height(&crane, 3.3, &forklift, [4.0, 4.0]),
+        "floor above"
+    );
+    assert!(
+        share_height(&crane, 3.3, &forklift, [0.0, 0.0]),
+        "its mast reaches 2.1 m"
+    );
+    assert!(
+        share_height(&forklift, 0.0, &crane, [3.3, 3.3]),
+        "either way round"
+    );
+    assert!(
+        !share_height(&crane, 3.3, &body(1.7, false), [0.0, 0.0]),
+        "a walker passes under"
+    );
+    assert!(
+        share_height(&crane, 3.3, &forklift, [0.0, 4.0]),
+        "a motion up a ramp"
+    );
+    // Standing vehicles keep the rule of the taller one's height.
+    assert!(share_height(&forklift, 0.0, &forklift, [2.0, 2.0]));
+    assert!(!share_height(&forklift, 0.0, &forklift, [2.1, 2.1]));
+}
