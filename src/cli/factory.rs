@@ -29,8 +29,14 @@ pub fn run(a: &FactoryArgs) -> Result<()> {
         detail: a.detail,
         truck_docked: !a.truck_away,
     };
-    driveway_core::factory::write_assets(&a.out, &params)
-        .map_err(|e| InputError::arg("--out", format!("cannot write {}: {e}", a.out.display())))?;
+    // Only the finer details take long enough to show progress.
+    let bar = super::progress(1, "writing meshes", a.detail < 3);
+    driveway_core::factory::write_assets_reporting(&a.out, &params, &mut |k, n| {
+        bar.set_length(n as u64);
+        bar.set_position(k as u64);
+    })
+    .map_err(|e| InputError::arg("--out", format!("cannot write {}: {e}", a.out.display())))?;
+    bar.finish_and_clear();
     println!(
         "wrote {} ({} triangles)",
         a.out.join("factory.toml").display(),

@@ -330,6 +330,15 @@ pub fn triangle_count(params: &FactoryParams) -> usize {
 /// Writes `dir/factory.toml` and `dir/meshes/*.obj`: one mesh per movable object in its
 /// own coordinates, placed by the layout, and `building.obj` with all static geometry.
 pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
+    write_assets_reporting(dir, params, &mut |_, _| {})
+}
+
+/// [`write_assets`], calling `done(k, n)` after each of the `n` meshes (for a progress bar).
+pub fn write_assets_reporting(
+    dir: &Path,
+    params: &FactoryParams,
+    done: &mut dyn FnMut(usize, usize),
+) -> std::io::Result<()> {
     let meshes = dir.join("meshes");
     std::fs::create_dir_all(&meshes)?;
     crate::io::write_output(&meshes.join("building.obj"), building().to_obj().as_bytes())?;
@@ -342,7 +351,10 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
         up: Default::default(),
         unit: Default::default(),
     }];
-    for m in movables(params) {
+    let all = movables(params);
+    let n = all.len() + 1;
+    done(1, n);
+    for (k, m) in all.into_iter().enumerate() {
         let mesh = movable_mesh(&m, params.detail);
         crate::io::write_output(
             &meshes.join(format!("{}.obj", m.name)),
@@ -357,6 +369,7 @@ pub fn write_assets(dir: &Path, params: &FactoryParams) -> std::io::Result<()> {
             up: Default::default(),
             unit: Default::default(),
         });
+        done(k + 2, n);
     }
     let lm = named_points(params);
     let vehicle = |name: &str, class: Preset, home: DVec3| LayoutVehicle {
