@@ -10,6 +10,7 @@ mod flat;
 mod frames;
 mod interaction;
 mod live;
+mod palette;
 mod panels;
 mod scene_view;
 mod settings;
@@ -122,6 +123,8 @@ impl Plugin for EditorPlugin {
             route_vehicle: None,
             route_start: None,
             selected_route: None,
+            palette: None,
+            palette_drop: None,
             help: false,
             message: None,
             confirm_quit: false,
@@ -151,6 +154,7 @@ impl Plugin for EditorPlugin {
                 whole_run: o.whole_run,
             },
             panels::PanelsPlugin,
+            palette::PalettePlugin,
             live::LiveModelsPlugin,
         ));
     }
@@ -167,6 +171,10 @@ pub(super) struct View {
     pub(super) route_start: Option<DVec3>,
     /// The connection route highlighted (index into `Routes::connections`).
     pub(super) selected_route: Option<usize>,
+    /// The palette entry (object to copy) being dragged into the view.
+    pub(super) palette: Option<String>,
+    /// A palette entry let go over the view: the object to copy and the screen point.
+    pub(super) palette_drop: Option<(String, Vec2)>,
     pub(super) help: bool,
     pub(super) message: Option<String>,
     pub(super) confirm_quit: bool,
@@ -198,6 +206,10 @@ pub const HELP: &[(&str, &str)] = &[
     (
         "left drag, zone tool on",
         "draw a traffic zone on a floor; a drag inside a zone moves it (Zones section: rule, vehicles, place, delete)",
+    ),
+    (
+        "drag from the Palette",
+        "drop a copy of that object on the floor under the pointer (snapped; ctrl+Z undoes it)",
     ),
     ("click", "select an object"),
     (

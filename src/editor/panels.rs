@@ -80,6 +80,9 @@ pub(super) fn panels(mut contexts: EguiContexts, mut p: PanelState) -> Result {
             ui.collapsing("Vehicle classes", |ui| vehicle_classes(ui, &mut p));
             ui.collapsing("View", |ui| view_section(ui, &mut p.view));
             ui.collapsing("Inspector", |ui| inspector(ui, &mut p));
+            ui.collapsing("Palette", |ui| {
+                super::palette::palette_ui(ui, &mut p.view, &p.doc)
+            });
             ui.collapsing("Zones", |ui| {
                 zones::zones_ui(ui, &mut p.view, &p.doc, &mut p.edits)
             });
