@@ -8,8 +8,15 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct EditArgs {
-    /// Layout to open [default: the built-in demo factory].
+    /// Layout to open [default: the built-in demo factory], or a mesh (.obj, .stl, .gltf,
+    /// .glb): a new layout of it as one fixed object, saved beside it as a .toml.
     pub layout: Option<PathBuf>,
+    /// For a mesh opened directly: its up axis (y or z; Z-up maps (x, y, z) to (x, z, -y)).
+    #[arg(long, value_parser = ["y", "z"], default_value = "y")]
+    pub up: String,
+    /// For a mesh opened directly: its unit (m, mm, cm, in or ft).
+    #[arg(long, value_parser = ["m", "mm", "cm", "in", "ft"], default_value = "m")]
+    pub unit: String,
     /// Render, save a PNG screenshot here once the plan is on screen, and exit.
     #[arg(long, value_name = "OUT.png")]
     pub screenshot: Option<PathBuf>,
@@ -37,6 +44,45 @@ pub struct EditArgs {
     /// and Gantt chart (the screenshot waits for them).
     #[arg(long, value_name = "HOURS")]
     pub whole_run: Option<f64>,
+}
+
+/// A mesh opened directly: a layout beside it (`NAME.toml`; one made before is opened as it
+/// is) holding it as one fixed object read with the given up axis and unit.
+fn mesh_layout(mesh: &std::path::Path, up: &str, unit: &str) -> Result<PathBuf> {
+    use driveway_core::scene::{Layout, LayoutObject, MeshUnit, MeshUp, Role};
+    let up = if up == "z" { MeshUp::Z } else { MeshUp::Y };
+    let unit = MeshUnit::ALL
+        .into_iter()
+        .find(|u| u.name() == unit)
+        .unwrap_or_default();
+    let name = mesh
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "hall".into());
+    let toml = mesh.with_extension("toml");
+    if toml.exists() {
+        eprintln!(
+            "opening {}, made from this mesh before (its objects keep their up and unit)",
+            toml.display()
+        );
+        return Ok(toml);
+    }
+    let layout = Layout {
+        objects: vec![LayoutObject {
+            name,
+            mesh: PathBuf::from(mesh.file_name().unwrap_or_default()),
+            role: Role::Static,
+            position: [0.0; 3],
+            rotation_y_deg: 0.0,
+            up,
+            unit,
+        }],
+        ..Default::default()
+    };
+    layout
+        .save(&toml)
+        .map_err(|e| InputError::arg("LAYOUT", format!("cannot write {}: {e}", toml.display())))?;
+    Ok(toml)
 }
 
 /// The demo factory written to a per-user scratch folder (it is generated, not stored).
@@ -68,6 +114,9 @@ pub fn open_for_editing(p: &std::path::Path) -> (driveway_core::scene::Layout, O
 
 pub fn run(a: &EditArgs) -> Result<()> {
     let (layout, open_error) = match &a.layout {
+        Some(p) if driveway_core::scene::mesh_kind(p).is_some() => {
+            open_for_editing(&mesh_layout(p, &a.up, &a.unit)?)
+        }
         Some(p) => open_for_editing(p),
         None => (demo_layout()?, None),
     };

@@ -85,6 +85,8 @@ where
             camera: None,
             route: Vec::new(),
             then_move: None,
+            up: "y".into(),
+            unit: "m".into(),
         }),
     };
     match result {
