@@ -66,26 +66,8 @@ impl NavGraph {
         from: DVec3,
         to: DVec3,
     ) -> PathResult {
-        let snap = |w: DVec3, end: &'static str| -> Result<(u32, Vec3), PathError> {
-            let l = vox.to_local(w);
-            match snap_point(vox, l, |s| surf.reached[s]) {
-                Ok(s) => {
-                    let r = self.index.rect_of(vox, s as usize);
-                    Ok((r, self.on_rect(r, Vec2::new(l.x, l.z))))
-                }
-                Err(_) => Err(PathError::OffSurface {
-                    end,
-                    point: w,
-                    class: surf.class.name.clone(),
-                }),
-            }
-        };
-        let (rs, ps) = match snap(from, "start") {
-            Ok(v) => v,
-            Err(e) => return PathResult::not_found(e),
-        };
-        let (rg, pg) = match snap(to, "goal") {
-            Ok(v) => v,
+        let [(rs, ps), (rg, pg)] = match self.snap_ends(vox, surf, from, to) {
+            Ok(ends) => ends,
             Err(e) => return PathResult::not_found(e),
         };
         let (pieces, hops) = match self.corridor(rs, ps, rg, pg) {
@@ -126,22 +108,55 @@ impl NavGraph {
         // Straightening knows the pieces, not the lanes: where a shortcut runs against a
         // one-way rule, or through a slow zone the wave went round, the funnel's path, or
         // else the wave's own hops (each obeys the rule of the rectangle it crosses), stands.
-        let world = |l: &[Vec3]| l.iter().map(|&p| vox.to_world(p)).collect::<Vec<DVec3>>();
-        let (points, times) = if self.rules.is_empty() {
-            timed(&surf.class, world(&local))
+        if self.rules.is_empty() {
+            self.quickest(vox, surf, vec![local])
         } else {
-            [local, straight, simplify(hops)]
-                .into_iter()
-                .enumerate()
-                .filter(|(i, l)| *i == 2 || !self.directed || self.obeys_one_way(vox, surf, l))
-                .map(|(_, l)| timed(&surf.class, world(&l)))
-                .min_by(|a, b| {
-                    a.1.last()
-                        .unwrap_or(&0.0)
-                        .total_cmp(b.1.last().unwrap_or(&0.0))
-                })
-                .expect("the hops always stand")
+            self.quickest(vox, surf, vec![local, straight, simplify(hops)])
+        }
+    }
+
+    /// Both ends snapped onto the surface: each end's rectangle and point on it (local).
+    fn snap_ends(
+        &self,
+        vox: &Voxels,
+        surf: &DrivingSurface,
+        from: DVec3,
+        to: DVec3,
+    ) -> Result<[(u32, Vec3); 2], PathError> {
+        let snap = |w: DVec3, end: &'static str| -> Result<(u32, Vec3), PathError> {
+            let l = vox.to_local(w);
+            let s = snap_point(vox, l, |s| surf.reached[s]).map_err(|_| PathError::OffSurface {
+                end,
+                point: w,
+                class: surf.class.name.clone(),
+            })?;
+            let r = self.index.rect_of(vox, s as usize);
+            Ok((r, self.on_rect(r, Vec2::new(l.x, l.z))))
         };
+        Ok([snap(from, "start")?, snap(to, "goal")?])
+    }
+
+    /// The quickest of the candidate local paths that obeys the one-way rules, timed, as
+    /// the result; the last one (the wave's own hops, or the only one) always stands.
+    fn quickest(
+        &self,
+        vox: &Voxels,
+        surf: &DrivingSurface,
+        candidates: Vec<Vec<Vec3>>,
+    ) -> PathResult {
+        let last = candidates.len() - 1;
+        let world = |l: &[Vec3]| l.iter().map(|&p| vox.to_world(p)).collect::<Vec<DVec3>>();
+        let (points, times) = candidates
+            .into_iter()
+            .enumerate()
+            .filter(|(i, l)| *i == last || !self.directed || self.obeys_one_way(vox, surf, l))
+            .map(|(_, l)| timed(&surf.class, world(&l)))
+            .min_by(|a, b| {
+                a.1.last()
+                    .unwrap_or(&0.0)
+                    .total_cmp(b.1.last().unwrap_or(&0.0))
+            })
+            .expect("the last candidate always stands");
         let length_m = points.windows(2).map(|w| w[0].distance(w[1])).sum();
         PathResult {
             found: true,
@@ -155,9 +170,10 @@ impl NavGraph {
 
     /// A way from `from` to `to` that keeps clear of the discs `avoid` (world centre, radius
     /// in metres, on the centre's floor) and takes at most about `max_time` seconds: every
-    /// rectangle a disc touches is closed, except the start's and the goal's. The path is the funnel's through the open rectangles (the
-    /// shortcuts over surface cells would not see the discs); the one-way rules are obeyed
-    /// as in `find_path`. For driving round vehicles that stand in the way.
+    /// rectangle a disc touches is closed, except the start's and the goal's. The path is
+    /// the funnel's through the open rectangles (the shortcuts over surface cells would not
+    /// see the discs); the one-way rules are obeyed as in `find_path`. For driving round
+    /// vehicles that stand in the way.
     pub fn find_path_avoiding(
         &self,
         vox: &Voxels,
@@ -167,19 +183,9 @@ impl NavGraph {
         avoid: &[(DVec3, f64)],
         max_time: f64,
     ) -> PathResult {
-        let snap = |w: DVec3, end: &'static str| -> Result<(u32, Vec3), PathError> {
-            let l = vox.to_local(w);
-            let s = snap_point(vox, l, |s| surf.reached[s]).map_err(|_| PathError::OffSurface {
-                end,
-                point: w,
-                class: surf.class.name.clone(),
-            })?;
-            let r = self.index.rect_of(vox, s as usize);
-            Ok((r, self.on_rect(r, Vec2::new(l.x, l.z))))
-        };
-        let ((rs, ps), (rg, pg)) = match (snap(from, "start"), snap(to, "goal")) {
-            (Ok(a), Ok(b)) => (a, b),
-            (Err(e), _) | (_, Err(e)) => return PathResult::not_found(e),
+        let [(rs, ps), (rg, pg)] = match self.snap_ends(vox, surf, from, to) {
+            Ok(ends) => ends,
+            Err(e) => return PathResult::not_found(e),
         };
         let discs: Vec<(Vec3, f32)> = avoid
             .iter()
@@ -205,27 +211,7 @@ impl NavGraph {
             });
         };
         let straight = self.straighten(&pieces, ps, pg);
-        let world = |l: &[Vec3]| l.iter().map(|&p| vox.to_world(p)).collect::<Vec<DVec3>>();
-        let (points, times) = [straight, simplify(hops)]
-            .into_iter()
-            .enumerate()
-            .filter(|(i, l)| *i == 1 || !self.directed || self.obeys_one_way(vox, surf, l))
-            .map(|(_, l)| timed(&surf.class, world(&l)))
-            .min_by(|a, b| {
-                a.1.last()
-                    .unwrap_or(&0.0)
-                    .total_cmp(b.1.last().unwrap_or(&0.0))
-            })
-            .expect("the hops always stand");
-        let length_m = points.windows(2).map(|w| w[0].distance(w[1])).sum();
-        PathResult {
-            found: true,
-            points,
-            length_m,
-            time_s: times.last().copied().unwrap_or(0.0),
-            times,
-            reason: None,
-        }
+        self.quickest(vox, surf, vec![straight, simplify(hops)])
     }
 
     /// Whether every motion along the local path obeys the one-way rule of the surface
