@@ -104,8 +104,9 @@ impl Simulation {
     /// way round the vehicles standing in it (a search over the surface's graph with the
     /// rectangles round them closed), planned in space-time like any drive. A working
     /// vehicle will leave, so the way round may take at most half as long again as the
-    /// route (30 s more at least); round stuck ones up to three times as long (a minute more
-    /// at least). Vehicles met on the new way are avoided too, three tries at most.
+    /// route (30 s more at least), and never more than waiting for it; round stuck ones up
+    /// to three times as long (a minute more at least). Vehicles met on the new way are
+    /// avoided too, three tries at most.
     pub(super) fn drive_round(
         &mut self,
         travel: &mut dyn Travel,
