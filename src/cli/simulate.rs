@@ -52,6 +52,10 @@ pub struct SimulateArgs {
     /// layout's `traffic`, else on).
     #[arg(long, value_enum)]
     pub traffic: Option<OnOff>,
+    /// With traffic, a drive blocked by a vehicle standing in its way may go another way
+    /// round it (on), or only waits (off).
+    #[arg(long, value_enum, default_value = "on")]
+    pub drive_round: OnOff,
     /// Write every vehicle's motion as CSV: time_s,vehicle,x,y,z,heading_deg (with traffic).
     #[arg(long, value_name = "FILE.csv")]
     pub trajectories: Option<PathBuf>,
@@ -96,6 +100,7 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
         ));
     }
     model.record_trajectories = a.trajectories.is_some();
+    model.drive_round = a.drive_round == OnOff::On;
     let t = Instant::now();
     let mut sim =
         driveway_core::sim::Simulation::new(std::sync::Arc::new(model), a.seed, a.events.is_some());

@@ -422,6 +422,23 @@ fn simulate_writes_trajectories_and_traffic_off_is_the_layout_switch() {
     assert!(bad.stderr.contains("--trajectories"), "{}", bad.stderr);
     let bad = cli(&["simulate", on, "--until", "600", "--traffic", "maybe"]);
     assert_eq!(bad.code, 2, "{}", bad.stderr);
+    let bad = cli(&["simulate", on, "--until", "600", "--drive-round", "maybe"]);
+    assert_eq!(bad.code, 2, "{}", bad.stderr);
+    // On the demo the forklifts drive round each other, unless told only to wait.
+    let demo = "assets/factory/factory.toml";
+    let drove = |args: &[&str]| {
+        let out = cli(&[&["simulate", demo, "--until", "28800"], args].concat());
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        let line = out
+            .stdout
+            .lines()
+            .find(|l| l.contains("drove round"))
+            .unwrap();
+        let n = line.split(", ").nth(1).unwrap().split(' ').next().unwrap();
+        n.parse::<u64>().unwrap()
+    };
+    assert!(drove(&[]) > 0);
+    assert_eq!(drove(&["--drive-round", "off"]), 0);
 }
 
 /// A closed box as OBJ text, `x0..x1` by `y0..y1` by `z0..z1`.

@@ -306,7 +306,8 @@ fn warehouse(dir: &Path, fleet: usize) -> Layout {
     Layout::load(&dir.join("warehouse.toml")).unwrap()
 }
 
-/// Eight hours of the warehouse with traffic, for growing fleets.
+/// Eight hours of the warehouse with traffic, for growing fleets; for 25 and 50 also with
+/// drives that only wait (`--drive-round off`), side by side.
 fn warehouse_traffic(c: &mut Criterion) {
     let mut g = c.benchmark_group("warehouse_traffic");
     g.sample_size(10).measurement_time(Duration::from_secs(20));
@@ -315,40 +316,50 @@ fn warehouse_traffic(c: &mut Criterion) {
             std::env::temp_dir().join(format!("driveway-warehouse-{fleet}-{}", std::process::id()));
         let layout = warehouse(&dir, fleet);
         let (mut travel, vehicles) = PathTravel::new(&layout, Resolution::Cell(0.1)).unwrap();
-        let model = Model::new(
-            layout.stations.clone(),
-            layout.connections.clone(),
-            vehicles,
-        )
-        .unwrap();
-        let r = simulate(
-            &model,
-            &mut travel,
-            &mut NearestIdle,
-            8.0 * 3600.0,
-            1,
-            false,
-        );
-        let jobs: u64 = r.connections.iter().map(|c| c.jobs).sum();
-        let wait: f64 = r.vehicles.iter().map(|v| v.traffic_wait_s).sum();
-        eprintln!(
-            "warehouse {fleet} forklifts: {jobs} jobs, {} failed, {} drives waited, traffic wait {:.0} s per forklift",
-            r.failures.len(),
-            r.traffic_conflicts,
-            wait / fleet as f64
-        );
-        g.bench_function(format!("{fleet}_forklifts_eight_hours"), |b| {
-            b.iter(|| {
-                black_box(simulate(
-                    &model,
-                    &mut travel,
-                    &mut NearestIdle,
-                    8.0 * 3600.0,
-                    1,
-                    false,
-                ))
-            })
-        });
+        let variants: &[bool] = if fleet == 10 { &[true] } else { &[true, false] };
+        for &drive_round in variants {
+            let mut model = Model::new(
+                layout.stations.clone(),
+                layout.connections.clone(),
+                vehicles.clone(),
+            )
+            .unwrap();
+            model.drive_round = drive_round;
+            let name = if drive_round {
+                format!("{fleet}_forklifts_eight_hours")
+            } else {
+                format!("{fleet}_forklifts_eight_hours_waiting_only")
+            };
+            let r = simulate(
+                &model,
+                &mut travel,
+                &mut NearestIdle,
+                8.0 * 3600.0,
+                1,
+                false,
+            );
+            let jobs: u64 = r.connections.iter().map(|c| c.jobs).sum();
+            let wait: f64 = r.vehicles.iter().map(|v| v.traffic_wait_s).sum();
+            eprintln!(
+                "warehouse {name}: {jobs} jobs, {} failed, {} drives waited, {} drove round, traffic wait {:.0} s per forklift",
+                r.failures.len(),
+                r.traffic_conflicts,
+                r.traffic_detours,
+                wait / fleet as f64
+            );
+            g.bench_function(name, |b| {
+                b.iter(|| {
+                    black_box(simulate(
+                        &model,
+                        &mut travel,
+                        &mut NearestIdle,
+                        8.0 * 3600.0,
+                        1,
+                        false,
+                    ))
+                })
+            });
+        }
         let _ = std::fs::remove_dir_all(&dir);
     }
     g.finish();

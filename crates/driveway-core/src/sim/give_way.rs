@@ -120,7 +120,7 @@ impl Simulation {
         let base = *route.times.last()?;
         // Only when a drive is first blocked: a stalled one waits for what blocks it to move
         // (looking again at every change costs a search each, and in a jam changes often).
-        if self.veh[v].stall.is_some() {
+        if !self.m.drive_round || self.veh[v].stall.is_some() {
             return None;
         }
         // Going round pays only when waiting would be long: not for a vehicle about to

@@ -535,6 +535,9 @@ pub struct Model {
     pub(super) conn_to: Vec<usize>,
     /// Vehicles with a body see each other (see [`Traffic`]); on unless switched off.
     pub traffic: bool,
+    /// With traffic, a drive blocked by a standing vehicle may go another way round it
+    /// (see `give_way`); off, it only waits. On unless switched off.
+    pub drive_round: bool,
     /// Keep every vehicle's motion for [`Simulation::trajectories`].
     pub record_trajectories: bool,
 }
@@ -630,6 +633,7 @@ impl Model {
             conn_from,
             conn_to,
             traffic: true,
+            drive_round: true,
             record_trajectories: false,
         })
     }
