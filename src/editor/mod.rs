@@ -125,6 +125,7 @@ impl Plugin for EditorPlugin {
             selected_route: None,
             palette: None,
             palette_drop: None,
+            mesh_size: None,
             help: false,
             message: None,
             confirm_quit: false,
@@ -175,6 +176,8 @@ pub(super) struct View {
     pub(super) palette: Option<String>,
     /// A palette entry let go over the view: the object to copy and the screen point.
     pub(super) palette_drop: Option<(String, Vec2)>,
+    /// The inspector's last measured mesh: its file and frame, and its size.
+    pub(super) mesh_size: Option<((PathBuf, driveway_core::scene::MeshFrame), DVec3)>,
     pub(super) help: bool,
     pub(super) message: Option<String>,
     pub(super) confirm_quit: bool,

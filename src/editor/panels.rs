@@ -380,18 +380,29 @@ fn inspector(ui: &mut egui::Ui, p: &mut PanelState) {
             unit,
         }));
     }
-    if let Some(mesh) = p.doc.layout.mesh_of(&o, &p.doc.meshes) {
-        let frame = o.frame();
+    // Measured once per mesh and frame, not every frame (a hall has many triangles).
+    let key = (p.doc.layout.base_dir().join(&o.mesh), o.frame());
+    let cached = p
+        .view
+        .mesh_size
+        .as_ref()
+        .filter(|(k, _)| *k == key)
+        .map(|c| c.1);
+    let size = cached.or_else(|| {
+        let mesh = p.doc.layout.mesh_of(&o, &p.doc.meshes)?;
         let (lo, hi) = mesh
             .objects
             .iter()
             .flat_map(|(_, t)| t.iter().flatten())
-            .map(|&q| frame.apply(q.as_dvec3()))
+            .map(|&q| key.1.apply(q.as_dvec3()))
             .fold(
                 (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
                 |(lo, hi), q| (lo.min(q), hi.max(q)),
             );
-        let size = hi - lo;
+        p.view.mesh_size = Some((key.clone(), hi - lo));
+        Some(hi - lo)
+    });
+    if let Some(size) = size {
         ui.label(format!(
             "size {:.2} × {:.2} × {:.2} m (x, height, z)",
             size.x, size.y, size.z
