@@ -44,6 +44,9 @@ pub struct EditArgs {
     /// and Gantt chart (the screenshot waits for them).
     #[arg(long, value_name = "HOURS")]
     pub whole_run: Option<f64>,
+    /// Run this experiment file at the start and show its results (the screenshot waits).
+    #[arg(long, value_name = "EXP.toml")]
+    pub experiment: Option<PathBuf>,
 }
 
 /// A mesh opened directly: a layout beside it (`NAME.toml`; one made before is opened as it
@@ -193,6 +196,7 @@ pub fn run(a: &EditArgs) -> Result<()> {
             sim_time,
             whole_run: a.whole_run,
             open_error: open_error.as_ref().map(|e| e.to_string()),
+            experiment: a.experiment.clone(),
         },
     );
     open_error.map_or(Ok(()), Err)

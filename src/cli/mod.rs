@@ -4,6 +4,7 @@
 mod args;
 mod demo;
 mod edit;
+pub mod experiment;
 mod factory;
 mod path;
 mod replan;
@@ -46,6 +47,9 @@ enum Command {
     /// rectangles, graphs, routes), and compare the result with planning from scratch.
     #[command(allow_negative_numbers = true)]
     Replan(replan::ReplanArgs),
+    /// Run scenarios × replications of a layout's simulation and print each KPI's mean and
+    /// 95 % confidence interval per scenario; `experiment merge` joins shards.
+    Experiment(experiment::ExperimentArgs),
     /// Open the layout editor (with no arguments at all: on the demo factory).
     Edit(edit::EditArgs),
     /// Plan the built-in demo factory and print a summary.
@@ -74,6 +78,7 @@ where
         Some(Command::Edit(a)) => edit::run(&a),
         Some(Command::Simulate(a)) => simulate::run(&a),
         Some(Command::Replan(a)) => replan::run(&a),
+        Some(Command::Experiment(a)) => experiment::run(&a),
         Some(Command::Demo) => demo::run(),
         None => edit::run(&edit::EditArgs {
             layout: None,
@@ -87,6 +92,7 @@ where
             then_move: None,
             up: "y".into(),
             unit: "m".into(),
+            experiment: None,
         }),
     };
     match result {

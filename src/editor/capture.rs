@@ -67,6 +67,7 @@ pub(super) struct PlanOnScreen<'w> {
     ready: Res<'w, RendererReady>,
     dialogs: Res<'w, files::Dialogs>,
     run: Res<'w, ScriptedRun>,
+    experiments: Res<'w, super::experiments::Experiments>,
 }
 
 /// What a scripted run sends: its move, the exit, and frames.
@@ -87,7 +88,8 @@ pub(super) fn capture(
     let planned = !state.planning.busy()
         && state.view.drawn_generation == Some(state.planning.generation)
         && state.run.0.is_none()
-        && state.dialogs.simulation.is_none();
+        && state.dialogs.simulation.is_none()
+        && !state.experiments.running();
     // The scripted move waits, as a user's drag would, until the first plan is drawn and
     // the renderer has compiled every pipeline: until then meshes whose shaders are still
     // compiling are left out of frames, which makes frames cheap and the timing flattering.

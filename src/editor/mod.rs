@@ -5,6 +5,7 @@
 
 mod camera;
 mod capture;
+mod experiments;
 mod files;
 mod flat;
 mod frames;
@@ -54,6 +55,8 @@ pub struct EditorOptions {
     pub whole_run: Option<f64>,
     /// The layout given could not be opened: say so in a window (the editor starts empty).
     pub open_error: Option<String>,
+    /// Run this experiment file at the start (its results shown); the screenshot waits.
+    pub experiment: Option<PathBuf>,
 }
 
 /// Opens the editor window on a layout; returns when the window closes.
@@ -157,6 +160,9 @@ impl Plugin for EditorPlugin {
             panels::PanelsPlugin,
             palette::PalettePlugin,
             live::LiveModelsPlugin,
+            experiments::ExperimentsPlugin {
+                start: o.experiment.clone(),
+            },
         ));
     }
 }

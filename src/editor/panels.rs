@@ -56,6 +56,7 @@ pub(super) struct PanelState<'w> {
     stats: ResMut<'w, LiveStats>,
     drag: Res<'w, crate::ecs::DragPreview>,
     settings: ResMut<'w, super::settings::Settings>,
+    experiments: ResMut<'w, super::experiments::Experiments>,
 }
 
 pub(super) fn panels(mut contexts: EguiContexts, mut p: PanelState) -> Result {
@@ -90,9 +91,15 @@ pub(super) fn panels(mut contexts: EguiContexts, mut p: PanelState) -> Result {
                 .default_open(p.view.sim_open)
                 .show(ui, |ui| simulation(ui, &mut p));
             ui.collapsing("Routes", |ui| routes(ui, &mut p));
+            egui::CollapsingHeader::new("Experiments")
+                .default_open(p.experiments.running())
+                .show(ui, |ui| {
+                    super::experiments::experiments_ui(ui, &mut p.experiments, &p.doc.layout)
+                });
             ui.separator();
             ui.label("H: help");
         });
+    super::experiments::results_window(ctx, &mut p.experiments);
     if p.view.help {
         help_window(ctx);
     }

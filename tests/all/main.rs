@@ -4,4 +4,5 @@
 mod cli;
 mod common;
 mod ecs;
+mod experiment;
 mod fuzz;

@@ -493,8 +493,34 @@ fn local_update(c: &mut Criterion) {
     g.finish();
 }
 
+/// The demo experiment (`assets/experiments/demo.toml`: 4 scenarios × 20 replications × 8 h,
+/// fleet size × policy) on 1 and on 2 threads, planning included: what a planner waits for.
+fn demo_experiment(c: &mut Criterion) {
+    let dir = std::env::temp_dir().join(format!("driveway-exp-bench-{}", std::process::id()));
+    write_assets(&dir.join("factory"), &FactoryParams::default()).unwrap();
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/experiments/demo.toml"),
+    )
+    .unwrap();
+    let file = dir.join("experiments/demo.toml");
+    std::fs::create_dir_all(file.parent().unwrap()).unwrap();
+    std::fs::write(&file, text).unwrap();
+    let e = driveway_core::experiment::Experiment::load(&file).unwrap();
+    assert_eq!(e.runs(), 80);
+    let mut g = c.benchmark_group("demo_experiment");
+    g.sample_size(10).measurement_time(Duration::from_secs(30));
+    for jobs in [1, 2] {
+        g.bench_function(format!("4x20x8h_jobs_{jobs}"), |b| {
+            b.iter(|| black_box(driveway_core::experiment::run_all(&e, jobs, &|| {}).unwrap()))
+        });
+    }
+    g.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 criterion_group!(
     benches,
+    demo_experiment,
     recast_meshes,
     factory_benchmark,
     editor_replan,

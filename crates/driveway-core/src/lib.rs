@@ -9,6 +9,7 @@
 
 pub mod document;
 pub mod error;
+pub mod experiment;
 pub mod factory;
 pub mod io;
 pub mod local_update;

@@ -8,15 +8,23 @@ use crate::sim::{Body, Route, SimVehicle, Travel, TravelError};
 use crate::voxel::Resolution;
 use glam::DVec3;
 use std::collections::HashMap;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 type Found = std::result::Result<(f64, Arc<Route>), TravelError>;
 
+/// Paths found on one plan, by the plan's vehicle name and the two points: shared by every
+/// run on that plan (the paths do not depend on the run, so sharing changes no result).
+#[derive(Clone, Default)]
+pub struct PathCache(Arc<Mutex<HashMap<PathKey, Found>>>);
+
+/// A plan's vehicle name and the bits of the two points.
+type PathKey = (Arc<str>, [u64; 6]);
+
 pub struct PathTravel {
     plan: Arc<PlanOutput>,
-    /// Per simulation vehicle: its name.
-    vehicles: Vec<String>,
-    cache: HashMap<(usize, [u64; 6]), Found>,
+    /// Per simulation vehicle: the name of the plan's vehicle whose surface it drives.
+    vehicles: Vec<Arc<str>>,
+    cache: PathCache,
 }
 
 /// The layout's vehicles as the simulation sees them; each needs a home.
@@ -68,19 +76,32 @@ impl PathTravel {
 
     /// Travel on an existing plan of `layout` (the editor's latest result).
     pub fn from_plan(layout: &Layout, plan: Arc<PlanOutput>) -> PathTravel {
+        let names = layout.vehicles.iter().map(|v| v.name.as_str());
+        PathTravel::sharing(plan, names, PathCache::default())
+    }
+
+    /// Travel on `plan` for simulation vehicles that drive the surfaces of the plan's
+    /// vehicles `names` (in simulation order; a copy of a vehicle names the original),
+    /// keeping the paths it finds in `cache`.
+    pub fn sharing<'a>(
+        plan: Arc<PlanOutput>,
+        names: impl IntoIterator<Item = &'a str>,
+        cache: PathCache,
+    ) -> PathTravel {
         PathTravel {
             plan,
-            vehicles: layout.vehicles.iter().map(|v| v.name.clone()).collect(),
-            cache: HashMap::new(),
+            vehicles: names.into_iter().map(Arc::from).collect(),
+            cache,
         }
     }
 
     fn find(&mut self, vehicle: usize, from: DVec3, to: DVec3) -> Found {
         let key = [from.x, from.y, from.z, to.x, to.y, to.z].map(f64::to_bits);
-        if let Some(r) = self.cache.get(&(vehicle, key)) {
+        let name = &self.vehicles[vehicle];
+        let entry = (Arc::clone(name), key);
+        if let Some(r) = self.cache.0.lock().expect("path cache").get(&entry) {
             return r.clone();
         }
-        let name = &self.vehicles[vehicle];
         let r = match self.plan.vehicle(name) {
             Some((p, vox, g)) => {
                 let r = g.find_path(vox, &p.surface, from, to).for_vehicle(name);
@@ -96,17 +117,21 @@ impl PathTravel {
             }
             None => Err(match self.plan.class_error(name) {
                 Some(c) => TravelError::NotPlaced {
-                    vehicle: name.clone(),
+                    vehicle: name.to_string(),
                     home: c.request.seed,
                     cause: c.plan.as_ref().expect_err("a failed class").clone(),
                     nearest: c.nearest,
                 },
                 None => TravelError::NoSurface {
-                    vehicle: name.clone(),
+                    vehicle: name.to_string(),
                 },
             }),
         };
-        self.cache.insert((vehicle, key), r.clone());
+        self.cache
+            .0
+            .lock()
+            .expect("path cache")
+            .insert(entry, r.clone());
         r
     }
 }

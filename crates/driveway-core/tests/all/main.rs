@@ -2,6 +2,7 @@
 
 mod check;
 mod common;
+mod experiments;
 mod factory;
 mod files;
 mod formats;
