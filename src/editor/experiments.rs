@@ -303,6 +303,9 @@ fn chart(ui: &mut egui::Ui, o: &Outcome, kpi: &str) {
         .allow_drag(false)
         .allow_scroll(false)
         .include_y(0.0)
+        // Room for a few bars even when there is one: a bar is a bar, not the whole plot.
+        .include_x(-0.7)
+        .include_x((n.max(3) as f64) - 0.3)
         .show_x(false)
         .x_axis_formatter(move |m, _| {
             let i = m.value.round();
