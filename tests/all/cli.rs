@@ -540,3 +540,44 @@ fn replan_replays_a_drag_locally_and_matches_planning_from_scratch() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `factory --style` writes one OBJ of the corpus scene, which the other commands read;
+/// bad sizes and styles exit 2.
+#[test]
+fn factory_style_writes_a_corpus_scene() {
+    let dir = scratch("corpus");
+    let d = dir.to_str().unwrap();
+    let out = cli(&[
+        "factory",
+        "--style",
+        "tanks",
+        "--triangles",
+        "5000",
+        "--out",
+        d,
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(out.stdout.contains("tanks.obj"), "{}", out.stdout);
+    let obj = dir.join("tanks.obj");
+    let s = cli(&[
+        "surface",
+        obj.to_str().unwrap(),
+        "--seed",
+        "3,0,42",
+        "--json",
+    ]);
+    assert_eq!(s.code, 0, "{}", s.stderr);
+    let v: serde_json::Value = serde_json::from_str(&s.stdout).unwrap();
+    assert_eq!(v["levels"].as_array().unwrap().len(), 2, "{v}");
+    for (args, expect) in [
+        (vec!["--style", "tanks", "--triangles", "10"], "--triangles"),
+        (vec!["--style", "teapots"], "teapots"),
+    ] {
+        let mut a = vec!["factory", "--out", d];
+        a.extend(args);
+        let r = cli(&a);
+        assert_eq!(r.code, 2, "{a:?}");
+        assert!(r.stderr.contains(expect), "{a:?}: {}", r.stderr);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

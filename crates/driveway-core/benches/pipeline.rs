@@ -56,6 +56,17 @@ fn bench_scene(c: &mut Criterion, name: &str, scene: &Scene, class: &VehicleClas
     g.finish();
 }
 
+/// The corpus of scene styles (`driveway factory --style`), 200,000 triangles each, with
+/// Recast's agent and cells (0.1 m, cell height 0.1 m): `… -- corpus_`.
+fn corpus_styles(c: &mut Criterion) {
+    use driveway_core::factory::corpus::{GROUND_POINT, Style, corpus};
+    for style in Style::ALL {
+        let scene = corpus(style, 200_000).build();
+        let name = format!("corpus_{}", style.name());
+        bench_scene(c, &name, &scene, &recast_agent(), GROUND_POINT);
+    }
+}
+
 fn recast_meshes(c: &mut Criterion) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/meshes");
     for (file, seed) in [
@@ -522,6 +533,7 @@ criterion_group!(
     benches,
     demo_experiment,
     recast_meshes,
+    corpus_styles,
     factory_benchmark,
     editor_replan,
     local_update,

@@ -40,6 +40,7 @@ use glam::DVec3;
 use std::path::{Path, PathBuf};
 
 mod building;
+pub mod corpus;
 mod movables;
 
 use building::*;

@@ -203,3 +203,55 @@ fn moving_the_truck_re_rasterizes_only_its_columns_with_the_same_voxels_as_a_ful
         Some(None)
     );
 }
+
+/// Every corpus style makes about the triangles asked for (`huge` stays small on purpose),
+/// and Recast's agent (2.0 m high, 1.2 m wide, 0.9 m climb, 45°) drives from the ground
+/// floor up the ramp to the mezzanine across it.
+#[test]
+fn every_corpus_style_is_its_size_and_crosses_the_floors() {
+    use driveway_core::factory::corpus::{GROUND_POINT, MEZZANINE_POINT, Style, corpus};
+    use driveway_core::path::NavGraph;
+    let mut agent = driveway_core::vehicle::Preset::Worker.class();
+    (
+        agent.height,
+        agent.width,
+        agent.max_step,
+        agent.max_slope_deg,
+    ) = (2.0, 1.2, 0.9, 45.0);
+    let target = 20_000;
+    for style in Style::ALL {
+        let b = corpus(style, target);
+        let raw: usize = b.objects.iter().map(|o| o.triangles.len()).sum();
+        if style == Style::Huge {
+            assert!(raw < 1_000, "{}: {raw}", style.name());
+        } else {
+            assert!(
+                raw > target / 2 && raw < target * 2,
+                "{}: {raw} triangles for {target}",
+                style.name()
+            );
+        }
+        let scene = b.build();
+        if style == Style::Degenerate {
+            assert!(
+                !scene.warnings.is_empty(),
+                "the degenerate and repeated ones are counted"
+            );
+        }
+        let (vox, p) = crate::common::surface(&b, &agent, GROUND_POINT);
+        let p = p.unwrap_or_else(|e| panic!("{}: {e}", style.name()));
+        let r = NavGraph::build(&vox, &p.rects).find_path(
+            &vox,
+            &p.surface,
+            GROUND_POINT,
+            MEZZANINE_POINT,
+        );
+        assert!(r.found, "{}: {:?}", style.name(), r.reason);
+        assert!(
+            r.length_m > 76.0 && r.length_m < 140.0,
+            "{}: {} m",
+            style.name(),
+            r.length_m
+        );
+    }
+}
