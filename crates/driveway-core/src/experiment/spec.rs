@@ -196,6 +196,13 @@ pub(crate) fn fnv(h: &mut u64, bytes: &[u8]) {
     }
 }
 
+/// The FNV-1a basis with this program's version in it: shards of two versions never merge.
+fn fingerprint_start() -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    fnv(&mut h, env!("CARGO_PKG_VERSION").as_bytes());
+    h
+}
+
 impl Experiment {
     pub fn load(path: &Path) -> Result<Experiment> {
         let bytes = crate::io::read_input(path, "a TOML experiment", MAX_EXPERIMENT_BYTES)?;
@@ -438,8 +445,7 @@ impl Experiment {
                 variant,
             });
         }
-        let mut h = 0xcbf2_9ce4_8422_2325u64;
-        fnv(&mut h, env!("CARGO_PKG_VERSION").as_bytes());
+        let mut h = fingerprint_start();
         fnv(&mut h, text.as_bytes());
         for f in &layout_files {
             fnv(&mut h, &std::fs::read(f).unwrap_or_default());
@@ -477,8 +483,7 @@ impl Experiment {
             return Err(bad("replications must be at least 1".into()));
         }
         let variant = variant(layout, &[]).map_err(|(_, m)| bad(m))?;
-        let mut h = 0xcbf2_9ce4_8422_2325u64;
-        fnv(&mut h, env!("CARGO_PKG_VERSION").as_bytes());
+        let mut h = fingerprint_start();
         fnv(
             &mut h,
             toml::to_string(layout).unwrap_or_default().as_bytes(),

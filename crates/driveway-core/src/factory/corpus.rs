@@ -17,7 +17,7 @@
 //! | `intersecting` | boxes pierced by cylinders and by other boxes |
 
 use crate::scene::Role;
-use crate::scene::builder::SceneBuilder;
+use crate::scene::builder::{SceneBuilder, box_corners};
 use glam::DVec3;
 use std::f64::consts::TAU;
 
@@ -273,17 +273,7 @@ fn rack(b: &mut SceneBuilder, id: &str, c: DVec3, len: f64, cartons: usize, turn
     let (s, co) = turn_deg.to_radians().sin_cos();
     let at = |p: DVec3| c + d(co * p.x + s * p.z, p.y, -s * p.x + co * p.z);
     let boxed = |b: &mut SceneBuilder, name: &str, role: Role, lo: DVec3, hi: DVec3| {
-        let k = [
-            d(lo.x, lo.y, lo.z),
-            d(hi.x, lo.y, lo.z),
-            d(hi.x, lo.y, hi.z),
-            d(lo.x, lo.y, hi.z),
-            d(lo.x, hi.y, lo.z),
-            d(hi.x, hi.y, lo.z),
-            d(hi.x, hi.y, hi.z),
-            d(lo.x, hi.y, hi.z),
-        ];
-        b.hexahedron(name, role, k.map(at));
+        b.hexahedron(name, role, box_corners(lo, hi).map(at));
     };
     let h = len / 2.0;
     let frame = format!("rack_{id}");
@@ -352,16 +342,7 @@ fn spoil(b: &mut SceneBuilder) {
 /// A closed box whose faces are cut into `strips` long thin strips each (two triangles a
 /// strip, running the face's long way).
 fn sliver_box(b: &mut SceneBuilder, name: &str, lo: DVec3, hi: DVec3, strips: usize) {
-    let c = [
-        d(lo.x, lo.y, lo.z),
-        d(hi.x, lo.y, lo.z),
-        d(hi.x, lo.y, hi.z),
-        d(lo.x, lo.y, hi.z),
-        d(lo.x, hi.y, lo.z),
-        d(hi.x, hi.y, lo.z),
-        d(hi.x, hi.y, hi.z),
-        d(lo.x, hi.y, hi.z),
-    ];
+    let c = box_corners(lo, hi);
     // Faces counter-clockwise seen from outside.
     let faces = [
         [c[0], c[3], c[2], c[1]],

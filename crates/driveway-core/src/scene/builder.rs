@@ -13,7 +13,7 @@ pub struct SceneBuilder {
 }
 
 /// The corners of the box `a..b` in [`SceneBuilder::hexahedron`]'s order.
-fn box_corners(a: DVec3, b: DVec3) -> [DVec3; 8] {
+pub(crate) fn box_corners(a: DVec3, b: DVec3) -> [DVec3; 8] {
     [
         d(a.x, a.y, a.z),
         d(b.x, a.y, a.z),

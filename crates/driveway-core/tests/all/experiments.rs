@@ -119,7 +119,16 @@ fn the_factors_make_a_full_factorial_and_a_fleet_size_copies_the_vehicle() {
     let o = exp::run_all(&e, 2, &|| {}).unwrap();
     let s = &o.scenarios[11];
     assert_eq!(s.runs, 3);
-    assert!(s.kpis["vehicle.fl_3.jobs_per_h"].mean >= 0.0);
+    // Every job is done by one of the three: their jobs add up to the connection's.
+    let by_vehicles: f64 = ["fl", "fl_2", "fl_3"]
+        .iter()
+        .map(|v| s.kpis[&format!("vehicle.{v}.jobs_per_h")].mean)
+        .sum();
+    let done = s.kpis["connection.A->B.throughput_per_h"].mean;
+    assert!(
+        done > 0.0 && (by_vehicles - done).abs() < 1e-9,
+        "{by_vehicles} against {done}"
+    );
     let p = exp::prepare(&e).unwrap();
     assert_eq!(p.plans, 1, "one geometry: one plan for every scenario");
 }
