@@ -97,6 +97,17 @@ impl RectIndex {
         let t = tile_of(vox, self.tiles_x, vox.span_column[s] as usize);
         self.tile_map[t][k as usize]
     }
+
+    /// [`RectIndex::rect_of`] for a span whose column (x, z) is known: no division.
+    #[inline]
+    pub fn rect_at(&self, s: u32, x: u32, z: u32) -> u32 {
+        let k = match self.span_local.get(s as usize) {
+            Some(&k) if k != NONE => k,
+            _ => return NONE,
+        };
+        let t = (z / SURFACE_TILE) * self.tiles_x + x / SURFACE_TILE;
+        self.tile_map[t as usize][k as usize]
+    }
 }
 
 /// One tile's rectangles, kept between edits.

@@ -67,7 +67,12 @@ impl NavGraph {
         let height = |c: [u32; 4], u: Vec2, i: i64, j: i64| bilinear(vox, c, u, i, j);
         let to_local =
             |u: Vec2, y: f32| Vec3::new((u.x + 0.5) * self.cell, y, (u.y + 0.5) * self.cell);
-        let rect_of = |c: [u32; 4]| c.map(|s| self.index.rect_of(vox, s as usize));
+        let idx = &self.index;
+        let map = &self.rect_map;
+        let at = |s: u32, i: i64, j: i64| match idx.rect_at(s, i as u32, j as u32) {
+            NONE => NONE,
+            r => map[r as usize],
+        };
         let step_x: i64 = if d.x > 0.0 { 1 } else { -1 };
         let step_z: i64 = if d.y > 0.0 { 1 } else { -1 };
         // Parameter (0..1) of the next crossing of a vertical / horizontal grid line.
@@ -92,7 +97,13 @@ impl NavGraph {
             1.0 / d.y.abs()
         };
         let mut c = corners(s00)?;
-        let mut sig = rect_of(c);
+        // The rectangles at the square's corners; a step shares two corners with the last.
+        let mut sig = [
+            at(c[0], i, j),
+            at(c[1], i + 1, j),
+            at(c[2], i, j + 1),
+            at(c[3], i + 1, j + 1),
+        ];
         let mut out = Vec::new();
         loop {
             let t = t_x.min(t_z);
@@ -114,8 +125,12 @@ impl NavGraph {
             if s00 == NONE {
                 return None;
             }
+            let prev = c;
             c = corners(s00)?;
-            let new_sig = rect_of(c);
+            let new_sig = [0, 1, 2, 3].map(|k| match prev.iter().position(|&p| p == c[k]) {
+                Some(m) => sig[m],
+                None => at(c[k], i + (k & 1) as i64, j + (k >> 1) as i64),
+            });
             let mixed = new_sig.iter().any(|&r| r != new_sig[0]);
             if new_sig != sig || mixed {
                 let u = ua + d * t;
@@ -203,11 +218,13 @@ impl NavGraph {
                 continue;
             }
             let mut next = None;
-            // Look a few bends ahead only: long sight lines rarely pay for their walk.
-            for j in (i + 2..path.len().min(i + 1 + PULL_AHEAD)).rev() {
-                if let Some(pts) = self.line_of_sight(vox, surf, path[i], path[j]) {
-                    next = Some((j, pts));
-                    break;
+            // The farthest bend in sight, looking forward until one is not: a blocked sight
+            // line costs a walk to the obstacle, and beyond one the next rarely clears (the
+            // farthest-first order walked ~30 blocked lines per bend for the same paths).
+            for j in i + 2..path.len().min(i + 1 + PULL_AHEAD) {
+                match self.line_of_sight(vox, surf, path[i], path[j]) {
+                    Some(pts) => next = Some((j, pts)),
+                    None => break,
                 }
             }
             match next {
@@ -456,7 +473,7 @@ impl NavGraph {
             if let Some(s) = span_here
                 && surf.border.cells[s as usize].reached()
             {
-                let r = &self.rects[self.index.rect_of(vox, s as usize) as usize];
+                let r = &self.rects[self.piece_of(vox, s as usize) as usize];
                 let (lo, hi) = (
                     Vec2::new(r.x0 as f32, r.z0 as f32),
                     Vec2::new(r.x1 as f32 - 1.0, r.z1 as f32 - 1.0),

@@ -16,13 +16,20 @@ impl NavGraph {
     /// landmarks' distances would be stale after it (a moved obstacle can shorten them).
     pub fn build_bare(vox: &Voxels, rects: &FramedRects) -> NavGraph {
         let cell = vox.cell;
-        let nr = rects.rects.len();
+        let lanes = rects.rules.len() > 1;
+        let rule = if lanes {
+            rects.rect_rule.clone()
+        } else {
+            vec![0; rects.rects.len()]
+        };
+        let pieces = merge::pieces(rects, &rule);
+        let nr = pieces.rects.len();
         let mut strips = Vec::new();
-        for p in &rects.portals {
+        for p in &pieces.portals {
             if p.from > p.to {
                 continue;
             }
-            let ra = &rects.rects[p.from as usize];
+            let ra = &pieces.rects[p.from as usize];
             let s = p.side as usize;
             let (lo, hi) = (p.lo as f32 + 0.5, p.hi as f32 - 0.5);
             // Border-cell centre lines on either side of the shared edge.
@@ -62,7 +69,7 @@ impl NavGraph {
         let mut node_pieces = Vec::new();
         let mut node_strip = Vec::new();
         let mut piece_nodes = vec![Vec::new(); nr];
-        let height = |r: u32, p: Vec2| rects.rects[r as usize].height_at(p.x / cell, p.y / cell);
+        let height = |r: u32, p: Vec2| pieces.rects[r as usize].height_at(p.x / cell, p.y / cell);
         for (i, st) in strips.iter().enumerate() {
             let (ga, gb) = (st.gate_a, st.gate_b);
             // End points, plus points along long gates so the wave's straight-line
@@ -93,7 +100,8 @@ impl NavGraph {
         }
         let mut g = NavGraph {
             cell,
-            rects: rects.rects.clone(),
+            rects: pieces.rects,
+            rect_map: pieces.map,
             strips,
             nodes,
             node_pieces,
@@ -106,13 +114,22 @@ impl NavGraph {
             rules: Vec::new(),
             directed: false,
         };
-        if rects.rules.len() > 1 {
-            g.rect_rule = rects.rect_rule.clone();
+        if lanes {
+            g.rect_rule = pieces.rule;
             g.rules = rects.rules.clone();
             g.directed = g.rules.iter().any(|r| !r.one_way.is_empty());
         }
         g.rect_part = g.parts();
         g
+    }
+
+    /// The piece holding span `s`, `NONE` off the surface.
+    #[inline]
+    pub(super) fn piece_of(&self, vox: &Voxels, s: usize) -> u32 {
+        match self.index.rect_of(vox, s) {
+            NONE => NONE,
+            r => self.rect_map[r as usize],
+        }
     }
 
     /// Computes the landmark tables for the graph as it is now.

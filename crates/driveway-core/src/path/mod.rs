@@ -26,13 +26,14 @@ use std::collections::BinaryHeap;
 mod clearance;
 mod funnel;
 mod graph;
+mod merge;
 mod search;
 mod taut;
 
 use clearance::*;
 
 /// Longest stretch of a gate without a search node (m).
-const GATE_SPACING: f32 = 0.6;
+const GATE_SPACING: f32 = 1.2;
 /// How many bends ahead string pulling tries to see.
 const PULL_AHEAD: usize = 32;
 
@@ -60,7 +61,10 @@ struct Strip {
 #[derive(Debug, Clone, Default)]
 pub struct NavGraph {
     cell: f32,
+    /// The pieces: the surface's rectangles joined across tiles (see [`merge`]).
     rects: Vec<FramedRect>,
+    /// The piece of each of the surface's rectangles.
+    rect_map: Vec<u32>,
     strips: Vec<Strip>,
     /// Node positions (local metres, y on the surface).
     nodes: Vec<Vec3>,

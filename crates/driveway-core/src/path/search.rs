@@ -130,7 +130,7 @@ impl NavGraph {
                 point: w,
                 class: surf.class.name.clone(),
             })?;
-            let r = self.index.rect_of(vox, s as usize);
+            let r = self.piece_of(vox, s as usize);
             Ok((r, self.on_rect(r, Vec2::new(l.x, l.z))))
         };
         Ok([snap(from, "start")?, snap(to, "goal")?])
