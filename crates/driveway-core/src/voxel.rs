@@ -656,33 +656,44 @@ pub fn voxelize(scene: &Scene, params: &VoxelParams, mirror: bool) -> Voxels {
     rasterize(&tris, &objects, hi, params, scene.origin, mirror_height)
 }
 
+/// A vertical face lying on a cell border belongs to the cells behind it (inside the solid
+/// it bounds), not to the cells it faces: moved back by a tenth of a millimetre, it
+/// rasterizes there. Without this, a box side on a +x or +z border put a wall in the free
+/// cell in front of it, so a low step beside a ramp read as a wall.
+fn behind_its_face(t: Triangle) -> Triangle {
+    let n = (t[1] - t[0]).cross(t[2] - t[0]);
+    let len = n.length();
+    if len <= 0.0 || !len.is_finite() || (n.y / len).abs() >= 1e-3 {
+        return t;
+    }
+    let back = Vec3::new(n.x, 0.0, n.z).normalize_or_zero() * -1e-4;
+    t.map(|p| p + back)
+}
+
+/// Triangle `t` as the rasterizer sees it: mirrored at `mirror_height` (for `up = -Y`),
+/// vertical faces moved behind themselves.
+fn rasterized(t: &Triangle, mirror_height: Option<f32>) -> Triangle {
+    let t = match mirror_height {
+        Some(h) => {
+            let f = |p: Vec3| Vec3::new(p.x, h - p.y, p.z);
+            [f(t[0]), f(t[2]), f(t[1])]
+        }
+        None => *t,
+    };
+    behind_its_face(t)
+}
+
 /// The scene's triangles as the rasterizer sees them (mirrored for `up = -Y`), the object
 /// of each, the local extent and the mirror height.
-fn prepared(
-    scene: &Scene,
-    mirror: bool,
-) -> (
-    std::borrow::Cow<'_, [Triangle]>,
-    Vec<u32>,
-    Vec3,
-    Option<f32>,
-) {
+fn prepared(scene: &Scene, mirror: bool) -> (Vec<Triangle>, Vec<u32>, Vec3, Option<f32>) {
     let (_, hi) = scene.local_bounds();
     let hi = hi.max(Vec3::ZERO);
     let mirror_height = mirror.then_some(hi.y);
-    let tris: std::borrow::Cow<'_, [Triangle]> = match mirror_height {
-        Some(h) => std::borrow::Cow::Owned(
-            scene
-                .triangles
-                .iter()
-                .map(|t| {
-                    let f = |p: Vec3| Vec3::new(p.x, h - p.y, p.z);
-                    [f(t[0]), f(t[2]), f(t[1])]
-                })
-                .collect(),
-        ),
-        None => std::borrow::Cow::Borrowed(&scene.triangles),
-    };
+    let tris: Vec<Triangle> = scene
+        .triangles
+        .par_iter()
+        .map(|t| rasterized(t, mirror_height))
+        .collect();
     let mut objects = vec![0u32; tris.len()];
     for (i, o) in scene.objects.iter().enumerate() {
         objects[o.triangles.clone()].fill(i as u32);
@@ -927,15 +938,10 @@ fn window_band_indexed(
     };
     for i in grid.near(near_lo, near_hi) {
         let i = i as usize;
-        let t = match mirror_height {
-            Some(h) => {
-                let t = &scene.triangles[i];
-                let f = |p: Vec3| Vec3::new(p.x, h - p.y, p.z);
-                [f(t[0]), f(t[2]), f(t[1])]
-            }
-            None => scene.triangles[i],
-        };
-        w.add(&t, object_of(i));
+        w.add(
+            &rasterized(&scene.triangles[i], mirror_height),
+            object_of(i),
+        );
     }
     Some((w.band, w.b, scene.triangles.len(), mirror_height))
 }

@@ -349,3 +349,42 @@ fn a_forklift_passes_a_gap_twelve_cm_wider_than_itself_whose_sides_cut_through_c
     let r = query(&vox, &p.unwrap(), d(10.0, 0.0, 3.0), d(10.0, 0.0, 17.0));
     assert!(!r.found, "{r:?}");
 }
+
+/// A ramp's sides are steps: where the drop is no more than the class's step, it steps off
+/// sideways on either side, whichever way the side faces meet the cell borders (they lie
+/// exactly on them here); where it is more, it drives down to where it is not.
+#[test]
+fn a_worker_steps_off_either_side_of_a_ramp_where_the_drop_is_within_its_step() {
+    let mut b = SceneBuilder::new();
+    b.cuboid("floor", Role::Floor, d(-1.0, -0.3, -1.0), d(21.0, 0.0, 9.0));
+    // 1.6 m over 16 m along +x, sides at z = 2 and z = 5 (cell borders at 10 cm).
+    b.ramp("ramp", (2.0, 18.0), (2.0, 5.0), (0.0, 1.6), 0.0, true);
+    let mut c = Preset::Worker.class();
+    c.max_step = 0.6;
+    let top = |x: f64| d(x, (x - 2.0) * 0.1, 3.5);
+    let (vox, p) = surface_at(&b, &c, top(6.0), 0.1);
+    let p = p.unwrap();
+    let scene = b.build();
+    for side in [0.5, 7.5] {
+        // 0.4 m down: straight off the side, the distance plus the step.
+        let r = query(&vox, &p, top(6.0), d(6.0, 0.0, side));
+        assert!(r.found, "{r:?}");
+        let straight = (side - 3.5f64).abs() + 0.45;
+        assert!(
+            r.length_m < straight,
+            "off the side at z = {side}: {}",
+            r.length_m
+        );
+        let problems = Checker::new(&scene).check(&c, &r.points, 0.02);
+        assert!(problems.is_empty(), "{problems:?}");
+        // 1.2 m down: back to where the drop is 0.6 m (x = 8) and along the foot again,
+        // at least twice the hypotenuse of 6 m and 1.5 m, where straight off is 3.2 m.
+        let r = query(&vox, &p, top(14.0), d(14.0, 0.0, side));
+        assert!(r.found, "{r:?}");
+        assert!(
+            r.length_m > 12.3,
+            "off a 1.2 m drop at z = {side}: {}",
+            r.length_m
+        );
+    }
+}
