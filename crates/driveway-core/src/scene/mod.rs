@@ -5,6 +5,7 @@
 
 pub mod builder;
 pub mod formats;
+mod quick_obj;
 pub use formats::{MeshFrame, MeshUnit, MeshUp};
 
 use crate::error::{InputError, Result};
@@ -365,17 +366,56 @@ impl ObjMesh {
                 "binary data (NUL byte): not a Wavefront OBJ text file",
             ));
         }
-        if let Err(e) = std::str::from_utf8(bytes) {
-            let line = 1 + bytes[..e.valid_up_to()]
-                .iter()
-                .filter(|&&b| b == b'\n')
-                .count();
+        let text = match std::str::from_utf8(bytes) {
+            Ok(text) => text,
+            Err(e) => {
+                let line = 1 + bytes[..e.valid_up_to()]
+                    .iter()
+                    .filter(|&&b| b == b'\n')
+                    .count();
+                return Err(InputError::file(
+                    path,
+                    Some(line),
+                    "invalid UTF-8 (binary data?): not a Wavefront OBJ text file",
+                ));
+            }
+        };
+        let models = match quick_obj::read(text) {
+            Some(models) => models,
+            None => Self::read_with_tobj(bytes, path)?,
+        };
+        let mut objects = Vec::with_capacity(models.len());
+        let mut repeated = 0usize;
+        for (i, (name, all)) in models.into_iter().enumerate() {
+            let mut tris = Vec::with_capacity(all.len());
+            let mut seen = std::collections::HashSet::with_capacity(all.len());
+            for t in all {
+                if seen.insert(face_key(&t)) {
+                    tris.push(t);
+                } else {
+                    repeated += 1;
+                }
+            }
+            let name = if name.is_empty() || name == "unnamed_object" {
+                format!("object_{i}")
+            } else {
+                name
+            };
+            objects.push((name, tris));
+        }
+        if objects.iter().all(|o| o.1.is_empty()) {
             return Err(InputError::file(
                 path,
-                Some(line),
-                "invalid UTF-8 (binary data?): not a Wavefront OBJ text file",
+                None,
+                "no faces found: not a Wavefront OBJ mesh, or it holds no triangles",
             ));
         }
+        Ok(ObjMesh { objects, repeated })
+    }
+
+    /// The models as `tobj` reads them (names and triangles in face order), or the error
+    /// with the line at fault: what [`quick_obj`] leaves to it.
+    fn read_with_tobj(bytes: &[u8], path: &Path) -> Result<Vec<quick_obj::Model>> {
         let opts = tobj::LoadOptions {
             triangulate: true,
             single_index: false,
@@ -417,46 +457,32 @@ impl ObjMesh {
                 return Err(InputError::file(path, Some(line), what));
             }
         };
-        let mut objects = Vec::with_capacity(models.len());
-        let mut repeated = 0usize;
-        for (i, m) in models.into_iter().enumerate() {
-            let pos = &m.mesh.positions;
-            let nverts = pos.len() / 3;
-            let mut tris = Vec::with_capacity(m.mesh.indices.len() / 3);
-            let mut seen = std::collections::HashSet::with_capacity(m.mesh.indices.len() / 3);
-            for f in m.mesh.indices.chunks_exact(3) {
-                if f.iter().any(|&i| i as usize >= nverts) {
-                    return Err(InputError::file(
-                        path,
-                        None,
-                        format!("object '{}': face index out of range", m.name),
-                    ));
-                }
-                let t = [f[0], f[1], f[2]].map(|i| {
-                    let i = i as usize * 3;
-                    Vec3::new(pos[i], pos[i + 1], pos[i + 2])
-                });
-                if seen.insert(face_key(&t)) {
-                    tris.push(t);
-                } else {
-                    repeated += 1;
-                }
-            }
-            let name = if m.name.is_empty() || m.name == "unnamed_object" {
-                format!("object_{i}")
-            } else {
-                m.name
-            };
-            objects.push((name, tris));
-        }
-        if objects.iter().all(|o| o.1.is_empty()) {
-            return Err(InputError::file(
-                path,
-                None,
-                "no faces found: not a Wavefront OBJ mesh, or it holds no triangles",
-            ));
-        }
-        Ok(ObjMesh { objects, repeated })
+        models
+            .into_iter()
+            .map(|m| {
+                let pos = &m.mesh.positions;
+                let nverts = pos.len() / 3;
+                let tris = m
+                    .mesh
+                    .indices
+                    .chunks_exact(3)
+                    .map(|f| {
+                        if f.iter().any(|&i| i as usize >= nverts) {
+                            return Err(InputError::file(
+                                path,
+                                None,
+                                format!("object '{}': face index out of range", m.name),
+                            ));
+                        }
+                        Ok([f[0], f[1], f[2]].map(|i| {
+                            let i = i as usize * 3;
+                            Vec3::new(pos[i], pos[i + 1], pos[i + 2])
+                        }))
+                    })
+                    .collect::<Result<Vec<Triangle>>>()?;
+                Ok((m.name, tris))
+            })
+            .collect()
     }
 
     pub fn triangle_count(&self) -> usize {
