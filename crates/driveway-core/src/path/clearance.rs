@@ -106,6 +106,46 @@ impl NavGraph {
         ];
         let mut out = Vec::new();
         loop {
+            // Inside one piece's box of cell centres every square is on the surface, its
+            // corners are the piece's and linked, and nothing is emitted: step on without
+            // looking them up, then find the corners where the walk stops.
+            if sig[0] != NONE && sig.iter().all(|&r| r == sig[0]) {
+                let rc = &self.rects[sig[0] as usize];
+                let inside = |i: i64, j: i64| {
+                    rc.x0 as i64 <= i
+                        && i + 2 <= rc.x1 as i64
+                        && rc.z0 as i64 <= j
+                        && j + 2 <= rc.z1 as i64
+                };
+                let mut moved = false;
+                while t_x.min(t_z) < 1.0 - eps / len {
+                    if t_x <= t_z {
+                        if !inside(i + step_x, j) {
+                            break;
+                        }
+                        i += step_x;
+                        t_x += dt_x;
+                    } else {
+                        if !inside(i, j + step_z) {
+                            break;
+                        }
+                        j += step_z;
+                        t_z += dt_z;
+                    }
+                    moved = true;
+                }
+                if moved {
+                    let col = vox.column_index(i as u32, j as u32);
+                    s00 = vox
+                        .column_spans(col)
+                        .find(|&s| self.piece_of(vox, s) == sig[0])
+                        .map_or(NONE, |s| s as u32);
+                    if s00 == NONE {
+                        return None;
+                    }
+                    c = corners(s00)?;
+                }
+            }
             let t = t_x.min(t_z);
             if t >= 1.0 - eps / len {
                 break;
