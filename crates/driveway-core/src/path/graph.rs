@@ -106,7 +106,7 @@ impl NavGraph {
             nodes,
             node_pieces,
             node_strip,
-            piece_nodes,
+            piece_nodes: PieceNodes::new(piece_nodes),
             index: rects.index.clone(),
             rect_part: Vec::new(),
             landmarks: Landmarks::default(),
@@ -217,7 +217,7 @@ impl NavGraph {
                 if piece == via[ui] {
                     continue;
                 }
-                for &(m, pm) in &self.piece_nodes[piece as usize] {
+                for &(m, pm) in self.piece_nodes.of(piece) {
                     let mi = m as usize;
                     if done[mi] {
                         continue;

@@ -207,6 +207,72 @@ mod tests {
         assert_eq!(p.rects.len(), 4);
     }
 
+    proptest::proptest! {
+        /// Random grids of tile squares (heights, lane rules, some left out): every piece is
+        /// exactly the union of its rectangles (its area is theirs), on one plane and rule,
+        /// at most MERGE_SPAN a side; pieces never overlap; a portal joins two pieces along
+        /// the side of its own piece.
+        #[test]
+        fn pieces_are_the_rectangles_they_join(
+            cells in proptest::collection::vec((0u8..3, 0u16..2, proptest::bool::weighted(0.85)), 1..48),
+            w in 1usize..8,
+        ) {
+            let t = 32u32;
+            let at = |k: usize| ((k % w) as u32, (k / w) as u32);
+            let mut rects = Vec::new();
+            let mut rule = Vec::new();
+            let mut id = vec![NONE; cells.len()];
+            for (k, &(h, r, on)) in cells.iter().enumerate() {
+                if on {
+                    let (x, z) = at(k);
+                    id[k] = rects.len() as u32;
+                    rects.push(rect(x * t, x * t + t, z * t, z * t + t, h as f32 * 0.2));
+                    rule.push(r);
+                }
+            }
+            let mut portals = Vec::new();
+            for k in 0..cells.len() {
+                let (x, z) = at(k);
+                if id[k] == NONE {
+                    continue;
+                }
+                if x + 1 < w as u32 && k + 1 < cells.len() && id[k + 1] != NONE {
+                    portals.extend(both(id[k], id[k + 1], 2, z * t, z * t + t));
+                }
+                if k + w < cells.len() && id[k + w] != NONE {
+                    portals.extend(both(id[k], id[k + w], 1, x * t, x * t + t));
+                }
+            }
+            let fr = FramedRects { rects: rects.clone(), portals, ..FramedRects::default() };
+            let p = pieces(&fr, &rule);
+            let mut area = vec![0u64; p.rects.len()];
+            for (r, &g) in p.map.iter().enumerate() {
+                let (a, b) = (&rects[r], &p.rects[g as usize]);
+                proptest::prop_assert!(a.x0 >= b.x0 && a.x1 <= b.x1 && a.z0 >= b.z0 && a.z1 <= b.z1);
+                proptest::prop_assert!(coplanar(b, a));
+                proptest::prop_assert_eq!(rule[r], p.rule[g as usize]);
+                area[g as usize] += a.cells();
+            }
+            for (g, b) in p.rects.iter().enumerate() {
+                proptest::prop_assert_eq!(area[g], b.cells());
+                proptest::prop_assert!(b.x1 - b.x0 <= MERGE_SPAN && b.z1 - b.z0 <= MERGE_SPAN);
+                for c in &p.rects[g + 1..] {
+                    let apart = b.x1 <= c.x0 || c.x1 <= b.x0 || b.z1 <= c.z0 || c.z1 <= b.z0;
+                    proptest::prop_assert!(apart, "{:?} overlaps {:?}", b, c);
+                }
+            }
+            for q in &p.portals {
+                proptest::prop_assert_ne!(q.from, q.to);
+                let a = &p.rects[q.from as usize];
+                let on_side = match q.side {
+                    0 | 2 => q.lo >= a.z0 && q.hi <= a.z1,
+                    _ => q.lo >= a.x0 && q.hi <= a.x1,
+                };
+                proptest::prop_assert!(on_side);
+            }
+        }
+    }
+
     #[test]
     fn a_long_row_is_cut_at_the_merge_span() {
         let n = 5u32;

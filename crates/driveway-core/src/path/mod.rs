@@ -73,7 +73,7 @@ pub struct NavGraph {
     /// The strip (piece number) each node crosses.
     node_strip: Vec<u32>,
     /// Nodes of each piece with their positions, so a wave step reads one array.
-    piece_nodes: Vec<Vec<(u32, Vec3)>>,
+    piece_nodes: PieceNodes,
     index: crate::rects::RectIndex,
     /// Connected part of the graph each rectangle is in: a query between two parts fails
     /// at once instead of exploring everything the start reaches.
@@ -84,6 +84,32 @@ pub struct NavGraph {
     rules: Vec<LaneRule>,
     /// Some rule is one-way: costs differ by direction.
     directed: bool,
+}
+
+/// The nodes of every piece in one array, piece after piece: a wave step reads one run.
+#[derive(Debug, Clone, Default)]
+struct PieceNodes {
+    start: Vec<u32>,
+    items: Vec<(u32, Vec3)>,
+}
+
+impl PieceNodes {
+    fn new(per_piece: Vec<Vec<(u32, Vec3)>>) -> PieceNodes {
+        let mut start = Vec::with_capacity(per_piece.len() + 1);
+        start.push(0);
+        let mut items = Vec::with_capacity(per_piece.iter().map(Vec::len).sum());
+        for v in per_piece {
+            items.extend(v);
+            start.push(items.len() as u32);
+        }
+        PieceNodes { start, items }
+    }
+
+    #[inline]
+    fn of(&self, piece: u32) -> &[(u32, Vec3)] {
+        let p = piece as usize;
+        &self.items[self.start[p] as usize..self.start[p + 1] as usize]
+    }
 }
 
 /// Graph distances from a few far-apart nodes (ALT): by the triangle inequality

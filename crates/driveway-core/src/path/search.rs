@@ -275,7 +275,7 @@ impl NavGraph {
             .with(|cell| {
                 let mut sc = cell.borrow_mut();
                 sc.reset(n + 1);
-                let Scratch { now, state } = &mut *sc;
+                let Scratch { now, state, heap } = &mut *sc;
                 let now = *now;
                 // Lazily reset entries: an entry counts only if stamped in this query.
                 let fresh = State {
@@ -286,7 +286,7 @@ impl NavGraph {
                     via: NONE,
                     closed: false,
                 };
-                let mut heap = BinaryHeap::new();
+                heap.clear();
                 // Landmark distances of the goal point, through the nodes of its rectangle:
                 // from each landmark to it, and (directed graphs) from it to each landmark.
                 let k = self.landmarks.k;
@@ -294,7 +294,7 @@ impl NavGraph {
                 let lb = &self.landmarks.back;
                 let mut goal_d = [f32::INFINITY; LANDMARKS];
                 let mut goal_b = [f32::INFINITY; LANDMARKS];
-                for &(m, pm) in &self.piece_nodes[rg as usize] {
+                for &(m, pm) in self.piece_nodes.of(rg) {
                     let e = self.hop(rg, pm, pg);
                     for (l, gd) in goal_d[..k].iter_mut().enumerate() {
                         *gd = gd.min(ld[m as usize * k + l] + e);
@@ -345,7 +345,7 @@ impl NavGraph {
                     }
                     best
                 };
-                for &(m, pm) in &self.piece_nodes[rs as usize] {
+                for &(m, pm) in self.piece_nodes.of(rs) {
                     let c = self.hop(rs, ps, pm);
                     if !c.is_finite() {
                         continue;
@@ -393,7 +393,7 @@ impl NavGraph {
                         // A node whose estimate is past the best path to the goal found so
                         // far cannot improve it (the heuristic is consistent).
                         let bound = state[n].g.min(limit);
-                        for &(m, pm) in &self.piece_nodes[piece as usize] {
+                        for &(m, pm) in self.piece_nodes.of(piece) {
                             let st = &mut state[m as usize];
                             if st.stamp != now {
                                 *st = fresh;
@@ -470,6 +470,8 @@ pub(super) struct State {
 pub(super) struct Scratch {
     now: u32,
     state: Vec<State>,
+    /// The open list, kept for its allocation.
+    heap: BinaryHeap<Reverse<(TotalOrd<f32>, u32)>>,
 }
 
 impl Scratch {
