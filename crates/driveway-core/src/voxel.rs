@@ -1248,9 +1248,9 @@ fn rasterize_tri(
             h.clamp(lo, hi)
         }
     };
-    let add = |band: &mut Band, x: u32, z: u32, piece: &Poly| {
-        let (lo, hi) = piece.bounds();
-        let (ylo, yhi) = (lo.y, hi.y);
+    // A piece of cell (x, z) from ylo to yhi: whether it covers the cell's centre, and its
+    // extent in the cell.
+    let put = |band: &mut Band, x: u32, z: u32, (ylo, yhi): (f32, f32), centred, ext| {
         let bottom = (ylo / ch).floor().clamp(0.0, max_level) as u16;
         let level = (yhi / ch).ceil().clamp(0.0, max_level) as u16;
         let cx = (x as f32 + 0.5) * cs;
@@ -1260,16 +1260,23 @@ fn rasterize_tri(
             height: plane_h(cx, cz, ylo, yhi),
             normal: n,
             object,
-            centred: !vertical && piece.contains_xz(cx, cz),
+            centred,
         };
         let col = ((z - band.z0) * nx + x) as usize;
+        band.add(col, bottom, top, ext);
+    };
+    let add = |band: &mut Band, x: u32, z: u32, piece: &Poly| {
+        let (lo, hi) = piece.bounds();
+        let cx = (x as f32 + 0.5) * cs;
+        let cz = (z as f32 + 0.5) * cs;
         let ext = Ext::new(
             lo.x * inv - x as f32,
             hi.x * inv - x as f32,
             lo.z * inv - z as f32,
             hi.z * inv - z as f32,
         );
-        band.add(col, bottom, top, ext);
+        let centred = !vertical && piece.contains_xz(cx, cz);
+        put(band, x, z, (lo.y, hi.y), centred, ext);
     };
     let (xlo, xhi) = (
         t[0].x.min(t[1].x).min(t[2].x),
@@ -1323,17 +1330,13 @@ fn rasterize_tri(
                 && inside(xs, zs + cs)
                 && inside(xs + cs, zs + cs)
             {
-                let mut sq = Poly {
-                    n: 4,
-                    v: [Vec3::ZERO; 12],
-                };
-                for (k, (px, pz)) in [(xs, zs), (xs + cs, zs), (xs + cs, zs + cs), (xs, zs + cs)]
-                    .into_iter()
-                    .enumerate()
-                {
-                    sq.v[k] = Vec3::new(px, plane_y(px, pz), pz);
-                }
-                add(band, x, z, &sq);
+                // The cell square on the plane: it covers the centre and the whole cell
+                // (what `add` finds for it, without building the polygon).
+                let ys = [(xs, zs), (xs + cs, zs), (xs + cs, zs + cs), (xs, zs + cs)]
+                    .map(|(px, pz)| plane_y(px, pz));
+                let ylo = ys.into_iter().fold(f32::INFINITY, f32::min);
+                let yhi = ys.into_iter().fold(f32::NEG_INFINITY, f32::max);
+                put(band, x, z, (ylo, yhi), true, Ext(FULL_EXTENT));
                 continue;
             }
             let cell = if a == b {
