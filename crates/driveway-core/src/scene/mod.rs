@@ -358,7 +358,10 @@ impl ObjMesh {
         if bytes.is_empty() {
             return Err(InputError::file(path, None, "empty file: no triangles"));
         }
-        if let Some(pos) = bytes.iter().position(|&b| b == 0) {
+        // `contains` on bytes is a memchr; the position is looked for only on failure.
+        if bytes.contains(&0)
+            && let Some(pos) = bytes.iter().position(|&b| b == 0)
+        {
             let line = 1 + bytes[..pos].iter().filter(|&&b| b == b'\n').count();
             return Err(InputError::file(
                 path,
