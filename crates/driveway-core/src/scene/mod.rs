@@ -783,13 +783,19 @@ impl Layout {
 
     /// Loads every referenced mesh not yet in `cache`.
     pub fn load_meshes(&self, cache: &mut MeshCache) -> Result<()> {
+        use rayon::prelude::*;
         let dir = self.base_dir();
-        for o in &self.objects {
-            let mesh_path = dir.join(&o.mesh);
-            if let std::collections::hash_map::Entry::Vacant(slot) = cache.entry(mesh_path) {
-                let m = ObjMesh::load(slot.key())?;
-                slot.insert(Arc::new(m));
-            }
+        let mut seen = std::collections::HashSet::new();
+        let missing: Vec<PathBuf> = self
+            .objects
+            .iter()
+            .map(|o| dir.join(&o.mesh))
+            .filter(|p| !cache.contains_key(p) && seen.insert(p.clone()))
+            .collect();
+        // Read in parallel; the first failure in the layout's order is the one reported.
+        let loaded: Vec<Result<ObjMesh>> = missing.par_iter().map(|p| ObjMesh::load(p)).collect();
+        for (p, m) in missing.into_iter().zip(loaded) {
+            cache.insert(p, Arc::new(m?));
         }
         Ok(())
     }
