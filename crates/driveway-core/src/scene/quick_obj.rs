@@ -14,26 +14,26 @@ pub(super) type Model = (String, Vec<Triangle>);
 /// The name `tobj` gives a model without one.
 const UNNAMED: &str = "unnamed_object";
 
-/// A face corner's position index (0-based), `None` where `tobj` would refuse it or where
-/// this reader leaves it to `tobj` (a texture or normal index not yet defined).
-fn corner(token: &str, positions: usize, texcoords: usize, normals: usize) -> Option<usize> {
-    let mut parts = token.split('/');
-    let resolve = |s: &str, n: usize| -> Option<usize> {
-        let x: isize = s.parse().ok()?;
-        let i = if x < 0 { n as isize + x } else { x - 1 };
-        (0..n as isize).contains(&i).then_some(i as usize)
-    };
-    let v = resolve(parts.next()?, positions)?;
-    for n in [texcoords, normals] {
-        match parts.next() {
-            None => break,
-            Some("") => {}
-            Some(s) => {
-                resolve(s, n)?;
-            }
+/// A face corner as written: position, texture and normal numbers (0: absent).
+type Corner = [i64; 3];
+
+/// Index `x` as written among `n` defined so far (negative: counted back), if in range.
+fn resolve(x: i64, n: u64) -> Option<u32> {
+    let i = if x < 0 { n as i64 + x } else { x - 1 };
+    (0..n as i64).contains(&i).then_some(i as u32)
+}
+
+/// A face corner token (`v`, `v/vt`, `v//vn`, `v/vt/vn`) as written.
+fn corner(token: &str) -> Option<Corner> {
+    let mut c = [0i64; 3];
+    for (k, part) in token.split('/').enumerate() {
+        match (k, part) {
+            (3.., _) => return None,
+            (1 | 2, "") => {}
+            (_, s) => c[k] = s.parse().ok().filter(|&x| x != 0)?,
         }
     }
-    parts.next().is_none().then_some(v)
+    Some(c)
 }
 
 /// Whether the rest of a `vt` / `vn` line starts with `n` numbers (what `tobj` reads).
@@ -41,85 +41,75 @@ fn numbers(words: &mut std::str::SplitWhitespace, n: usize) -> bool {
     (0..n).all(|_| words.next().is_some_and(|w| w.parse::<f32>().is_ok()))
 }
 
-/// The models of OBJ text, or `None` to leave the file to `tobj`.
-pub(super) fn read(text: &str) -> Option<Vec<Model>> {
-    let mut pos: Vec<Vec3> = Vec::new();
-    let (mut texcoords, mut normals) = (0usize, 0usize);
-    let mut models: Vec<Model> = Vec::new();
-    let mut name = UNNAMED.to_string();
-    // The current model's triangles as position indices; faces may name positions defined
-    // later in the model, so they are looked up when it ends.
-    let mut faces: Vec<[u32; 3]> = Vec::new();
-    let end = |name: String, faces: &[[u32; 3]], pos: &[Vec3]| -> Option<Model> {
-        let tris = faces
-            .iter()
-            .map(|f| {
-                let p = |i: u32| pos.get(i as usize).copied();
-                Some([p(f[0])?, p(f[1])?, p(f[2])?])
-            })
-            .collect::<Option<Vec<Triangle>>>()?;
-        Some((name, tris))
-    };
+/// What a stretch of lines holds, read without knowing what came before it.
+#[derive(Default)]
+struct Chunk<'a> {
+    pos: Vec<Vec3>,
+    corners: Vec<Corner>,
+    /// Faces and object names in order: a face's corners and how many positions, texture
+    /// coordinates and normals this chunk defined before it.
+    items: Vec<Item<'a>>,
+    texcoords: u64,
+    normals: u64,
+}
+
+enum Item<'a> {
+    Face {
+        corners: std::ops::Range<usize>,
+        before: [u64; 3],
+    },
+    Name(&'a str),
+}
+
+fn read_chunk(text: &str) -> Option<Chunk<'_>> {
+    let mut c = Chunk::default();
     for line in text.lines() {
         let mut words = line.split_whitespace();
         match words.next() {
             None => {}
             Some("v") => {
                 let mut xyz = [0f32; 3];
-                for c in &mut xyz {
-                    *c = words.next()?.parse().ok()?;
+                for v in &mut xyz {
+                    *v = words.next()?.parse().ok()?;
                 }
                 // A w or a colour: left to tobj.
                 if words.next().is_some() {
                     return None;
                 }
-                pos.push(Vec3::from_array(xyz));
+                c.pos.push(Vec3::from_array(xyz));
             }
             Some("vt") => {
                 if !numbers(&mut words, 2) {
                     return None;
                 }
-                texcoords += 1;
+                c.texcoords += 1;
             }
             Some("vn") => {
                 if !numbers(&mut words, 3) {
                     return None;
                 }
-                normals += 1;
+                c.normals += 1;
             }
             Some("f") => {
-                let mut corners = [0u32; 3];
-                let mut n = 0usize;
+                let first = c.corners.len();
                 for w in words {
-                    let c = corner(w, pos.len(), texcoords, normals)? as u32;
-                    match n {
-                        0 | 1 => corners[n] = c,
-                        _ => {
-                            corners[2] = c;
-                            faces.push(corners);
-                            corners[1] = c;
-                        }
-                    }
-                    n += 1;
+                    c.corners.push(corner(w)?);
                 }
                 // Points and lines: left to tobj (they still open a model there).
-                if n < 3 {
+                if c.corners.len() - first < 3 {
                     return None;
                 }
+                c.items.push(Item::Face {
+                    corners: first..c.corners.len(),
+                    before: [c.pos.len() as u64, c.texcoords, c.normals],
+                });
             }
             Some("o") | Some("g") => {
                 // tobj takes the name after the line's first character.
                 if !(line.starts_with('o') || line.starts_with('g')) {
                     return None;
                 }
-                if !faces.is_empty() {
-                    models.push(end(std::mem::take(&mut name), &faces, &pos)?);
-                    faces.clear();
-                }
-                name = line[1..].trim().to_string();
-                if name.is_empty() {
-                    name = UNNAMED.to_string();
-                }
+                c.items.push(Item::Name(line[1..].trim()));
             }
             // No material is ever loaded, so a material never splits a model; tobj refuses
             // an empty name.
@@ -131,7 +121,96 @@ pub(super) fn read(text: &str) -> Option<Vec<Model>> {
             Some(_) => {}
         }
     }
-    models.push(end(name, &faces, &pos)?);
+    Some(c)
+}
+
+/// The text cut into about `n` stretches of whole lines.
+fn stretches(text: &str, n: usize) -> Vec<&str> {
+    let bytes = text.as_bytes();
+    let size = text.len().div_ceil(n.max(1)).max(1);
+    let mut out = Vec::with_capacity(n);
+    let mut start = 0;
+    while start < text.len() {
+        let mut end = (start + size).min(text.len());
+        while end < text.len() && bytes[end - 1] != b'\n' {
+            end += 1;
+        }
+        out.push(&text[start..end]);
+        start = end;
+    }
+    out
+}
+
+/// Stretches smaller than this are not worth a thread.
+const STRETCH_BYTES: usize = 1 << 20;
+
+/// The models of OBJ text, or `None` to leave the file to `tobj`. Stretches of lines are
+/// read in parallel (the numbers are the work); faces are resolved and models cut in order.
+pub(super) fn read(text: &str) -> Option<Vec<Model>> {
+    use rayon::prelude::*;
+    let n = (text.len() / STRETCH_BYTES).clamp(1, 4 * rayon::current_num_threads());
+    read_in(text, n, |parts| {
+        parts.par_iter().map(|t| read_chunk(t)).collect()
+    })
+}
+
+fn read_in<'a>(
+    text: &'a str,
+    n: usize,
+    each: impl FnOnce(&[&'a str]) -> Vec<Option<Chunk<'a>>>,
+) -> Option<Vec<Model>> {
+    let chunks: Vec<Chunk> = each(&stretches(text, n))
+        .into_iter()
+        .collect::<Option<_>>()?;
+    let mut pos: Vec<Vec3> = Vec::with_capacity(chunks.iter().map(|c| c.pos.len()).sum());
+    let (mut texcoords, mut normals) = (0u64, 0u64);
+    let mut models: Vec<Model> = Vec::new();
+    let mut name = UNNAMED.to_string();
+    // The current model's triangles as position indices, looked up when it ends.
+    let mut faces: Vec<[u32; 3]> = Vec::new();
+    let end = |name: String, faces: &[[u32; 3]], pos: &[Vec3]| -> Model {
+        let tris = faces.iter().map(|f| f.map(|i| pos[i as usize])).collect();
+        (name, tris)
+    };
+    for c in &chunks {
+        // A face names only what is defined before it: the chunk's positions can join now.
+        let base = [pos.len() as u64, texcoords, normals];
+        pos.extend_from_slice(&c.pos);
+        texcoords += c.texcoords;
+        normals += c.normals;
+        for item in &c.items {
+            match item {
+                Item::Face { corners, before } => {
+                    let n = [0, 1, 2].map(|k| base[k] + before[k]);
+                    let mut v = [0u32; 3];
+                    for (k, cr) in c.corners[corners.clone()].iter().enumerate() {
+                        for m in 1..3 {
+                            if cr[m] != 0 {
+                                resolve(cr[m], n[m])?;
+                            }
+                        }
+                        let p = resolve(cr[0], n[0])?;
+                        match k {
+                            0 | 1 => v[k] = p,
+                            _ => {
+                                v[2] = p;
+                                faces.push(v);
+                                v[1] = p;
+                            }
+                        }
+                    }
+                }
+                Item::Name(s) => {
+                    if !faces.is_empty() {
+                        models.push(end(std::mem::take(&mut name), &faces, &pos));
+                        faces.clear();
+                    }
+                    name = if s.is_empty() { UNNAMED } else { s }.to_string();
+                }
+            }
+        }
+    }
+    models.push(end(name, &faces, &pos));
     Some(models)
 }
 
@@ -141,6 +220,13 @@ mod tests {
     use crate::scene::ObjMesh;
     use proptest::prelude::*;
     use std::path::Path;
+
+    /// `read` with the text cut into `n` stretches, read one after another.
+    fn read_cut(text: &str, n: usize) -> Option<Vec<Model>> {
+        read_in(text, n, |parts| {
+            parts.iter().map(|t| read_chunk(t)).collect()
+        })
+    }
 
     /// What tobj reads, as models; `None` where it refuses the text.
     fn by_tobj(text: &str) -> Option<Vec<Model>> {
@@ -165,6 +251,9 @@ mod tests {
             let quick = read(text);
             assert!(quick.is_some(), "{text:?}");
             assert_eq!(quick, by_tobj(text), "{text:?}");
+            for n in 2..6 {
+                assert_eq!(read_cut(text, n), quick, "{text:?} in {n}");
+            }
         }
     }
 
@@ -183,6 +272,7 @@ mod tests {
             "  o indented\nv 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\n",
         ] {
             assert_eq!(read(text), None, "{text:?}");
+            assert_eq!(read_cut(text, 3), None, "{text:?}");
         }
     }
 
@@ -217,7 +307,11 @@ mod tests {
                     _ => text += "# note\n\n",
                 }
             }
-            prop_assert_eq!(read(&text), by_tobj(&text), "{}", text);
+            let tobj = by_tobj(&text);
+            prop_assert_eq!(read(&text), tobj.clone(), "{}", text);
+            for n in [2, 3, 7] {
+                prop_assert_eq!(read_cut(&text, n), tobj.clone(), "{} in {}", text, n);
+            }
         }
     }
 }
