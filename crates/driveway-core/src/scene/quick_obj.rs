@@ -1,4 +1,4 @@
-//! The OBJ files CAD tools and our own generator write, read in one pass without a
+//! The OBJ files CAD tools and our own generator write, read in parallel stretches without a
 //! line buffer per line: vertices, faces (`v`, `v/vt`, `v//vn`, `v/vt/vn`, negative indices,
 //! polygons as fans), objects and groups, comments, normals, texture coordinates and the
 //! statements that do not shape a mesh. It yields exactly what `tobj` (triangulating,
