@@ -156,7 +156,7 @@ impl FramedRects {
 }
 
 /// Height tolerance for "on the same plane" (m).
-const PLANE_TOL: f32 = 0.004;
+pub(crate) const PLANE_TOL: f32 = 0.004;
 /// Normals closer than ~1° count as the same plane.
 const NORMAL_DOT: f32 = 0.99985;
 

@@ -8,12 +8,10 @@
 //! side: a piece closed round a vehicle standing in it (driving round) stays local.
 
 use super::*;
-use crate::rects::Portal;
+use crate::rects::{PLANE_TOL, Portal};
 
 /// Longest side (cells) of a joined piece: two surface tiles.
 pub(super) const MERGE_SPAN: u32 = 2 * crate::surface::SURFACE_TILE;
-/// Heights of joined rectangles may differ this much from the piece's plane (m).
-const PLANE_TOL: f32 = 0.004;
 
 /// The pieces: their rectangles, the piece of each input rectangle, the portals between
 /// pieces (both directions, adjoining stretches joined) and each piece's lane rule.

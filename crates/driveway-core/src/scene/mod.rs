@@ -399,7 +399,7 @@ impl ObjMesh {
                     repeated += 1;
                 }
             }
-            let name = if name.is_empty() || name == "unnamed_object" {
+            let name = if name.is_empty() || name == quick_obj::UNNAMED {
                 format!("object_{i}")
             } else {
                 name

@@ -12,7 +12,7 @@ use glam::Vec3;
 pub(super) type Model = (String, Vec<Triangle>);
 
 /// The name `tobj` gives a model without one.
-const UNNAMED: &str = "unnamed_object";
+pub(super) const UNNAMED: &str = "unnamed_object";
 
 /// A face corner as written: position, texture and normal numbers (0: absent).
 type Corner = [i64; 3];
