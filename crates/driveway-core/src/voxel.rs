@@ -459,6 +459,17 @@ impl Band {
         }
     }
 
+    /// Nodes in use: the pool less its free list.
+    fn live(&self) -> usize {
+        let mut free = 0;
+        let mut cur = self.free;
+        while cur != NIL {
+            free += 1;
+            cur = self.pool[cur as usize].next;
+        }
+        self.pool.len() - free
+    }
+
     /// Appends column `col`'s spans, bottom to top, each with the ceiling the next one
     /// leaves; returns how many.
     fn column_spans(&self, col: usize, spans: &mut Vec<Span>) -> usize {
@@ -1140,6 +1151,23 @@ fn rasterize(
     origin: DVec3,
     mirror_height: Option<f32>,
 ) -> Voxels {
+    // Many thin bands, each flattened as soon as it is rasterized and its pool dropped: the
+    // pools (44 bytes a node, grown by doubling) never all live at once, and the parts are
+    // moved into the grid one by one, so the peak stays near the final spans' size.
+    let nbands = rayon::current_num_threads().max(1) as u32 * 16;
+    rasterize_in_bands(tris, objects, extent, params, origin, mirror_height, nbands)
+}
+
+/// [`rasterize`] in `nbands` bands of rows; the spans do not depend on `nbands`.
+fn rasterize_in_bands(
+    tris: &[Triangle],
+    objects: &[u32],
+    extent: Vec3,
+    params: &VoxelParams,
+    origin: DVec3,
+    mirror_height: Option<f32>,
+    nbands: u32,
+) -> Voxels {
     let cs = params.cell;
     let ch = params.cell_height;
     let nx = ((extent.x / cs).ceil() as u32).max(1);
@@ -1156,10 +1184,9 @@ fn rasterize(
             (r0, r1)
         })
         .collect();
-    let threads = rayon::current_num_threads().max(1) as u32;
-    let nbands = (threads * 4).min(nz).max(1);
+    let nbands = nbands.min(nz).max(1);
     let per = nz.div_ceil(nbands);
-    let bands: Vec<Band> = (0..nbands)
+    let parts: Vec<(u32, Vec<Span>, Vec<u32>)> = (0..nbands)
         .into_par_iter()
         .filter_map(|b| {
             let z0 = b * per;
@@ -1175,28 +1202,21 @@ fn rasterize(
                 let rows = (r0.max(z0), r1.min(z1 - 1));
                 rasterize_tri(&mut band, t, objects[i], rows, (0, nx - 1), cs, ch);
             }
-            Some(band)
-        })
-        .collect();
-    // Flatten to row-major CSR.
-    let parts: Vec<(Vec<Span>, Vec<u32>)> = bands
-        .par_iter()
-        .map(|band| {
-            let mut spans = Vec::with_capacity(band.pool.len());
+            let mut spans = Vec::with_capacity(band.live());
             let mut counts = Vec::with_capacity(band.heads.len());
             for col in 0..band.heads.len() {
                 counts.push(band.column_spans(col, &mut spans) as u32);
             }
-            (spans, counts)
+            Some((z0, spans, counts))
         })
         .collect();
-    let total: usize = parts.iter().map(|p| p.0.len()).sum();
+    let total: usize = parts.iter().map(|p| p.1.len()).sum();
     let mut columns = Vec::with_capacity((nx * nz) as usize + 1);
     let mut spans = Vec::with_capacity(total);
     let mut span_column = Vec::with_capacity(total);
     columns.push(0u32);
-    for (band, (s, counts)) in bands.iter().zip(parts) {
-        let base = band.z0 as usize * nx as usize;
+    for (z0, s, counts) in parts {
+        let base = z0 as usize * nx as usize;
         for (i, &n) in counts.iter().enumerate() {
             let last = *columns.last().unwrap();
             columns.push(last + n);
@@ -1288,8 +1308,10 @@ fn rasterize_tri(
         t[0].z.min(t[1].z).min(t[2].z),
         t[0].z.max(t[1].z).max(t[2].z),
     );
-    let whole_z0 = ((zlo * inv).floor().max(0.0) as u32).min(band.z1 - 1);
-    let whole_z1 = ((zhi * inv).floor().max(0.0) as u32).min(band.z1 - 1);
+    // Rows of the whole triangle in the grid, not clamped to the band: a triangle crossing
+    // the band's last row border is not in one cell, wherever the bands are cut.
+    let whole_z0 = (zlo * inv).floor().max(0.0);
+    let whole_z1 = (zhi * inv).floor().max(0.0);
     // Fast path: the whole triangle lies in one cell (typical for detailed machine meshes).
     let poly = Poly::from_tri(t);
     if c0 == c1 && whole_z0 == whole_z1 && r0 == r1 {
@@ -1354,6 +1376,42 @@ fn rasterize_tri(
                 }
             }
             add(band, x, z, &cell);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Where the bands of rows are cut changes nothing: triangles crossing a band's border
+        /// give the same spans as inside one band.
+        #[test]
+        fn the_spans_do_not_depend_on_the_bands(
+            tris in prop::collection::vec(
+                prop::array::uniform3((0.0f32..3.0, 0.0f32..2.0, 0.0f32..3.0)), 1..40),
+            nbands in 2u32..40,
+        ) {
+            let tris: Vec<Triangle> = tris
+                .iter()
+                .map(|t| t.map(|(x, y, z)| Vec3::new(x, y, z)))
+                .collect();
+            let objects = vec![0; tris.len()];
+            let params = VoxelParams { cell: 0.1, cell_height: 0.05 };
+            let extent = Vec3::new(3.0, 2.0, 3.0);
+            let one = rasterize_in_bands(&tris, &objects, extent, &params, DVec3::ZERO, None, 1);
+            let many =
+                rasterize_in_bands(&tris, &objects, extent, &params, DVec3::ZERO, None, nbands);
+            prop_assert_eq!(&one.columns, &many.columns);
+            for (a, b) in one.spans.iter().zip(&many.spans) {
+                prop_assert_eq!(
+                    (a.bottom, a.top, a.height.to_bits(), a.normal, a.extent),
+                    (b.bottom, b.top, b.height.to_bits(), b.normal, b.extent)
+                );
+            }
         }
     }
 }
