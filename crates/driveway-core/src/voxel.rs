@@ -435,7 +435,6 @@ impl Node {
 /// The spans of a band of grid rows, as per-column linked lists in one pool (Recast style).
 struct Band {
     z0: u32,
-    z1: u32,
     nx: u32,
     cell: f32,
     cell_height: f32,
@@ -449,7 +448,6 @@ impl Band {
     fn new(z0: u32, z1: u32, nx: u32, cell: f32, cell_height: f32) -> Band {
         Band {
             z0,
-            z1,
             nx,
             cell,
             cell_height,
