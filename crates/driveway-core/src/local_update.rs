@@ -499,7 +499,6 @@ impl LocalPlan {
                 let s = &p.surface;
                 let t = &s.tiling;
                 s.reached.len()
-                    + s.links.len() * 16
                     + s.border.cells.len() * 4
                     + s.border.edges.len() * std::mem::size_of::<crate::surface::Edge>()
                     + s.lanes.rule_of.len() * 2

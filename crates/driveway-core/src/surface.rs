@@ -36,8 +36,6 @@ pub struct DrivingSurface {
     pub seed: u32,
     /// Per span: whether the vehicle's centre can be there and reach the seed.
     pub reached: Vec<bool>,
-    /// Per span, its neighbours on the surface (-x, +z, +x, -z), `NONE` where there is none.
-    pub links: Vec<[u32; 4]>,
     /// Number of reached cells.
     pub cells: usize,
     /// The nearest border of each span within two cells of the clearance radius.
@@ -196,6 +194,22 @@ impl BorderField {
 }
 
 impl DrivingSurface {
+    /// Neighbour of span `s` on the surface in direction `d` (-x, +z, +x, -z): a mutual link
+    /// between two reached spans, `NONE` where there is none. Read from the walkable links
+    /// and the reached flags rather than kept as a table of its own (16 bytes a span).
+    #[inline]
+    pub fn link(&self, s: u32, d: usize) -> u32 {
+        if !self.reached[s as usize] {
+            return NONE;
+        }
+        let j = self.tiling.walk[s as usize][d];
+        if j != NONE && self.reached[j as usize] {
+            j
+        } else {
+            NONE
+        }
+    }
+
     /// Area where the vehicle's centre may be (m²).
     pub fn area_m2(&self, vox: &Voxels) -> f64 {
         self.cells as f64 * (vox.cell as f64 * vox.cell as f64)

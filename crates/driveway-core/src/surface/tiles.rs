@@ -718,7 +718,6 @@ impl DrivingSurface {
             seed: NONE,
             seed_point: seed,
             reached: vec![false; n],
-            links: vec![[NONE; 4]; n],
             cells: 0,
             border: BorderField {
                 radius: rules.radius_cells.max(0.0),
@@ -760,7 +759,6 @@ impl DrivingSurface {
         t.walk.resize(n, [NONE; 4]);
         t.comp.resize(n, NO_COMP);
         self.reached.resize(n, false);
-        self.links.resize(n, [NONE; 4]);
         if !self.border.cells.is_empty() {
             self.border.cells.resize(n, BorderCell(NO_EDGE));
         }
@@ -773,7 +771,6 @@ impl DrivingSurface {
             t.walk[s] = [NONE; 4];
             t.comp[s] = NO_COMP;
             self.reached[s] = false;
-            self.links[s] = [NONE; 4];
             if let Some(c) = self.border.cells.get_mut(s) {
                 *c = BorderCell(NO_EDGE);
             }
@@ -953,37 +950,11 @@ impl DrivingSurface {
         for &t in &list {
             self.refresh_tile(vox, t);
         }
-        // Links from the neighbours' border spans into the touched tiles.
-        for &t in &list {
-            let b = tile_box(vox, tiles_x, t, 1);
-            let core = tile_box(vox, tiles_x, t, 0);
-            for c in self.tiling.columns_of(vox, b) {
-                let (x, z) = (c as u32 % vox.nx, c as u32 / vox.nx);
-                if x >= core[0] && x < core[1] && z >= core[2] && z < core[3] {
-                    continue;
-                }
-                for s in vox.column_spans(c) {
-                    self.refresh_links(s);
-                }
-            }
-        }
         self.cells = self.tiling.tiles.iter().map(|t| t.reached as usize).sum();
         Ok(())
     }
 
-    fn refresh_links(&mut self, s: usize) {
-        let r = self.reached[s];
-        let w = self.tiling.walk[s];
-        self.links[s] = w.map(|j| {
-            if r && j != NONE && self.reached[j as usize] {
-                j
-            } else {
-                NONE
-            }
-        });
-    }
-
-    /// Reached flags, links and border bits of tile `t`'s spans from its components.
+    /// Reached flags and border bits of tile `t`'s spans from its components.
     fn refresh_tile(&mut self, vox: &Voxels, t: usize) {
         let core = tile_box(vox, self.tiling.tiles_x, t, 0);
         let mut count = 0;
@@ -997,11 +968,6 @@ impl DrivingSurface {
                 if let Some(cell) = self.border.cells.get_mut(s) {
                     cell.0 = (cell.0 & NO_EDGE) | if r { REACHED_BIT } else { 0 };
                 }
-            }
-        }
-        for c in self.tiling.columns_of(vox, core) {
-            for s in vox.column_spans(c) {
-                self.refresh_links(s);
             }
         }
         self.tiling.tiles[t].reached = count;
