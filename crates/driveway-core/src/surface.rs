@@ -457,8 +457,8 @@ fn foothold(vox: &Voxels, r: &Rules, class: &VehicleClass, i: usize) -> [f32; 2]
             class.no_go.iter().any(|z| z.contains(p))
         }
     };
-    if s.normal.y >= r.min_normal_y && s.ceiling - s.height >= r.height && !no_go() {
-        [s.height, s.ceiling]
+    if s.normal.y >= r.min_normal_y && vox.ceiling(i) - s.height >= r.height && !no_go() {
+        [s.height, vox.ceiling(i)]
     } else {
         [f32::NAN; 2]
     }

@@ -211,9 +211,9 @@ pub struct Span {
     pub top: u16,
     /// Exact height of the top surface at the cell centre (local metres).
     pub height: f32,
-    /// Free space above ends here (local metres): the next span's bottom, or infinity.
-    pub ceiling: f32,
-    /// Normal of the triangle forming the top surface.
+    /// Normal of the triangle forming the top surface. Kept exact: x and z packed to 16 bits
+    /// moved the rectangles' gradients by 1e-4 and the paths' bends with them. (The free
+    /// space above is [`Voxels::ceiling`], read from the next span: 24 bytes a span.)
     pub normal: Vec3,
     /// Where in the cell the solid stands above its lowest level (x0, x1, z0, z1 in 1/255 of
     /// a cell), when a floor covers the whole cell below it: a box whose side cuts through
@@ -337,6 +337,17 @@ impl Voxels {
             return None;
         }
         Some((cx as u32, cz as u32))
+    }
+
+    /// Where the free space above span `s` ends (local metres): the next span's bottom in
+    /// its column, or infinity.
+    pub fn ceiling(&self, s: usize) -> f32 {
+        let end = self.ends[self.span_column[s] as usize] as usize;
+        if s + 1 < end {
+            self.spans[s + 1].bottom as f32 * self.cell_height
+        } else {
+            f32::INFINITY
+        }
     }
 
     pub fn memory_bytes(&self) -> usize {
@@ -468,8 +479,7 @@ impl Band {
         self.pool.len() - free
     }
 
-    /// Appends column `col`'s spans, bottom to top, each with the ceiling the next one
-    /// leaves; returns how many.
+    /// Appends column `col`'s spans, bottom to top; returns how many.
     fn column_spans(&self, col: usize, spans: &mut Vec<Span>) -> usize {
         let start = spans.len();
         let mut cur = self.heads[col];
@@ -479,14 +489,10 @@ impl Band {
                 bottom: n.bottom,
                 top: n.top.level,
                 height: n.top.height,
-                ceiling: f32::INFINITY,
                 normal: n.top.normal,
                 extent: n.extent(),
             });
             cur = n.next;
-        }
-        for i in start..spans.len().saturating_sub(1) {
-            spans[i].ceiling = spans[i + 1].bottom as f32 * self.cell_height;
         }
         spans.len() - start
     }
@@ -1052,7 +1058,6 @@ const DEAD_SPAN: Span = Span {
     bottom: 0,
     top: 0,
     height: 0.0,
-    ceiling: 0.0,
     normal: Vec3::NEG_Y,
     extent: FULL_EXTENT,
 };
