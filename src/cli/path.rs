@@ -126,6 +126,8 @@ pub fn run(a: &PathArgs) -> Result<()> {
     let t = Instant::now();
     let vox = driveway_core::voxel::voxelize(&scene, &params, class.up == Up::NegY);
     let voxelize_ms = ms(t);
+    // Nothing below reads the triangles again (7 MB on a 200k-triangle hall).
+    drop(scene);
     // One surface per connected region that holds a start, grown on demand.
     let mut surfaces: Vec<(
         driveway_core::pipeline::ClassPlan,

@@ -444,10 +444,10 @@ fn closest_on_segment(p: Vec2, a: Vec2, b: Vec2) -> Vec2 {
     a + d * ((p - a).dot(d) / l2).clamp(0.0, 1.0)
 }
 
-/// Height and ceiling of span `i` if the class can stand on it (faces up within the slope
-/// limit, headroom for its height); NaN otherwise, so a test on height differences alone
-/// passes it over. Eight bytes a span: the link search reads little else.
-fn foothold(vox: &Voxels, r: &Rules, class: &VehicleClass, i: usize) -> [f32; 2] {
+/// Whether the class can stand on span `i`: it faces up within the slope limit and leaves
+/// headroom for the vehicle's height, outside the class's forbidden zones. One byte a span:
+/// the link search reads the heights from the voxels.
+fn foothold(vox: &Voxels, r: &Rules, class: &VehicleClass, i: usize) -> bool {
     let s = &vox.spans[i];
     // A cell in a forbidden zone is no floor for it: its edge keeps the clearance radius
     // as a drop does, so no part of the vehicle enters.
@@ -457,14 +457,10 @@ fn foothold(vox: &Voxels, r: &Rules, class: &VehicleClass, i: usize) -> [f32; 2]
             class.no_go.iter().any(|z| z.contains(p))
         }
     };
-    if s.normal.y >= r.min_normal_y && vox.ceiling(i) - s.height >= r.height && !no_go() {
-        [s.height, vox.ceiling(i)]
-    } else {
-        [f32::NAN; 2]
-    }
+    s.normal.y >= r.min_normal_y && vox.ceiling(i) - s.height >= r.height && !no_go()
 }
 
-fn footholds(vox: &Voxels, r: &Rules, class: &VehicleClass) -> Vec<[f32; 2]> {
+fn footholds(vox: &Voxels, r: &Rules, class: &VehicleClass) -> Vec<bool> {
     (0..vox.spans.len())
         .into_par_iter()
         .with_min_len(4096)
@@ -472,14 +468,17 @@ fn footholds(vox: &Voxels, r: &Rules, class: &VehicleClass) -> Vec<[f32; 2]> {
         .collect()
 }
 
-fn stands(feet: &[[f32; 2]], s: usize) -> bool {
-    !feet[s][0].is_nan()
+fn stands(stand: &[bool], s: usize) -> bool {
+    stand[s]
 }
 
 /// The walkable span next to `i` in direction `d` it can step to, if any: the one with the
 /// smallest height change within the climb limit and enough opening between the two.
-fn raw_link(vox: &Voxels, feet: &[[f32; 2]], r: &Rules, i: usize, d: usize) -> u32 {
-    let [h, ceiling] = feet[i];
+fn raw_link(vox: &Voxels, stand: &[bool], r: &Rules, i: usize, d: usize) -> u32 {
+    if !stand[i] {
+        return NONE;
+    }
+    let (h, ceiling) = (vox.spans[i].height, vox.ceiling(i));
     let (x, z) = vox.span_cell(i);
     let nx = x as i32 + DX[d];
     let nz = z as i32 + DZ[d];
@@ -489,9 +488,18 @@ fn raw_link(vox: &Voxels, feet: &[[f32; 2]], r: &Rules, i: usize, d: usize) -> u
     let c = vox.column_index(nx as u32, nz as u32);
     let mut best = NONE;
     let mut best_dh = f32::INFINITY;
-    for j in vox.column_spans(c) {
-        let [th, tc] = feet[j];
-        // NaN, so false, for spans the class cannot stand on.
+    let spans = vox.column_spans(c);
+    let end = spans.end;
+    for j in spans {
+        if !stand[j] {
+            continue;
+        }
+        let th = vox.spans[j].height;
+        let tc = if j + 1 < end {
+            vox.spans[j + 1].bottom as f32 * vox.cell_height
+        } else {
+            f32::INFINITY
+        };
         let dh = (th - h).abs();
         if dh <= r.climb && dh < best_dh && ceiling.min(tc) - h.max(th) >= r.height {
             best = j as u32;
@@ -745,7 +753,7 @@ mod tests {
             let mut comp = vec![u32::MAX; n];
             let mut faces: Vec<(u32, Edge)> = Vec::new();
             for s in 0..n {
-                if !stands(&surf.tiling.feet, s) || comp[s] != u32::MAX {
+                if !stands(&surf.tiling.stand, s) || comp[s] != u32::MAX {
                     continue;
                 }
                 let mut stack = vec![s];
@@ -776,7 +784,7 @@ mod tests {
                     if surf.reached[s] {
                         assert!(dist(s) >= r * (1.0 - 1e-3), "{}: span {s}", class.name);
                     }
-                    stands(&surf.tiling.feet, s) && dist(s) >= r + 1.0
+                    stands(&surf.tiling.stand, s) && dist(s) >= r + 1.0
                 })
                 .collect();
             let mut stack = vec![surf.seed as usize];

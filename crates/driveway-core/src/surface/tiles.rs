@@ -43,8 +43,8 @@ pub struct TileState {
 /// The per-class state behind a driving surface, kept so edits can update it locally.
 #[derive(Debug, Clone, Default)]
 pub struct Tiling {
-    /// Per span: height and ceiling where the class can stand, NaN elsewhere.
-    pub(crate) feet: Vec<[f32; 2]>,
+    /// Per span: whether the class can stand there.
+    pub(crate) stand: Vec<bool>,
     /// Per span: mutual links between walkable spans (`NONE` where none), valid in tiles
     /// whose links are computed.
     pub(crate) walk: Vec<[u32; 4]>,
@@ -90,13 +90,13 @@ fn tile_box(vox: &Voxels, tiles_x: u32, t: usize, grow: u32) -> [u32; 4] {
     ]
 }
 
-fn mutual_links(vox: &Voxels, feet: &[[f32; 2]], r: &Rules, i: usize) -> [u32; 4] {
-    if !stands(feet, i) {
+fn mutual_links(vox: &Voxels, stand: &[bool], r: &Rules, i: usize) -> [u32; 4] {
+    if !stands(stand, i) {
         return [NONE; 4];
     }
-    let mut l = [0, 1, 2, 3].map(|d| raw_link(vox, feet, r, i, d));
+    let mut l = [0, 1, 2, 3].map(|d| raw_link(vox, stand, r, i, d));
     for (d, j) in l.iter_mut().enumerate() {
-        if *j != NONE && raw_link(vox, feet, r, *j as usize, (d + 2) % 4) != i as u32 {
+        if *j != NONE && raw_link(vox, stand, r, *j as usize, (d + 2) % 4) != i as u32 {
             *j = NONE;
         }
     }
@@ -110,7 +110,7 @@ impl Tiling {
         let nt = (tiles_x * tiles_z) as usize;
         let n = vox.spans.len();
         Tiling {
-            feet: footholds(vox, r, class),
+            stand: footholds(vox, r, class),
             walk: vec![[NONE; 4]; n],
             comp: vec![NO_COMP; n],
             tiles_x,
@@ -129,7 +129,7 @@ impl Tiling {
 
     /// Bytes of the per-span tables and tiles kept for updates.
     pub fn memory_bytes(&self) -> usize {
-        self.feet.len() * 8
+        self.stand.len()
             + self.walk.len() * 16
             + self.comp.len() * 2
             + self
@@ -178,20 +178,20 @@ impl Tiling {
             for c in self.columns_of(vox, core) {
                 let (x, z) = xz(c);
                 for s in vox.column_spans(c) {
-                    if stands(&self.feet, s) {
+                    if stands(&self.stand, s) {
                         usable.push((s as u32, x, z));
                     }
                 }
             }
         } else {
             let w = Window::new(vox, win);
-            let f = w.border_distance(vox, r, &self.feet, &self.walk);
+            let f = w.border_distance(vox, r, &self.stand, &self.walk);
             let wx = win[1] - win[0];
             for c in self.columns_of(vox, core) {
                 let (x, z) = xz(c);
                 let k0 = w.base[((z - win[2]) * wx + (x - win[0])) as usize] as usize;
                 for (o, s) in vox.column_spans(c).enumerate() {
-                    if !stands(&self.feet, s) {
+                    if !stands(&self.stand, s) {
                         continue;
                     }
                     let k = f.wl[k0 + o] as usize;
@@ -214,7 +214,7 @@ impl Tiling {
                 let (x, z) = xz(c);
                 let l = &mut levels[((z / TILE - sz0) * sw + (x / TILE - sx0)) as usize];
                 for s in vox.column_spans(c) {
-                    if stands(&self.feet, s) {
+                    if stands(&self.stand, s) {
                         add_level(l, vox, s);
                     }
                 }
@@ -418,10 +418,10 @@ impl Tiling {
                 })
                 .collect::<Vec<_>>()
         };
-        let feet = &self.feet;
+        let stand = &self.stand;
         let found = per_tile(&raw, &|s| {
-            if stands(feet, s) {
-                [0, 1, 2, 3].map(|d| raw_link(vox, feet, r, s, d))
+            if stands(stand, s) {
+                [0, 1, 2, 3].map(|d| raw_link(vox, stand, r, s, d))
             } else {
                 [NONE; 4]
             }
@@ -518,7 +518,7 @@ impl Window {
         &self,
         vox: &Voxels,
         rules: &Rules,
-        feet: &[[f32; 2]],
+        stand: &[bool],
         links: &[[u32; 4]],
     ) -> WindowField {
         const OUT: u32 = NONE - 1;
@@ -534,7 +534,7 @@ impl Window {
                 let c = vox.column_index(x, z);
                 let k0 = self.base[((z - self.b[2]) * w + (x - self.b[0])) as usize];
                 for (o, s) in vox.column_spans(c).enumerate() {
-                    if stands(feet, s) {
+                    if stands(stand, s) {
                         wl[k0 as usize + o] = globals.len() as u32;
                         globals.push(s as u32);
                         pos.push((x as f32 + 0.5, z as f32 + 0.5));
@@ -755,7 +755,7 @@ impl DrivingSurface {
         let rules = Rules::new(&self.class, vox);
         let n = vox.spans.len();
         let t = &mut self.tiling;
-        t.feet.resize(n, [f32::NAN; 2]);
+        t.stand.resize(n, false);
         t.walk.resize(n, [NONE; 4]);
         t.comp.resize(n, NO_COMP);
         self.reached.resize(n, false);
@@ -767,7 +767,7 @@ impl DrivingSurface {
         }
         for &s in &change.dead {
             let s = s as usize;
-            t.feet[s] = [f32::NAN; 2];
+            t.stand[s] = false;
             t.walk[s] = [NONE; 4];
             t.comp[s] = NO_COMP;
             self.reached[s] = false;
@@ -780,7 +780,7 @@ impl DrivingSurface {
         }
         for &c in &change.columns {
             for s in vox.column_spans(c as usize) {
-                t.feet[s] = foothold(vox, &rules, &self.class, s);
+                t.stand[s] = foothold(vox, &rules, &self.class, s);
             }
         }
         // Links change in the changed columns and the ones next to them; a span's border
@@ -811,7 +811,7 @@ impl DrivingSurface {
         ring.dedup();
         for c in ring {
             for s in vox.column_spans(c as usize) {
-                t.walk[s] = mutual_links(vox, &t.feet, &rules, s);
+                t.walk[s] = mutual_links(vox, &t.stand, &rules, s);
             }
         }
         dirty.sort_unstable();
@@ -881,8 +881,8 @@ impl DrivingSurface {
         let seed = match seed {
             Ok(s) => s,
             Err(e) => {
-                let feet = &self.tiling.feet;
-                let e = match snap_point(vox, local, |s| stands(feet, s)) {
+                let stand = &self.tiling.stand;
+                let e = match snap_point(vox, local, |s| stands(stand, s)) {
                     Ok(_) => SeedError::NoFit,
                     Err(SeedError::NoFloor) | Err(SeedError::NoFit) => e,
                     Err(o) => o,
