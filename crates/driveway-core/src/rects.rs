@@ -334,7 +334,7 @@ fn cut_tile(vox: &Voxels, surf: &DrivingSurface, t: usize, span_local: &mut [u32
                 let mut row = vec![s as u32];
                 span_local[s] = id;
                 loop {
-                    let t = links[*row.last().unwrap() as usize][2];
+                    let t = links.get(vox, *row.last().unwrap() as usize, 2);
                     if !fits(t, row.len() as u32, 0, span_local) {
                         break;
                     }
@@ -349,12 +349,12 @@ fn cut_tile(vox: &Voxels, surf: &DrivingSurface, t: usize, span_local: &mut [u32
                     let mut next = Vec::with_capacity(w);
                     let mut ok = true;
                     for (i, &p) in prev.iter().enumerate() {
-                        let t = links[p as usize][1];
+                        let t = links.get(vox, p as usize, 1);
                         if !fits(t, i as u32, depth, span_local) {
                             ok = false;
                             break;
                         }
-                        if i > 0 && links[next[i - 1] as usize][2] != t {
+                        if i > 0 && links.get(vox, next[i - 1] as usize, 2) != t {
                             ok = false;
                             break;
                         }
@@ -403,7 +403,7 @@ fn tile_portals(
     for (r, rc) in rt.rects.iter().enumerate() {
         let walk = |mut s: u32, dir: usize, steps: u32| {
             for _ in 0..steps {
-                s = links[s as usize][dir];
+                s = links.get(vox, s as usize, dir);
             }
             s
         };
@@ -421,7 +421,7 @@ fn tile_portals(
             let mut s = start;
             let mut run: Option<(u32, u32, u32, u8, u32, u32)> = None;
             for i in 0..len {
-                let out = links[s as usize][side];
+                let out = links.get(vox, s as usize, side);
                 let to = if out == NONE || comp[out as usize] == NO_COMP {
                     None
                 } else {
@@ -442,7 +442,7 @@ fn tile_portals(
                     }
                 }
                 if i + 1 < len {
-                    s = links[s as usize][along];
+                    s = links.get(vox, s as usize, along);
                 }
             }
             if let Some(p) = run.take() {

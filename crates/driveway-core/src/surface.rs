@@ -198,11 +198,11 @@ impl DrivingSurface {
     /// between two reached spans, `NONE` where there is none. Read from the walkable links
     /// and the reached flags rather than kept as a table of its own (16 bytes a span).
     #[inline]
-    pub fn link(&self, s: u32, d: usize) -> u32 {
+    pub fn link(&self, vox: &Voxels, s: u32, d: usize) -> u32 {
         if !self.reached[s as usize] {
             return NONE;
         }
-        let j = self.tiling.walk[s as usize][d];
+        let j = self.tiling.walk.get(vox, s as usize, d);
         if j != NONE && self.reached[j as usize] {
             j
         } else {
@@ -759,7 +759,7 @@ mod tests {
                 let mut stack = vec![s];
                 comp[s] = s as u32;
                 while let Some(i) = stack.pop() {
-                    for (dir, &j) in walk[i].iter().enumerate() {
+                    for (dir, j) in walk.all(&vox, i).into_iter().enumerate() {
                         if j == NONE {
                             faces.push((s as u32, Edge::border(&vox, &rules, i, dir)));
                         } else if comp[j as usize] == u32::MAX {
@@ -798,7 +798,7 @@ mod tests {
                     class.name
                 );
                 count += 1;
-                for &j in &walk[i] {
+                for j in walk.all(&vox, i) {
                     if j != NONE
                         && !seen[j as usize]
                         && (wide[j as usize] || surf.reached[j as usize])

@@ -43,22 +43,22 @@ impl NavGraph {
         // Span at corner (i, j) of the first square, from the start cell.
         let mut s00 = start;
         if (sx as i64) > i {
-            s00 = surf.link(s00, 0);
+            s00 = surf.link(vox, s00, 0);
         }
         if s00 != NONE && (sz as i64) > j {
-            s00 = surf.link(s00, 3);
+            s00 = surf.link(vox, s00, 3);
         }
         if s00 == NONE || (sx as i64 - i).abs() > 1 || (sz as i64 - j).abs() > 1 {
             return None;
         }
         let corners = |s00: u32| -> Option<[u32; 4]> {
-            let s10 = surf.link(s00, 2);
-            let s01 = surf.link(s00, 1);
+            let s10 = surf.link(vox, s00, 2);
+            let s01 = surf.link(vox, s00, 1);
             if s10 == NONE || s01 == NONE {
                 return None;
             }
-            let s11 = surf.link(s10, 1);
-            if s11 == NONE || surf.link(s01, 2) != s11 {
+            let s11 = surf.link(vox, s10, 1);
+            if s11 == NONE || surf.link(vox, s01, 2) != s11 {
                 return None;
             }
             Some([s00, s10, s01, s11])
@@ -155,11 +155,11 @@ impl NavGraph {
             if along_x {
                 i += step_x;
                 t_x += dt_x;
-                s00 = surf.link(c[0], if step_x > 0 { 2 } else { 0 });
+                s00 = surf.link(vox, c[0], if step_x > 0 { 2 } else { 0 });
             } else {
                 j += step_z;
                 t_z += dt_z;
-                s00 = surf.link(c[0], if step_z > 0 { 1 } else { 3 });
+                s00 = surf.link(vox, c[0], if step_z > 0 { 1 } else { 3 });
             }
             if s00 == NONE {
                 return None;
@@ -208,15 +208,19 @@ impl NavGraph {
             if s00 == NONE {
                 return false;
             }
-            let s10 = surf.link(s00, 2);
-            let s01 = surf.link(s00, 1);
+            let s10 = surf.link(vox, s00, 2);
+            let s01 = surf.link(vox, s00, 1);
             s10 != NONE
                 && s01 != NONE
-                && surf.link(s10, 1) != NONE
-                && surf.link(s10, 1) == surf.link(s01, 2)
+                && surf.link(vox, s10, 1) != NONE
+                && surf.link(vox, s10, 1) == surf.link(vox, s01, 2)
         };
         let step = |s: u32, d: usize| {
-            if s == NONE { NONE } else { surf.link(s, d) }
+            if s == NONE {
+                NONE
+            } else {
+                surf.link(vox, s, d)
+            }
         };
         // Quadrants around v by the corner span of their lower-left cell centre.
         let quads = [

@@ -40,6 +40,104 @@ pub struct TileState {
     pub reached: u32,
 }
 
+/// Per span, the span it links to in each direction (-x, +z, +x, -z), kept as its place in
+/// the neighbouring column: 8 bytes a span where span numbers took 16. A column holds fewer
+/// than 2^15 spans (its levels are 16-bit), so every place fits.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Walk(Vec<[u16; 4]>);
+
+const NO_LINK: u16 = u16::MAX;
+
+impl Walk {
+    fn new(n: usize) -> Walk {
+        Walk(vec![[NO_LINK; 4]; n])
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    fn resize(&mut self, n: usize) {
+        self.0.resize(n, [NO_LINK; 4]);
+    }
+
+    /// The columns next to span `s`'s column (-x, +z, +x, -z); only those a link leads to
+    /// are in the grid.
+    #[inline]
+    fn next_columns(vox: &Voxels, s: usize) -> [usize; 4] {
+        let c = vox.span_column[s] as usize;
+        let nx = vox.nx as usize;
+        [c.wrapping_sub(1), c + nx, c + 1, c.wrapping_sub(nx)]
+    }
+
+    /// The span `s` links to in direction `d`, `NONE` where none.
+    #[inline]
+    pub(crate) fn get(&self, vox: &Voxels, s: usize, d: usize) -> u32 {
+        match self.0[s][d] {
+            NO_LINK => NONE,
+            k => vox.columns[Self::next_columns(vox, s)[d]] + k as u32,
+        }
+    }
+
+    /// All four links of `s`.
+    #[inline]
+    pub(crate) fn all(&self, vox: &Voxels, s: usize) -> [u32; 4] {
+        let k = self.0[s];
+        let c = Self::next_columns(vox, s);
+        let at = |d: usize| match k[d] {
+            NO_LINK => NONE,
+            k => vox.columns[c[d]] + k as u32,
+        };
+        [at(0), at(1), at(2), at(3)]
+    }
+
+    /// Place of the span `s` links to in direction `d` within its column, `None` where none.
+    #[inline]
+    fn place(&self, s: usize, d: usize) -> Option<u32> {
+        match self.0[s][d] {
+            NO_LINK => None,
+            k => Some(k as u32),
+        }
+    }
+
+    /// Span `s`'s links (span numbers) as places in the neighbouring columns.
+    fn encode(vox: &Voxels, s: usize, links: [u32; 4]) -> [u16; 4] {
+        let c = Self::next_columns(vox, s);
+        let at = |d: usize| match links[d] {
+            NONE => NO_LINK,
+            j => (j - vox.columns[c[d]]) as u16,
+        };
+        [at(0), at(1), at(2), at(3)]
+    }
+
+    fn set(&mut self, vox: &Voxels, s: usize, links: [u32; 4]) {
+        self.0[s] = Self::encode(vox, s, links);
+    }
+
+    /// Span `s`'s links kept where the partner links back.
+    fn mutual(&self, vox: &Voxels, s: usize) -> [u16; 4] {
+        let k = self.0[s];
+        let c = Self::next_columns(vox, s);
+        let me = (s as u32 - vox.columns[vox.span_column[s] as usize]) as u16;
+        let at = |d: usize| {
+            if k[d] == NO_LINK {
+                return NO_LINK;
+            }
+            let j = vox.columns[c[d]] as usize + k[d] as usize;
+            if self.0[j][(d + 2) % 4] == me {
+                k[d]
+            } else {
+                NO_LINK
+            }
+        };
+        [at(0), at(1), at(2), at(3)]
+    }
+
+    fn clear(&mut self, s: usize) {
+        self.0[s] = [NO_LINK; 4];
+    }
+}
+
 /// The per-class state behind a driving surface, kept so edits can update it locally.
 #[derive(Debug, Clone, Default)]
 pub struct Tiling {
@@ -47,7 +145,7 @@ pub struct Tiling {
     pub(crate) stand: Vec<bool>,
     /// Per span: mutual links between walkable spans (`NONE` where none), valid in tiles
     /// whose links are computed.
-    pub(crate) walk: Vec<[u32; 4]>,
+    pub(crate) walk: Walk,
     /// Per span: its component in its tile, `NO_COMP` when not usable.
     pub(crate) comp: Vec<u16>,
     pub tiles_x: u32,
@@ -111,7 +209,7 @@ impl Tiling {
         let n = vox.spans.len();
         Tiling {
             stand: footholds(vox, r, class),
-            walk: vec![[NONE; 4]; n],
+            walk: Walk::new(n),
             comp: vec![NO_COMP; n],
             tiles_x,
             tiles_z,
@@ -130,7 +228,7 @@ impl Tiling {
     /// Bytes of the per-span tables and tiles kept for updates.
     pub fn memory_bytes(&self) -> usize {
         self.stand.len()
-            + self.walk.len() * 16
+            + self.walk.len() * 8
             + self.comp.len() * 2
             + self
                 .tiles
@@ -248,7 +346,7 @@ impl Tiling {
             stack.push((s, x, z));
             while let Some((i, x, z)) = stack.pop() {
                 res.comp.push((i, id));
-                for (d, &j) in self.walk[i as usize].iter().enumerate() {
+                for (d, j) in self.walk.all(vox, i as usize).into_iter().enumerate() {
                     if j == NONE {
                         continue;
                     }
@@ -407,7 +505,7 @@ impl Tiling {
         raw.sort_unstable();
         raw.dedup();
         let tiles_x = self.tiles_x;
-        let per_tile = |list: &[usize], f: &(dyn Fn(usize) -> [u32; 4] + Sync)| {
+        let per_tile = |list: &[usize], f: &(dyn Fn(usize) -> [u16; 4] + Sync)| {
             list.par_iter()
                 .map(|&u| {
                     let b = tile_box(vox, tiles_x, u, 0);
@@ -421,30 +519,23 @@ impl Tiling {
         let stand = &self.stand;
         let found = per_tile(&raw, &|s| {
             if stands(stand, s) {
-                [0, 1, 2, 3].map(|d| raw_link(vox, stand, r, s, d))
+                let l = [0, 1, 2, 3].map(|d| raw_link(vox, stand, r, s, d));
+                Walk::encode(vox, s, l)
             } else {
-                [NONE; 4]
+                [NO_LINK; 4]
             }
         });
         for (u, l) in raw.iter().zip(found) {
             for (s, w) in l {
-                self.walk[s as usize] = w;
+                self.walk.0[s as usize] = w;
             }
             self.raw_done[*u] = true;
         }
         let walk = &self.walk;
-        let mutual = per_tile(&need, &|s| {
-            let mut l = walk[s];
-            for (d, j) in l.iter_mut().enumerate() {
-                if *j != NONE && walk[*j as usize][(d + 2) % 4] != s as u32 {
-                    *j = NONE;
-                }
-            }
-            l
-        });
+        let mutual = per_tile(&need, &|s| walk.mutual(vox, s));
         for (u, l) in need.iter().zip(mutual) {
             for (s, w) in l {
-                self.walk[s as usize] = w;
+                self.walk.0[s as usize] = w;
             }
             self.links_done[*u] = true;
         }
@@ -519,7 +610,7 @@ impl Window {
         vox: &Voxels,
         rules: &Rules,
         stand: &[bool],
-        links: &[[u32; 4]],
+        links: &Walk,
     ) -> WindowField {
         const OUT: u32 = NONE - 1;
         // Walkable spans in raster order get the numbers 0..n (`wl`: per span of the
@@ -548,10 +639,10 @@ impl Window {
                 let s = globals[k] as usize;
                 let (x, z) = (pos[k].0 as i64, pos[k].1 as i64);
                 let mut l = [NONE; 4];
-                for (d, &j) in links[s].iter().enumerate() {
-                    if j == NONE {
+                for d in 0..4 {
+                    let Some(j) = links.place(s, d) else {
                         continue;
-                    }
+                    };
                     // A link leads to the next column that way: its number from that
                     // column's first span, no division.
                     let (tx, tz) = (x + DX[d] as i64, z + DZ[d] as i64);
@@ -563,9 +654,7 @@ impl Window {
                         OUT
                     } else {
                         let (tx, tz) = (tx as u32, tz as u32);
-                        let tc = vox.column_index(tx, tz);
-                        let k = self.base[((tz - self.b[2]) * w + (tx - self.b[0])) as usize]
-                            + (j - vox.columns[tc]);
+                        let k = self.base[((tz - self.b[2]) * w + (tx - self.b[0])) as usize] + j;
                         wl[k as usize]
                     };
                 }
@@ -756,7 +845,7 @@ impl DrivingSurface {
         let n = vox.spans.len();
         let t = &mut self.tiling;
         t.stand.resize(n, false);
-        t.walk.resize(n, [NONE; 4]);
+        t.walk.resize(n);
         t.comp.resize(n, NO_COMP);
         self.reached.resize(n, false);
         if !self.border.cells.is_empty() {
@@ -768,7 +857,7 @@ impl DrivingSurface {
         for &s in &change.dead {
             let s = s as usize;
             t.stand[s] = false;
-            t.walk[s] = [NONE; 4];
+            t.walk.clear(s);
             t.comp[s] = NO_COMP;
             self.reached[s] = false;
             if let Some(c) = self.border.cells.get_mut(s) {
@@ -811,7 +900,8 @@ impl DrivingSurface {
         ring.dedup();
         for c in ring {
             for s in vox.column_spans(c as usize) {
-                t.walk[s] = mutual_links(vox, &t.stand, &rules, s);
+                let l = mutual_links(vox, &t.stand, &rules, s);
+                t.walk.set(vox, s, l);
             }
         }
         dirty.sort_unstable();
