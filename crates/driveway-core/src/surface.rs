@@ -491,17 +491,18 @@ fn raw_link(vox: &Voxels, stand: &[bool], r: &Rules, i: usize, d: usize) -> u32 
     let spans = vox.column_spans(c);
     let end = spans.end;
     for j in spans {
-        if !stand[j] {
+        let th = vox.spans[j].height;
+        let dh = (th - h).abs();
+        if dh > r.climb || dh >= best_dh || !stand[j] {
             continue;
         }
-        let th = vox.spans[j].height;
+        // The opening only for the few spans within the climb.
         let tc = if j + 1 < end {
             vox.spans[j + 1].bottom as f32 * vox.cell_height
         } else {
             f32::INFINITY
         };
-        let dh = (th - h).abs();
-        if dh <= r.climb && dh < best_dh && ceiling.min(tc) - h.max(th) >= r.height {
+        if ceiling.min(tc) - h.max(th) >= r.height {
             best = j as u32;
             best_dh = dh;
         }
