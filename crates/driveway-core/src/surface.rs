@@ -475,39 +475,53 @@ fn stands(stand: &[bool], s: usize) -> bool {
 /// The walkable span next to `i` in direction `d` it can step to, if any: the one with the
 /// smallest height change within the climb limit and enough opening between the two.
 fn raw_link(vox: &Voxels, stand: &[bool], r: &Rules, i: usize, d: usize) -> u32 {
+    raw_links(vox, stand, r, i, [d])[0]
+}
+
+/// [`raw_link`] in each direction of `dirs`, reading span `i`'s cell, height and opening
+/// once.
+fn raw_links<const N: usize>(
+    vox: &Voxels,
+    stand: &[bool],
+    r: &Rules,
+    i: usize,
+    dirs: [usize; N],
+) -> [u32; N] {
     if !stand[i] {
-        return NONE;
+        return [NONE; N];
     }
     let (h, ceiling) = (vox.spans[i].height, vox.ceiling(i));
     let (x, z) = vox.span_cell(i);
-    let nx = x as i32 + DX[d];
-    let nz = z as i32 + DZ[d];
-    if nx < 0 || nz < 0 || nx >= vox.nx as i32 || nz >= vox.nz as i32 {
-        return NONE;
-    }
-    let c = vox.column_index(nx as u32, nz as u32);
-    let mut best = NONE;
-    let mut best_dh = f32::INFINITY;
-    let spans = vox.column_spans(c);
-    let end = spans.end;
-    for j in spans {
-        let th = vox.spans[j].height;
-        let dh = (th - h).abs();
-        if dh > r.climb || dh >= best_dh || !stand[j] {
-            continue;
+    dirs.map(|d| {
+        let nx = x as i32 + DX[d];
+        let nz = z as i32 + DZ[d];
+        if nx < 0 || nz < 0 || nx >= vox.nx as i32 || nz >= vox.nz as i32 {
+            return NONE;
         }
-        // The opening only for the few spans within the climb.
-        let tc = if j + 1 < end {
-            vox.spans[j + 1].bottom as f32 * vox.cell_height
-        } else {
-            f32::INFINITY
-        };
-        if ceiling.min(tc) - h.max(th) >= r.height {
-            best = j as u32;
-            best_dh = dh;
+        let c = vox.column_index(nx as u32, nz as u32);
+        let mut best = NONE;
+        let mut best_dh = f32::INFINITY;
+        let spans = vox.column_spans(c);
+        let end = spans.end;
+        for j in spans {
+            let th = vox.spans[j].height;
+            let dh = (th - h).abs();
+            if dh > r.climb || dh >= best_dh || !stand[j] {
+                continue;
+            }
+            // The opening only for the few spans within the climb.
+            let tc = if j + 1 < end {
+                vox.spans[j + 1].bottom as f32 * vox.cell_height
+            } else {
+                f32::INFINITY
+            };
+            if ceiling.min(tc) - h.max(th) >= r.height {
+                best = j as u32;
+                best_dh = dh;
+            }
         }
-    }
-    best
+        best
+    })
 }
 
 /// Finds the span a 3D point (local) stands on: the nearest one whose top is within 0.5 m

@@ -192,7 +192,7 @@ fn mutual_links(vox: &Voxels, stand: &[bool], r: &Rules, i: usize) -> [u32; 4] {
     if !stands(stand, i) {
         return [NONE; 4];
     }
-    let mut l = [0, 1, 2, 3].map(|d| raw_link(vox, stand, r, i, d));
+    let mut l = raw_links(vox, stand, r, i, [0, 1, 2, 3]);
     for (d, j) in l.iter_mut().enumerate() {
         if *j != NONE && raw_link(vox, stand, r, *j as usize, (d + 2) % 4) != i as u32 {
             *j = NONE;
@@ -519,7 +519,7 @@ impl Tiling {
         let stand = &self.stand;
         let found = per_tile(&raw, &|s| {
             if stands(stand, s) {
-                let l = [0, 1, 2, 3].map(|d| raw_link(vox, stand, r, s, d));
+                let l = raw_links(vox, stand, r, s, [0, 1, 2, 3]);
                 Walk::encode(vox, s, l)
             } else {
                 [NO_LINK; 4]
