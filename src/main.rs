@@ -10,12 +10,14 @@ fn main() {
             libc::signal(libc::SIGPIPE, libc::SIG_DFL);
         }
         // glibc raises its mmap threshold each time a large block is freed, after which the
-        // stages' big tables come from arenas that are never given back: a fixed threshold
-        // keeps a headless run's peak memory near what it uses (-20 % on a 200k-triangle hall).
+        // stages' big tables come from per-thread arenas that are never given back: a fixed
+        // 4 MB threshold gives the per-span tables back when freed (-15 % peak on a
+        // 200k-triangle hall). 256 kB saved 10 % more but doubled the page faults of a
+        // drag's replanning (+15 % CPU).
         #[cfg(target_env = "gnu")]
         // SAFETY: a malloc setting, changed before any thread starts or allocates in earnest.
         unsafe {
-            libc::mallopt(libc::M_MMAP_THRESHOLD, 256 * 1024);
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 4 << 20);
         }
     }
     std::process::exit(driveway::cli::run(args));
