@@ -664,6 +664,28 @@ impl Poly {
     }
 }
 
+/// `x.floor().max(0.0) as u32` without a call into libm (x86-64's baseline has no rounding
+/// instruction, and the rasterizer floors several times a cell): from zero up truncation is
+/// the floor, and below zero both give 0.
+#[inline]
+fn cell_floor(x: f32) -> u32 {
+    x.max(0.0) as u32
+}
+
+/// `x.floor().clamp(0.0, max) as u16`, the same way.
+#[inline]
+fn level_floor(x: f32, max: f32) -> u16 {
+    x.clamp(0.0, max) as u16
+}
+
+/// `x.ceil().clamp(0.0, max) as u16`, the same way.
+#[inline]
+fn level_ceil(x: f32, max: f32) -> u16 {
+    let x = x.clamp(0.0, max);
+    let t = x as u16;
+    if (t as f32) < x { t + 1 } else { t }
+}
+
 /// Rasterizes all triangles (in parallel bands of rows) into sparse voxels.
 /// `mirror`: build the `up = -Y` view (y flipped, winding swapped so normals stay outward).
 pub fn voxelize(scene: &Scene, params: &VoxelParams, mirror: bool) -> Voxels {
@@ -815,8 +837,8 @@ impl RasterWindow {
             return;
         }
         let inv = 1.0 / cs;
-        let r0 = ((tz0 * inv).floor().max(0.0) as u32).min(self.nz - 1);
-        let r1 = ((tz1 * inv).floor().max(0.0) as u32).min(self.nz - 1);
+        let r0 = cell_floor(tz0 * inv).min(self.nz - 1);
+        let r1 = cell_floor(tz1 * inv).min(self.nz - 1);
         if r1 < z0 || r0 >= z1 {
             return;
         }
@@ -866,7 +888,7 @@ impl TriangleGrid {
 
     /// Squares `[x0, x1, z0, z1]` (inclusive) over the box, clamped to the grid.
     fn squares(&self, lo: glam::Vec2, hi: glam::Vec2) -> [u32; 4] {
-        let c = |v: f32, n: u32| ((v / self.size).floor().max(0.0) as u32).min(n - 1);
+        let c = |v: f32, n: u32| cell_floor(v / self.size).min(n - 1);
         [
             c(lo.x, self.nx),
             c(hi.x, self.nx),
@@ -1182,8 +1204,8 @@ fn rasterize_in_bands(
         .map(|t| {
             let lo = t[0].z.min(t[1].z).min(t[2].z);
             let hi = t[0].z.max(t[1].z).max(t[2].z);
-            let r0 = ((lo * inv).floor().max(0.0) as u32).min(nz - 1);
-            let r1 = ((hi * inv).floor().max(0.0) as u32).min(nz - 1);
+            let r0 = cell_floor(lo * inv).min(nz - 1);
+            let r1 = cell_floor(hi * inv).min(nz - 1);
             (r0, r1)
         })
         .collect();
@@ -1274,8 +1296,8 @@ fn rasterize_tri(
     // A piece of cell (x, z) from ylo to yhi: whether it covers the cell's centre, and its
     // extent in the cell.
     let put = |band: &mut Band, x: u32, z: u32, (ylo, yhi): (f32, f32), centred, ext| {
-        let bottom = (ylo / ch).floor().clamp(0.0, max_level) as u16;
-        let level = (yhi / ch).ceil().clamp(0.0, max_level) as u16;
+        let bottom = level_floor(ylo / ch, max_level);
+        let level = level_ceil(yhi / ch, max_level);
         let cx = (x as f32 + 0.5) * cs;
         let cz = (z as f32 + 0.5) * cs;
         let top = Top {
@@ -1305,16 +1327,16 @@ fn rasterize_tri(
         t[0].x.min(t[1].x).min(t[2].x),
         t[0].x.max(t[1].x).max(t[2].x),
     );
-    let c0 = ((xlo * inv).floor().max(0.0) as u32).min(nx - 1);
-    let c1 = ((xhi * inv).floor().max(0.0) as u32).min(nx - 1);
+    let c0 = cell_floor(xlo * inv).min(nx - 1);
+    let c1 = cell_floor(xhi * inv).min(nx - 1);
     let (zlo, zhi) = (
         t[0].z.min(t[1].z).min(t[2].z),
         t[0].z.max(t[1].z).max(t[2].z),
     );
     // Rows of the whole triangle in the grid, not clamped to the band: a triangle crossing
     // the band's last row border is not in one cell, wherever the bands are cut.
-    let whole_z0 = (zlo * inv).floor().max(0.0);
-    let whole_z1 = (zhi * inv).floor().max(0.0);
+    let whole_z0 = cell_floor(zlo * inv);
+    let whole_z1 = cell_floor(zhi * inv);
     // Fast path: the whole triangle lies in one cell (typical for detailed machine meshes).
     let poly = Poly::from_tri(t);
     if c0 == c1 && whole_z0 == whole_z1 && r0 == r1 {
@@ -1344,8 +1366,8 @@ fn rasterize_tri(
         if !vertical && rz1 - rz0 < thin {
             continue;
         }
-        let a = ((rx0 * inv).floor().max(0.0) as u32).min(nx - 1);
-        let b = ((rx1 * inv).floor().max(0.0) as u32).min(nx - 1);
+        let a = cell_floor(rx0 * inv).min(nx - 1);
+        let b = cell_floor(rx1 * inv).min(nx - 1);
         // Only the columns asked for (a window being rasterized again).
         for x in a.max(xa)..=b.min(xb) {
             let xs = x as f32 * cs;
