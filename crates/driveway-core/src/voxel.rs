@@ -578,16 +578,19 @@ impl Band {
     }
 }
 
-/// Up to 12 vertices: a triangle clipped by two slabs has at most 7.
+/// Up to 8 vertices: a triangle clipped by two slabs (four half-planes) has at most 7. Kept
+/// small because the rasterizer copies one per clip.
 #[derive(Clone, Copy)]
 struct Poly {
     n: usize,
-    v: [Vec3; 12],
+    v: [Vec3; POLY_MAX],
 }
+
+const POLY_MAX: usize = 8;
 
 impl Poly {
     fn from_tri(t: &Triangle) -> Poly {
-        let mut v = [Vec3::ZERO; 12];
+        let mut v = [Vec3::ZERO; POLY_MAX];
         v[..3].copy_from_slice(t);
         Poly { n: 3, v }
     }
@@ -596,31 +599,34 @@ impl Poly {
     fn clip(&self, axis: usize, lo: f32, sign: f32) -> Poly {
         let mut out = Poly {
             n: 0,
-            v: [Vec3::ZERO; 12],
+            v: [Vec3::ZERO; POLY_MAX],
         };
         if self.n == 0 {
             return out;
         }
         let d = |p: Vec3| (p[axis] - lo) * sign;
-        for i in 0..self.n {
-            let a = self.v[i];
-            let b = self.v[(i + 1) % self.n];
-            let (da, db) = (d(a), d(b));
-            if da >= 0.0 {
-                out.push(a);
-            }
+        // Edge by edge from the last vertex, so no modulo: the same points as from the first,
+        // one place round (no caller depends on where the loop starts).
+        let mut a = self.v[self.n - 1];
+        let mut da = d(a);
+        for &b in &self.v[..self.n] {
+            let db = d(b);
             if (da >= 0.0) != (db >= 0.0) {
                 let t = da / (da - db);
                 let mut p = a + (b - a) * t;
                 p[axis] = lo; // exact on the slab plane
                 out.push(p);
             }
+            if db >= 0.0 {
+                out.push(b);
+            }
+            (a, da) = (b, db);
         }
         out
     }
 
     fn push(&mut self, p: Vec3) {
-        if self.n < 12 {
+        if self.n < POLY_MAX {
             self.v[self.n] = p;
             self.n += 1;
         }
