@@ -1375,14 +1375,20 @@ fn rasterize_tri(
         let a = cell_floor(rx0 * inv).min(nx - 1);
         let b = cell_floor(rx1 * inv).min(nx - 1);
         // Only the columns asked for (a window being rasterized again).
-        for x in a.max(xa)..=b.min(xb) {
+        let (xa_, xb_) = (a.max(xa), b.min(xb));
+        // Whether the corners on the row's two lines are inside, each once for the two cells
+        // that share it (left to right: the right corners of one cell are the next one's left).
+        let corner = |x: u32| {
             let xs = x as f32 * cs;
-            if !vertical
-                && inside(xs, zs)
-                && inside(xs + cs, zs)
-                && inside(xs, zs + cs)
-                && inside(xs + cs, zs + cs)
-            {
+            !vertical && inside(xs, zs) && inside(xs, zs + cs)
+        };
+        let mut left = xa_ <= xb_ && corner(xa_);
+        for x in xa_..=xb_ {
+            let xs = x as f32 * cs;
+            let right = corner(x + 1);
+            let whole = left && right;
+            left = right;
+            if whole {
                 // The cell square on the plane: it covers the centre and the whole cell
                 // (what `add` finds for it, without building the polygon).
                 let ys = [(xs, zs), (xs + cs, zs), (xs + cs, zs + cs), (xs, zs + cs)]
