@@ -696,7 +696,15 @@ fn level_ceil(x: f32, max: f32) -> u16 {
 /// `mirror`: build the `up = -Y` view (y flipped, winding swapped so normals stay outward).
 pub fn voxelize(scene: &Scene, params: &VoxelParams, mirror: bool) -> Voxels {
     let (tris, objects, hi, mirror_height) = prepared(scene, mirror);
-    rasterize(&tris, &objects, hi, params, scene.origin, mirror_height)
+    rasterize(
+        &tris,
+        &objects,
+        hi,
+        params,
+        scene.origin,
+        mirror_height,
+        bands(),
+    )
 }
 
 /// A vertical face lying on a cell border belongs to the cells behind it (inside the solid
@@ -1174,23 +1182,15 @@ impl Voxels {
     }
 }
 
-fn rasterize(
-    tris: &[Triangle],
-    objects: &[u32],
-    extent: Vec3,
-    params: &VoxelParams,
-    origin: DVec3,
-    mirror_height: Option<f32>,
-) -> Voxels {
-    // Many thin bands, each flattened as soon as it is rasterized and its pool dropped: the
-    // pools (44 bytes a node, grown by doubling) never all live at once, and the parts are
-    // moved into the grid one by one, so the peak stays near the final spans' size.
-    let nbands = rayon::current_num_threads().max(1) as u32 * 16;
-    rasterize_in_bands(tris, objects, extent, params, origin, mirror_height, nbands)
+/// Many thin bands, each flattened as soon as it is rasterized and its pool dropped: the
+/// pools (44 bytes a node, grown by doubling) never all live at once, and the parts are
+/// moved into the grid one by one, so the peak stays near the final spans' size.
+fn bands() -> u32 {
+    rayon::current_num_threads().max(1) as u32 * 16
 }
 
-/// [`rasterize`] in `nbands` bands of rows; the spans do not depend on `nbands`.
-fn rasterize_in_bands(
+/// Rasterizes in `nbands` bands of rows; the spans do not depend on `nbands`.
+fn rasterize(
     tris: &[Triangle],
     objects: &[u32],
     extent: Vec3,
@@ -1439,9 +1439,9 @@ mod tests {
             let objects = vec![0; tris.len()];
             let params = VoxelParams { cell: 0.1, cell_height: 0.05 };
             let extent = Vec3::new(3.0, 2.0, 3.0);
-            let one = rasterize_in_bands(&tris, &objects, extent, &params, DVec3::ZERO, None, 1);
+            let one = rasterize(&tris, &objects, extent, &params, DVec3::ZERO, None, 1);
             let many =
-                rasterize_in_bands(&tris, &objects, extent, &params, DVec3::ZERO, None, nbands);
+                rasterize(&tris, &objects, extent, &params, DVec3::ZERO, None, nbands);
             prop_assert_eq!(&one.columns, &many.columns);
             for (a, b) in one.spans.iter().zip(&many.spans) {
                 prop_assert_eq!(

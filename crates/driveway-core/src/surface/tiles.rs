@@ -41,8 +41,8 @@ pub struct TileState {
 }
 
 /// Per span, the span it links to in each direction (-x, +z, +x, -z), kept as its place in
-/// the neighbouring column: 8 bytes a span where span numbers took 16. A column holds fewer
-/// than 2^15 spans (its levels are 16-bit), so every place fits.
+/// the neighbouring column: 8 bytes a span where span numbers took 16. A column holds at
+/// most one span a level (65,535 levels), so every place fits below `NO_LINK`.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Walk(Vec<[u16; 4]>);
 
