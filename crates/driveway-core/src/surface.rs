@@ -468,10 +468,6 @@ fn footholds(vox: &Voxels, r: &Rules, class: &VehicleClass) -> Vec<bool> {
         .collect()
 }
 
-fn stands(stand: &[bool], s: usize) -> bool {
-    stand[s]
-}
-
 /// The walkable span next to `i` in direction `d` it can step to, if any: the one with the
 /// smallest height change within the climb limit and enough opening between the two.
 fn raw_link(vox: &Voxels, stand: &[bool], r: &Rules, i: usize, d: usize) -> u32 {
@@ -510,11 +506,7 @@ fn raw_links<const N: usize>(
                 continue;
             }
             // The opening only for the few spans within the climb.
-            let tc = if j + 1 < end {
-                vox.spans[j + 1].bottom as f32 * vox.cell_height
-            } else {
-                f32::INFINITY
-            };
+            let tc = vox.ceiling_in(j, end);
             if ceiling.min(tc) - h.max(th) >= r.height {
                 best = j as u32;
                 best_dh = dh;
@@ -768,7 +760,7 @@ mod tests {
             let mut comp = vec![u32::MAX; n];
             let mut faces: Vec<(u32, Edge)> = Vec::new();
             for s in 0..n {
-                if !stands(&surf.tiling.stand, s) || comp[s] != u32::MAX {
+                if !surf.tiling.stand[s] || comp[s] != u32::MAX {
                     continue;
                 }
                 let mut stack = vec![s];
@@ -799,7 +791,7 @@ mod tests {
                     if surf.reached[s] {
                         assert!(dist(s) >= r * (1.0 - 1e-3), "{}: span {s}", class.name);
                     }
-                    stands(&surf.tiling.stand, s) && dist(s) >= r + 1.0
+                    surf.tiling.stand[s] && dist(s) >= r + 1.0
                 })
                 .collect();
             let mut stack = vec![surf.seed as usize];

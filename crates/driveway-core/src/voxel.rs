@@ -342,7 +342,12 @@ impl Voxels {
     /// Where the free space above span `s` ends (local metres): the next span's bottom in
     /// its column, or infinity.
     pub fn ceiling(&self, s: usize) -> f32 {
-        let end = self.ends[self.span_column[s] as usize] as usize;
+        self.ceiling_in(s, self.ends[self.span_column[s] as usize] as usize)
+    }
+
+    /// [`Voxels::ceiling`] where the end of `s`'s column (`end`) is known.
+    #[inline]
+    pub(crate) fn ceiling_in(&self, s: usize, end: usize) -> f32 {
         if s + 1 < end {
             self.spans[s + 1].bottom as f32 * self.cell_height
         } else {
@@ -1375,15 +1380,15 @@ fn rasterize_tri(
         let a = cell_floor(rx0 * inv).min(nx - 1);
         let b = cell_floor(rx1 * inv).min(nx - 1);
         // Only the columns asked for (a window being rasterized again).
-        let (xa_, xb_) = (a.max(xa), b.min(xb));
+        let (first, last) = (a.max(xa), b.min(xb));
         // Whether the corners on the row's two lines are inside, each once for the two cells
         // that share it (left to right: the right corners of one cell are the next one's left).
         let corner = |x: u32| {
             let xs = x as f32 * cs;
             !vertical && inside(xs, zs) && inside(xs, zs + cs)
         };
-        let mut left = xa_ <= xb_ && corner(xa_);
-        for x in xa_..=xb_ {
+        let mut left = first <= last && corner(first);
+        for x in first..=last {
             let xs = x as f32 * cs;
             let right = corner(x + 1);
             let whole = left && right;

@@ -189,9 +189,6 @@ fn tile_box(vox: &Voxels, tiles_x: u32, t: usize, grow: u32) -> [u32; 4] {
 }
 
 fn mutual_links(vox: &Voxels, stand: &[bool], r: &Rules, i: usize) -> [u32; 4] {
-    if !stands(stand, i) {
-        return [NONE; 4];
-    }
     let mut l = raw_links(vox, stand, r, i, [0, 1, 2, 3]);
     for (d, j) in l.iter_mut().enumerate() {
         if *j != NONE && raw_link(vox, stand, r, *j as usize, (d + 2) % 4) != i as u32 {
@@ -276,7 +273,7 @@ impl Tiling {
             for c in self.columns_of(vox, core) {
                 let (x, z) = xz(c);
                 for s in vox.column_spans(c) {
-                    if stands(&self.stand, s) {
+                    if self.stand[s] {
                         usable.push((s as u32, x, z));
                     }
                 }
@@ -289,7 +286,7 @@ impl Tiling {
                 let (x, z) = xz(c);
                 let k0 = w.base[((z - win[2]) * wx + (x - win[0])) as usize] as usize;
                 for (o, s) in vox.column_spans(c).enumerate() {
-                    if !stands(&self.stand, s) {
+                    if !self.stand[s] {
                         continue;
                     }
                     let k = f.wl[k0 + o] as usize;
@@ -312,7 +309,7 @@ impl Tiling {
                 let (x, z) = xz(c);
                 let l = &mut levels[((z / TILE - sz0) * sw + (x / TILE - sx0)) as usize];
                 for s in vox.column_spans(c) {
-                    if stands(&self.stand, s) {
+                    if self.stand[s] {
                         add_level(l, vox, s);
                     }
                 }
@@ -517,10 +514,10 @@ impl Tiling {
                 .collect::<Vec<_>>()
         };
         let stand = &self.stand;
+        // Most spans are no floor for the class: they skip the search and the encoding.
         let found = per_tile(&raw, &|s| {
-            if stands(stand, s) {
-                let l = raw_links(vox, stand, r, s, [0, 1, 2, 3]);
-                Walk::encode(vox, s, l)
+            if stand[s] {
+                Walk::encode(vox, s, raw_links(vox, stand, r, s, [0, 1, 2, 3]))
             } else {
                 [NO_LINK; 4]
             }
@@ -625,7 +622,7 @@ impl Window {
                 let c = vox.column_index(x, z);
                 let k0 = self.base[((z - self.b[2]) * w + (x - self.b[0])) as usize];
                 for (o, s) in vox.column_spans(c).enumerate() {
-                    if stands(stand, s) {
+                    if stand[s] {
                         wl[k0 as usize + o] = globals.len() as u32;
                         globals.push(s as u32);
                         pos.push((x as f32 + 0.5, z as f32 + 0.5));
@@ -972,7 +969,7 @@ impl DrivingSurface {
             Ok(s) => s,
             Err(e) => {
                 let stand = &self.tiling.stand;
-                let e = match snap_point(vox, local, |s| stands(stand, s)) {
+                let e = match snap_point(vox, local, |s| stand[s]) {
                     Ok(_) => SeedError::NoFit,
                     Err(SeedError::NoFloor) | Err(SeedError::NoFit) => e,
                     Err(o) => o,
