@@ -23,7 +23,7 @@ use crate::rects::{FramedRects, framed_rects};
 use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface, snap_point};
 use crate::vehicle::Up;
-use crate::voxel::{TriangleGrid, VoxelParams, Voxels, voxelize};
+use crate::voxel::{TriangleGrid, Views, VoxelParams, Voxels, voxelize_views};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -176,10 +176,11 @@ impl LocalPlan {
     /// Plans `scene` from scratch for every request.
     pub fn new(scene: Scene, params: VoxelParams, requests: Vec<ClassRequest>) -> LocalPlan {
         let need = |u: Up| requests.iter().any(|r| r.class.up == u);
-        let (up, down) = rayon::join(
-            || need(Up::PosY).then(|| voxelize(&scene, &params, false)),
-            || need(Up::NegY).then(|| voxelize(&scene, &params, true)),
-        );
+        let views = Views {
+            up: need(Up::PosY),
+            down: need(Up::NegY),
+        };
+        let (up, down) = voxelize_views(&scene, &params, views);
         let mut plan = LocalPlan {
             scene,
             params,
@@ -422,17 +423,12 @@ impl LocalPlan {
         let scene = &self.scene;
         let index = self.index.as_ref();
         let (up, down) = (self.up.as_mut(), self.down.as_mut());
-        let (cu, cd) = rayon::join(
-            || up.map(|v| v.update_columns(scene, &params, false, region, index)),
-            || down.map(|v| v.update_columns(scene, &params, true, region, index)),
-        );
-        if matches!(cu, Some(None)) || matches!(cd, Some(None)) {
+        let Some((cu, cd)) = Voxels::update_views(up, down, scene, &params, region, index) else {
             // The grid itself changed (the scene grew): from scratch.
             return self.start_over(t0);
-        }
+        };
         let voxels_ms = ms(t0);
         let t = Instant::now();
-        let (cu, cd) = (cu.flatten(), cd.flatten());
         let (up, down) = (self.up.as_ref(), self.down.as_ref());
         self.surfaces.par_iter_mut().for_each(|s| {
             let (vox, change) = match s.request.class.up {

@@ -7,7 +7,8 @@ use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface, nearest_drivable};
 use crate::vehicle::{Up, VehicleClass};
 use crate::voxel::{
-    DEFAULT_MAX_SPANS, Resolution, VoxelParams, Voxels, check_budget, revoxelize, voxelize,
+    DEFAULT_MAX_SPANS, Resolution, Views, VoxelParams, Voxels, check_budget, revoxelize, voxelize,
+    voxelize_views,
 };
 use glam::{DVec3, Vec2};
 use std::collections::VecDeque;
@@ -189,10 +190,15 @@ pub fn plan_reusing(
             _ => voxelize(scene, params, mirror),
         }
     };
-    let (up, down) = rayon::join(
-        || need_up.then(|| voxels(false)),
-        || need_down.then(|| voxels(true)),
-    );
+    // With nothing to start from, both views come from one pass over the triangles.
+    let (up, down) = if need_up && need_down && previous.is_none() {
+        voxelize_views(scene, params, Views::BOTH)
+    } else {
+        rayon::join(
+            || need_up.then(|| voxels(false)),
+            || need_down.then(|| voxels(true)),
+        )
+    };
     let voxelize_ms = ms(t);
     // Classes that see the same surface (same limits) grow it once when their seeds share it.
     let key = surface_key;

@@ -450,8 +450,6 @@ impl Node {
 
 /// The spans of a band of grid rows, as per-column linked lists in one pool (Recast style).
 struct Band {
-    z0: u32,
-    nx: u32,
     cell: f32,
     cell_height: f32,
     heads: Vec<u32>,
@@ -463,8 +461,6 @@ impl Band {
     /// Rows z0..z1 of an nx-wide grid, empty.
     fn new(z0: u32, z1: u32, nx: u32, cell: f32, cell_height: f32) -> Band {
         Band {
-            z0,
-            nx,
             cell,
             cell_height,
             heads: vec![NIL; (nx * (z1 - z0)) as usize],
@@ -697,17 +693,51 @@ fn level_ceil(x: f32, max: f32) -> u16 {
     if (t as f32) < x { t + 1 } else { t }
 }
 
+/// Which views a rasterization fills: the grid seen from above (`up = +Y`) and the one
+/// mirrored at the scene's top (`up = -Y`, for ceiling vehicles). Both come from the same
+/// clipped pieces, so the mirrored grid costs its span merging, not a second clipping.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Views {
+    pub up: bool,
+    pub down: bool,
+}
+
+impl Views {
+    pub const BOTH: Views = Views {
+        up: true,
+        down: true,
+    };
+
+    /// The one view a class with this orientation drives on.
+    pub fn one(mirror: bool) -> Views {
+        Views {
+            up: !mirror,
+            down: mirror,
+        }
+    }
+}
+
 /// Rasterizes all triangles (in parallel bands of rows) into sparse voxels.
-/// `mirror`: build the `up = -Y` view (y flipped, winding swapped so normals stay outward).
+/// `mirror`: build the `up = -Y` view (y flipped, so the scene's undersides are its floors).
 pub fn voxelize(scene: &Scene, params: &VoxelParams, mirror: bool) -> Voxels {
-    let (tris, objects, hi, mirror_height) = prepared(scene, mirror);
+    let (up, down) = voxelize_views(scene, params, Views::one(mirror));
+    up.or(down).expect("one view asked for")
+}
+
+/// [`voxelize`] for each view asked for, in one pass over the triangles.
+pub fn voxelize_views(
+    scene: &Scene,
+    params: &VoxelParams,
+    views: Views,
+) -> (Option<Voxels>, Option<Voxels>) {
+    let (tris, objects, extent) = prepared(scene);
     rasterize(
         &tris,
         &objects,
-        hi,
+        extent,
         params,
         scene.origin,
-        mirror_height,
+        views,
         bands(),
     )
 }
@@ -726,86 +756,45 @@ fn behind_its_face(t: Triangle) -> Triangle {
     t.map(|p| p + back)
 }
 
-/// Triangle `t` as the rasterizer sees it: mirrored at `mirror_height` (for `up = -Y`),
-/// vertical faces moved behind themselves.
-fn rasterized(t: &Triangle, mirror_height: Option<f32>) -> Triangle {
-    let t = match mirror_height {
-        Some(h) => {
-            let f = |p: Vec3| Vec3::new(p.x, h - p.y, p.z);
-            [f(t[0]), f(t[2]), f(t[1])]
-        }
-        None => *t,
-    };
-    behind_its_face(t)
-}
-
-/// The scene's triangles as the rasterizer sees them (mirrored for `up = -Y`), the object
-/// of each, the local extent and the mirror height.
-fn prepared(scene: &Scene, mirror: bool) -> (Vec<Triangle>, Vec<u32>, Vec3, Option<f32>) {
+/// The scene's triangles as the rasterizer sees them, the object of each and the local
+/// extent (whose height is the mirrored view's mirror height).
+fn prepared(scene: &Scene) -> (Vec<Triangle>, Vec<u32>, Vec3) {
     let (_, hi) = scene.local_bounds();
     let hi = hi.max(Vec3::ZERO);
-    let mirror_height = mirror.then_some(hi.y);
     let tris: Vec<Triangle> = scene
         .triangles
         .par_iter()
-        .map(|t| rasterized(t, mirror_height))
+        .map(|t| behind_its_face(*t))
         .collect();
     let mut objects = vec![0u32; tris.len()];
     for (i, o) in scene.objects.iter().enumerate() {
         objects[o.triangles.clone()].fill(i as u32);
     }
-    (tris, objects, hi, mirror_height)
+    (tris, objects, hi)
 }
 
-/// The columns of `old`'s grid under the local box `lo..hi` (one cell wider all round),
-/// rasterized again from `scene`: the band, the window `[x0, x1, z0, z1]`, the triangle
-/// count and the mirror height. `None` when the grid itself changed.
-fn window_band(
-    old: &Voxels,
+/// The columns of the grids under the local box `lo..hi` (one cell wider all round),
+/// rasterized again from `scene` for each grid given (`[up, down]`): the parts of rows
+/// (several when `split`, rasterized in parallel) and the window `[x0, x1, z0, z1]`.
+/// `None` when a grid itself changed.
+fn window_parts(
+    grids: [Option<&Voxels>; 2],
     scene: &Scene,
     params: &VoxelParams,
-    mirror: bool,
     (lo, hi): (glam::Vec2, glam::Vec2),
     index: Option<&TriangleGrid>,
-) -> Option<(Band, [u32; 4], usize, Option<f32>)> {
-    if let Some(grid) = index {
-        return window_band_indexed(old, scene, params, mirror, (lo, hi), grid);
-    }
-    let (tris, objects, extent, mirror_height) = prepared(scene, mirror);
-    let mut w = RasterWindow::new(old, scene, params, extent, mirror_height, (lo, hi))?;
-    // Every triangle reaching into the window, in scene order (tie rules see the same
-    // sequence as a full run); columns outside the window are not used.
-    for (i, t) in tris.iter().enumerate() {
-        w.add(t, objects[i]);
-    }
-    Some((w.band, w.b, tris.len(), mirror_height))
-}
-
-/// A window of columns being rasterized again.
-struct RasterWindow {
-    band: Band,
-    /// `[x0, x1, z0, z1]` in cells.
-    b: [u32; 4],
-    cell: f32,
-    cell_height: f32,
-    nz: u32,
-}
-
-impl RasterWindow {
-    /// The window over the local box (one cell wider all round: a triangle on a cell border
-    /// touches both); `None` when the scene's grid is not `old`'s any more.
-    fn new(
-        old: &Voxels,
-        scene: &Scene,
-        params: &VoxelParams,
-        extent: Vec3,
-        mirror_height: Option<f32>,
-        (lo, hi): (glam::Vec2, glam::Vec2),
-    ) -> Option<RasterWindow> {
-        let cs = params.cell;
-        let ch = params.cell_height;
-        let nx = ((extent.x / cs).ceil() as u32).max(1);
-        let nz = ((extent.z / cs).ceil() as u32).max(1);
+    split: bool,
+) -> Option<(Vec<Bands>, [u32; 4])> {
+    let extent = match index {
+        Some(g) => g.extent,
+        None => scene.local_bounds().1.max(Vec3::ZERO),
+    };
+    let (cs, ch) = (params.cell, params.cell_height);
+    let nx = ((extent.x / cs).ceil() as u32).max(1);
+    let nz = ((extent.z / cs).ceil() as u32).max(1);
+    for (k, g) in grids.iter().enumerate() {
+        let Some(old) = g else { continue };
+        let mirror_height = (k == 1).then_some(extent.y);
         if nx != old.nx
             || nz != old.nz
             || cs != old.cell
@@ -815,62 +804,101 @@ impl RasterWindow {
         {
             return None;
         }
-        let cell_of = |v: f32, n: u32| ((v / cs).floor() as i64).clamp(0, n as i64 - 1) as u32;
-        let b = [
-            cell_of(lo.x, nx).saturating_sub(1),
-            (cell_of(hi.x, nx) + 2).min(nx),
-            cell_of(lo.y, nz).saturating_sub(1),
-            (cell_of(hi.y, nz) + 2).min(nz),
-        ];
-        Some(RasterWindow {
-            band: Band::new(b[2], b[3], nx, cs, ch),
-            b,
-            cell: cs,
-            cell_height: ch,
-            nz,
+    }
+    let views = Views {
+        up: grids[0].is_some(),
+        down: grids[1].is_some(),
+    };
+    let cell_of = |v: f32, n: u32| ((v / cs).floor() as i64).clamp(0, n as i64 - 1) as u32;
+    let b = [
+        cell_of(lo.x, nx).saturating_sub(1),
+        (cell_of(hi.x, nx) + 2).min(nx),
+        cell_of(lo.y, nz).saturating_sub(1),
+        (cell_of(hi.y, nz) + 2).min(nz),
+    ];
+    // What a triangle must reach into: the window in local metres, a cell wider.
+    let reach_lo = glam::Vec2::new(b[0] as f32 * cs - cs, b[2] as f32 * cs - cs);
+    let reach_hi = glam::Vec2::new(b[1] as f32 * cs + cs, b[3] as f32 * cs + cs);
+    let ids: Vec<u32> = match index {
+        Some(g) => g.near(reach_lo, reach_hi),
+        None => (0..scene.triangles.len() as u32).collect(),
+    };
+    // The object of a triangle: objects hold consecutive ranges.
+    let object_of = |i: usize| {
+        scene
+            .objects
+            .partition_point(|o| o.triangles.end <= i)
+            .min(scene.objects.len().saturating_sub(1)) as u32
+    };
+    // Every triangle reaching into the window, in scene order (tie rules see the same
+    // sequence as a full run); columns outside the window are not used.
+    let inv = 1.0 / cs;
+    let near: Vec<(Triangle, u32, (u32, u32))> = ids
+        .into_par_iter()
+        .filter_map(|i| {
+            let t = behind_its_face(scene.triangles[i as usize]);
+            let (tx0, tx1) = (
+                t[0].x.min(t[1].x).min(t[2].x),
+                t[0].x.max(t[1].x).max(t[2].x),
+            );
+            let (tz0, tz1) = (
+                t[0].z.min(t[1].z).min(t[2].z),
+                t[0].z.max(t[1].z).max(t[2].z),
+            );
+            if tx1 < reach_lo.x || tx0 > reach_hi.x || tz1 < reach_lo.y || tz0 > reach_hi.y {
+                return None;
+            }
+            let r0 = cell_floor(tz0 * inv).min(nz - 1);
+            let r1 = cell_floor(tz1 * inv).min(nz - 1);
+            (r1 >= b[2] && r0 < b[3]).then(|| (t, object_of(i as usize), (r0, r1)))
         })
-    }
-
-    /// The window in local metres, a cell wider: what a triangle must reach into.
-    fn reach(&self) -> (glam::Vec2, glam::Vec2) {
-        let (cs, b) = (self.cell, self.b);
-        (
-            glam::Vec2::new(b[0] as f32 * cs - cs, b[2] as f32 * cs - cs),
-            glam::Vec2::new(b[1] as f32 * cs + cs, b[3] as f32 * cs + cs),
-        )
-    }
-
-    /// Rasterizes the part of triangle `t` in the window.
-    fn add(&mut self, t: &Triangle, object: u32) {
-        let (cs, [x0, x1, z0, z1]) = (self.cell, self.b);
-        let (lo, hi) = self.reach();
-        let (tx0, tx1) = (
-            t[0].x.min(t[1].x).min(t[2].x),
-            t[0].x.max(t[1].x).max(t[2].x),
-        );
-        let (tz0, tz1) = (
-            t[0].z.min(t[1].z).min(t[2].z),
-            t[0].z.max(t[1].z).max(t[2].z),
-        );
-        if tx1 < lo.x || tx0 > hi.x || tz1 < lo.y || tz0 > hi.y {
-            return;
+        .collect();
+    let rows = |z0: u32, z1: u32| {
+        let mut bands = Bands::new(z0, z1, nx, cs, ch, views, extent.y);
+        for (t, object, (r0, r1)) in &near {
+            if *r1 < z0 || *r0 >= z1 {
+                continue;
+            }
+            rasterize_tri(
+                &mut bands,
+                t,
+                *object,
+                ((*r0).max(z0), (*r1).min(z1 - 1)),
+                (b[0], b[1] - 1),
+                cs,
+                ch,
+            );
         }
-        let inv = 1.0 / cs;
-        let r0 = cell_floor(tz0 * inv).min(self.nz - 1);
-        let r1 = cell_floor(tz1 * inv).min(self.nz - 1);
-        if r1 < z0 || r0 >= z1 {
-            return;
+        bands
+    };
+    // Parts of rows with about as many triangles each, rasterized in parallel.
+    let cuts = if split {
+        let mut per_row = vec![0usize; (b[3] - b[2]) as usize];
+        for (_, _, (r0, r1)) in &near {
+            per_row[(((r0 + r1) / 2).clamp(b[2], b[3] - 1) - b[2]) as usize] += 1;
         }
-        rasterize_tri(
-            &mut self.band,
-            t,
-            object,
-            (r0.max(z0), r1.min(z1 - 1)),
-            (x0, x1 - 1),
-            cs,
-            self.cell_height,
-        );
-    }
+        let parts = (rayon::current_num_threads() * 2).min(per_row.len()).max(1);
+        let mut cuts = vec![b[2]];
+        let mut sum = 0;
+        for (k, n) in per_row.iter().enumerate() {
+            sum += n;
+            if sum * parts >= near.len() * cuts.len() && cuts.len() < parts {
+                cuts.push(b[2] + k as u32 + 1);
+            }
+        }
+        cuts.retain(|&z| z < b[3]);
+        cuts.push(b[3]);
+        cuts
+    } else {
+        vec![b[2], b[3]]
+    };
+    let parts = cuts
+        .windows(2)
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|w| rows(w[0], w[1]))
+        .collect();
+    Some((parts, b))
 }
 
 /// Which triangles lie over each square of the ground (local x, z), and the scene's extent:
@@ -972,36 +1000,6 @@ impl TriangleGrid {
     }
 }
 
-/// [`window_band`] reading only the triangles the grid has near the window.
-fn window_band_indexed(
-    old: &Voxels,
-    scene: &Scene,
-    params: &VoxelParams,
-    mirror: bool,
-    (lo, hi): (glam::Vec2, glam::Vec2),
-    grid: &TriangleGrid,
-) -> Option<(Band, [u32; 4], usize, Option<f32>)> {
-    let extent = grid.extent;
-    let mirror_height = mirror.then_some(extent.y);
-    let mut w = RasterWindow::new(old, scene, params, extent, mirror_height, (lo, hi))?;
-    let (near_lo, near_hi) = w.reach();
-    // The object of a triangle: objects hold consecutive ranges.
-    let object_of = |i: usize| {
-        scene
-            .objects
-            .partition_point(|o| o.triangles.end <= i)
-            .min(scene.objects.len().saturating_sub(1)) as u32
-    };
-    for i in grid.near(near_lo, near_hi) {
-        let i = i as usize;
-        w.add(
-            &rasterized(&scene.triangles[i], mirror_height),
-            object_of(i),
-        );
-    }
-    Some((w.band, w.b, scene.triangles.len(), mirror_height))
-}
-
 /// `voxelize` for a scene that differs from the one `old` was made of only inside the local
 /// box `lo..hi` (x, z; the old and new places of moved objects): re-rasterizes the columns
 /// of that box and copies the others. The result equals a full `voxelize`. `None` when the
@@ -1017,8 +1015,14 @@ pub fn revoxelize(
     if !old.is_compact() {
         return None;
     }
-    let (band, [x0, x1, z0, z1], triangles, mirror_height) =
-        window_band(old, scene, params, mirror, region, None)?;
+    let mirror_height = old.mirror_height;
+    let grids = if mirror {
+        [None, Some(old)]
+    } else {
+        [Some(old), None]
+    };
+    let (parts, [x0, x1, z0, z1]) = window_parts(grids, scene, params, region, None, false)?;
+    let band = parts[0].view(mirror);
     let (nx, nz, cs, ch) = (old.nx, old.nz, old.cell, old.cell_height);
     let mut columns = Vec::with_capacity(old.columns.len());
     let mut spans = Vec::with_capacity(old.spans.len() + band.pool.len());
@@ -1076,7 +1080,7 @@ pub fn revoxelize(
         columns,
         spans,
         span_column,
-        triangles,
+        triangles: scene.triangles.len(),
     })
 }
 
@@ -1116,58 +1120,82 @@ impl Voxels {
         self.ends[..] == self.columns[1..]
     }
 
-    /// [`revoxelize`] in place: the columns under the changed box are rasterized again and
-    /// every other span keeps its index, so what is stored per span elsewhere stays valid
-    /// outside the window. A column that grows moves to the end of the span list; freed
-    /// slots are dead. Per column, the spans equal a full `voxelize`'s. `None` (and nothing
-    /// changed) when the grid itself changed.
-    pub fn update_columns(
-        &mut self,
+    /// [`revoxelize`] in place, for each grid given (the `up = +Y` one and the mirrored
+    /// one, from the same clipped pieces): the columns under the changed box are rasterized
+    /// again and every other span keeps its index, so what is stored per span elsewhere
+    /// stays valid outside the window. A column that grows moves to the end of the span
+    /// list; freed slots are dead. Per column, the spans equal a full `voxelize`'s. `None`
+    /// (and nothing changed) when a grid itself changed.
+    pub fn update_views(
+        up: Option<&mut Voxels>,
+        down: Option<&mut Voxels>,
         scene: &Scene,
         params: &VoxelParams,
-        mirror: bool,
         region: (glam::Vec2, glam::Vec2),
         index: Option<&TriangleGrid>,
-    ) -> Option<ColumnChange> {
-        let (band, [x0, x1, z0, z1], triangles, _) =
-            window_band(self, scene, params, mirror, region, index)?;
+    ) -> Option<(Option<ColumnChange>, Option<ColumnChange>)> {
+        let (parts, b) = window_parts(
+            [up.as_deref(), down.as_deref()],
+            scene,
+            params,
+            region,
+            index,
+            true,
+        )?;
+        let n = scene.triangles.len();
+        Some(rayon::join(
+            || up.map(|v| v.rewrite_window(&parts, false, b, n)),
+            || down.map(|v| v.rewrite_window(&parts, true, b, n)),
+        ))
+    }
+
+    /// Writes the window's columns from the rasterized parts of its rows.
+    fn rewrite_window(
+        &mut self,
+        parts: &[Bands],
+        mirror: bool,
+        [x0, x1, z0, _]: [u32; 4],
+        triangles: usize,
+    ) -> ColumnChange {
         let nx = self.nx;
         let mut dead = Vec::new();
         let mut fresh = Vec::new();
         let mut changed = Vec::new();
         let mut b = [u32::MAX, 0, u32::MAX, 0];
-        for z in z0..z1 {
-            for x in x0..x1 {
-                let c = (z * nx + x) as usize;
-                fresh.clear();
-                band.column_spans(((z - z0) * nx + x) as usize, &mut fresh);
-                let (s0, s1) = (self.columns[c] as usize, self.ends[c] as usize);
-                // A column the object neither left nor entered keeps its spans as they are.
-                if fresh[..] == self.spans[s0..s1] {
-                    continue;
-                }
-                changed.push(c as u32);
-                b = [b[0].min(x), b[1].max(x + 1), b[2].min(z), b[3].max(z + 1)];
-                let start = if fresh.len() <= s1 - s0 {
-                    s0
-                } else {
-                    dead.extend(s0 as u32..s1 as u32);
-                    let at = self.spans.len();
-                    self.spans.resize(at + fresh.len(), DEAD_SPAN);
-                    self.span_column.resize(at + fresh.len(), c as u32);
-                    at
-                };
-                self.spans[start..start + fresh.len()].copy_from_slice(&fresh);
-                let end = start + fresh.len();
-                if start == s0 {
-                    dead.extend(end as u32..s1 as u32);
-                    self.spans[end..s1].fill(DEAD_SPAN);
-                } else {
-                    self.spans[s0..s1].fill(DEAD_SPAN);
-                }
-                self.columns[c] = start as u32;
-                self.ends[c] = end as u32;
+        for (z, x, part) in parts
+            .iter()
+            .flat_map(|p| (p.z0..p.z1).flat_map(move |z| (x0..x1).map(move |x| (z, x, p))))
+        {
+            let c = (z * nx + x) as usize;
+            fresh.clear();
+            part.view(mirror)
+                .column_spans(((z - part.z0) * nx + x) as usize, &mut fresh);
+            let (s0, s1) = (self.columns[c] as usize, self.ends[c] as usize);
+            // A column the object neither left nor entered keeps its spans as they are.
+            if fresh[..] == self.spans[s0..s1] {
+                continue;
             }
+            changed.push(c as u32);
+            b = [b[0].min(x), b[1].max(x + 1), b[2].min(z), b[3].max(z + 1)];
+            let start = if fresh.len() <= s1 - s0 {
+                s0
+            } else {
+                dead.extend(s0 as u32..s1 as u32);
+                let at = self.spans.len();
+                self.spans.resize(at + fresh.len(), DEAD_SPAN);
+                self.span_column.resize(at + fresh.len(), c as u32);
+                at
+            };
+            self.spans[start..start + fresh.len()].copy_from_slice(&fresh);
+            let end = start + fresh.len();
+            if start == s0 {
+                dead.extend(end as u32..s1 as u32);
+                self.spans[end..s1].fill(DEAD_SPAN);
+            } else {
+                self.spans[s0..s1].fill(DEAD_SPAN);
+            }
+            self.columns[c] = start as u32;
+            self.ends[c] = end as u32;
         }
         if let Some(last) = self.columns.last_mut() {
             *last = self.spans.len() as u32;
@@ -1176,14 +1204,14 @@ impl Voxels {
         if changed.is_empty() {
             b = [x0, x0, z0, z0];
         }
-        Some(ColumnChange {
+        ColumnChange {
             x0: b[0],
             x1: b[1],
             z0: b[2],
             z1: b[3],
             columns: changed,
             dead,
-        })
+        }
     }
 }
 
@@ -1201,9 +1229,9 @@ fn rasterize(
     extent: Vec3,
     params: &VoxelParams,
     origin: DVec3,
-    mirror_height: Option<f32>,
+    views: Views,
     nbands: u32,
-) -> Voxels {
+) -> (Option<Voxels>, Option<Voxels>) {
     let cs = params.cell;
     let ch = params.cell_height;
     let nx = ((extent.x / cs).ceil() as u32).max(1);
@@ -1222,7 +1250,20 @@ fn rasterize(
         .collect();
     let nbands = nbands.min(nz).max(1);
     let per = nz.div_ceil(nbands);
-    let parts: Vec<(u32, Vec<Span>, Vec<u32>)> = (0..nbands)
+    // Each band flattened as soon as it is rasterized, its pools dropped: per view, its
+    // spans and the count of each column.
+    type Part = (Vec<Span>, Vec<u32>);
+    type Flat = Option<Part>;
+    let flat = |band: Option<Band>| -> Flat {
+        let band = band?;
+        let mut spans = Vec::with_capacity(band.live());
+        let mut counts = Vec::with_capacity(band.heads.len());
+        for col in 0..band.heads.len() {
+            counts.push(band.column_spans(col, &mut spans) as u32);
+        }
+        Some((spans, counts))
+    };
+    let parts: Vec<(u32, Flat, Flat)> = (0..nbands)
         .into_par_iter()
         .filter_map(|b| {
             let z0 = b * per;
@@ -1230,54 +1271,95 @@ fn rasterize(
             if z0 >= z1 {
                 return None;
             }
-            let mut band = Band::new(z0, z1, nx, cs, ch);
+            let mut bands = Bands::new(z0, z1, nx, cs, ch, views, extent.y);
             for (i, (t, &(r0, r1))) in tris.iter().zip(&rows).enumerate() {
                 if r1 < z0 || r0 >= z1 {
                     continue;
                 }
                 let rows = (r0.max(z0), r1.min(z1 - 1));
-                rasterize_tri(&mut band, t, objects[i], rows, (0, nx - 1), cs, ch);
+                rasterize_tri(&mut bands, t, objects[i], rows, (0, nx - 1), cs, ch);
             }
-            let mut spans = Vec::with_capacity(band.live());
-            let mut counts = Vec::with_capacity(band.heads.len());
-            for col in 0..band.heads.len() {
-                counts.push(band.column_spans(col, &mut spans) as u32);
-            }
-            Some((z0, spans, counts))
+            let up = flat(bands.up);
+            let down = flat(bands.down);
+            Some((z0, up, down))
         })
         .collect();
-    let total: usize = parts.iter().map(|p| p.1.len()).sum();
-    let mut columns = Vec::with_capacity((nx * nz) as usize + 1);
-    let mut spans = Vec::with_capacity(total);
-    let mut span_column = Vec::with_capacity(total);
-    columns.push(0u32);
-    for (z0, s, counts) in parts {
-        let base = z0 as usize * nx as usize;
-        for (i, &n) in counts.iter().enumerate() {
-            let last = *columns.last().unwrap();
-            columns.push(last + n);
-            span_column.extend(std::iter::repeat_n((base + i) as u32, n as usize));
+    let (ups, downs): (Vec<_>, Vec<_>) = parts
+        .into_iter()
+        .map(|(z0, u, d)| ((z0, u), (z0, d)))
+        .unzip();
+    let grid = |parts: Vec<(u32, Flat)>, mirror_height: Option<f32>| -> Option<Voxels> {
+        let parts: Vec<(u32, Part)> = parts
+            .into_iter()
+            .map(|(z0, f)| f.map(|f| (z0, f)))
+            .collect::<Option<_>>()?;
+        let total: usize = parts.iter().map(|p| p.1.0.len()).sum();
+        let mut columns = Vec::with_capacity((nx * nz) as usize + 1);
+        let mut spans = Vec::with_capacity(total);
+        let mut span_column = Vec::with_capacity(total);
+        columns.push(0u32);
+        for (z0, (s, counts)) in parts {
+            let base = z0 as usize * nx as usize;
+            for (i, &n) in counts.iter().enumerate() {
+                let last = *columns.last().unwrap();
+                columns.push(last + n);
+                span_column.extend(std::iter::repeat_n((base + i) as u32, n as usize));
+            }
+            spans.extend(s);
         }
-        spans.extend(s);
+        debug_assert_eq!(columns.len(), (nx * nz) as usize + 1);
+        Some(Voxels {
+            origin,
+            mirror_height,
+            cell: cs,
+            cell_height: ch,
+            nx,
+            nz,
+            ends: columns[1..].to_vec(),
+            columns,
+            spans,
+            span_column,
+            triangles: tris.len(),
+        })
+    };
+    let up = views.up.then(|| grid(ups, None)).flatten();
+    let down = views.down.then(|| grid(downs, Some(extent.y))).flatten();
+    (up, down)
+}
+
+/// A band of rows being rasterized, for each view asked for.
+struct Bands {
+    z0: u32,
+    z1: u32,
+    nx: u32,
+    /// The mirrored view's y is this less the scene's.
+    mirror_height: f32,
+    up: Option<Band>,
+    down: Option<Band>,
+}
+
+impl Bands {
+    fn new(z0: u32, z1: u32, nx: u32, cs: f32, ch: f32, views: Views, mirror_height: f32) -> Bands {
+        let band = |on: bool| on.then(|| Band::new(z0, z1, nx, cs, ch));
+        Bands {
+            z0,
+            z1,
+            nx,
+            mirror_height,
+            up: band(views.up),
+            down: band(views.down),
+        }
     }
-    debug_assert_eq!(columns.len(), (nx * nz) as usize + 1);
-    Voxels {
-        origin,
-        mirror_height,
-        cell: cs,
-        cell_height: ch,
-        nx,
-        nz,
-        ends: columns[1..].to_vec(),
-        columns,
-        spans,
-        span_column,
-        triangles: tris.len(),
+
+    fn view(&self, mirror: bool) -> &Band {
+        if mirror { &self.down } else { &self.up }
+            .as_ref()
+            .expect("rasterized for the views of the grids given")
     }
 }
 
 fn rasterize_tri(
-    band: &mut Band,
+    bands: &mut Bands,
     t: &Triangle,
     object: u32,
     (r0, r1): (u32, u32),
@@ -1293,7 +1375,7 @@ fn rasterize_tri(
     let n = n / len;
     let vertical = n.y.abs() < 1e-3;
     let inv = 1.0 / cs;
-    let nx = band.nx;
+    let nx = bands.nx;
     let max_level = MAX_LEVELS as f32;
     // Height of the triangle's plane at a point, clamped to the piece's range.
     let plane_h = |x: f32, z: f32, lo: f32, hi: f32| -> f32 {
@@ -1306,22 +1388,35 @@ fn rasterize_tri(
     };
     // A piece of cell (x, z) from ylo to yhi: whether it covers the cell's centre, and its
     // extent in the cell.
-    let put = |band: &mut Band, x: u32, z: u32, (ylo, yhi): (f32, f32), centred, ext| {
-        let bottom = level_floor(ylo / ch, max_level);
-        let level = level_ceil(yhi / ch, max_level);
+    let put = |bands: &mut Bands, x: u32, z: u32, (ylo, yhi): (f32, f32), centred, ext| {
         let cx = (x as f32 + 0.5) * cs;
         let cz = (z as f32 + 0.5) * cs;
-        let top = Top {
-            level,
-            height: plane_h(cx, cz, ylo, yhi),
-            normal: n,
-            object,
-            centred,
-        };
-        let col = ((z - band.z0) * nx + x) as usize;
-        band.add(col, bottom, top, ext);
+        let height = plane_h(cx, cz, ylo, yhi);
+        let col = ((z - bands.z0) * nx + x) as usize;
+        if let Some(band) = bands.up.as_mut() {
+            let top = Top {
+                level: level_ceil(yhi / ch, max_level),
+                height,
+                normal: n,
+                object,
+                centred,
+            };
+            band.add(col, level_floor(ylo / ch, max_level), top, ext);
+        }
+        if let Some(band) = bands.down.as_mut() {
+            // Mirrored, the piece's bottom is its top, and a wall's top its lowest point.
+            let m = bands.mirror_height;
+            let top = Top {
+                level: level_ceil((m - ylo) / ch, max_level),
+                height: if vertical { m - ylo } else { m - height },
+                normal: Vec3::new(n.x, -n.y, n.z),
+                object,
+                centred,
+            };
+            band.add(col, level_floor((m - yhi) / ch, max_level), top, ext);
+        }
     };
-    let add = |band: &mut Band, x: u32, z: u32, piece: &Poly| {
+    let add = |bands: &mut Bands, x: u32, z: u32, piece: &Poly| {
         let (lo, hi) = piece.bounds();
         let cx = (x as f32 + 0.5) * cs;
         let cz = (z as f32 + 0.5) * cs;
@@ -1332,7 +1427,7 @@ fn rasterize_tri(
             hi.z * inv - z as f32,
         );
         let centred = !vertical && piece.contains_xz(cx, cz);
-        put(band, x, z, (lo.y, hi.y), centred, ext);
+        put(bands, x, z, (lo.y, hi.y), centred, ext);
     };
     let (xlo, xhi) = (
         t[0].x.min(t[1].x).min(t[2].x),
@@ -1352,7 +1447,7 @@ fn rasterize_tri(
     let poly = Poly::from_tri(t);
     if c0 == c1 && whole_z0 == whole_z1 && r0 == r1 {
         if (xa..=xb).contains(&c0) {
-            add(band, c0, r0, &poly);
+            add(bands, c0, r0, &poly);
         }
         return;
     }
@@ -1400,7 +1495,7 @@ fn rasterize_tri(
                     .map(|(px, pz)| plane_y(px, pz));
                 let ylo = ys.into_iter().fold(f32::INFINITY, f32::min);
                 let yhi = ys.into_iter().fold(f32::NEG_INFINITY, f32::max);
-                put(band, x, z, (ylo, yhi), true, Ext(FULL_EXTENT));
+                put(bands, x, z, (ylo, yhi), true, Ext(FULL_EXTENT));
                 continue;
             }
             let cell = if a == b {
@@ -1417,7 +1512,7 @@ fn rasterize_tri(
                     continue;
                 }
             }
-            add(band, x, z, &cell);
+            add(bands, x, z, &cell);
         }
     }
 }
@@ -1444,15 +1539,55 @@ mod tests {
             let objects = vec![0; tris.len()];
             let params = VoxelParams { cell: 0.1, cell_height: 0.05 };
             let extent = Vec3::new(3.0, 2.0, 3.0);
-            let one = rasterize(&tris, &objects, extent, &params, DVec3::ZERO, None, 1);
-            let many =
-                rasterize(&tris, &objects, extent, &params, DVec3::ZERO, None, nbands);
-            prop_assert_eq!(&one.columns, &many.columns);
-            for (a, b) in one.spans.iter().zip(&many.spans) {
-                prop_assert_eq!(
-                    (a.bottom, a.top, a.height.to_bits(), a.normal, a.extent),
-                    (b.bottom, b.top, b.height.to_bits(), b.normal, b.extent)
-                );
+            let views = Views::BOTH;
+            let one = rasterize(&tris, &objects, extent, &params, DVec3::ZERO, views, 1);
+            let many = rasterize(&tris, &objects, extent, &params, DVec3::ZERO, views, nbands);
+            for (one, many) in [(one.0, many.0), (one.1, many.1)] {
+                let (one, many) = (one.unwrap(), many.unwrap());
+                prop_assert_eq!(&one.columns, &many.columns);
+                for (a, b) in one.spans.iter().zip(&many.spans) {
+                    prop_assert_eq!(
+                        (a.bottom, a.top, a.height.to_bits(), a.normal, a.extent),
+                        (b.bottom, b.top, b.height.to_bits(), b.normal, b.extent)
+                    );
+                }
+            }
+        }
+
+        /// The mirrored view (made from the same clipped pieces) holds the same solids as
+        /// the upright one, turned upside down: every run of one lies in a run of the
+        /// other, to a level at each end.
+        #[test]
+        fn the_mirror_sees_the_same_solids(
+            tris in prop::collection::vec(
+                prop::array::uniform3((0.0f32..3.0, 0.0f32..2.0, 0.0f32..3.0)), 1..30),
+        ) {
+            let tris: Vec<Triangle> = tris
+                .iter()
+                .map(|t| t.map(|(x, y, z)| Vec3::new(x, y, z)))
+                .collect();
+            let objects = vec![0; tris.len()];
+            let params = VoxelParams { cell: 0.1, cell_height: 0.05 };
+            let extent = Vec3::new(3.0, 2.0, 3.0);
+            let (up, down) =
+                rasterize(&tris, &objects, extent, &params, DVec3::ZERO, Views::BOTH, 4);
+            let (up, down) = (up.unwrap(), down.unwrap());
+            prop_assert_eq!(down.mirror_height, Some(2.0));
+            // Levels of `from` runs, seen upside down in `to`'s levels.
+            let top = 2.0 / params.cell_height;
+            let covered = |from: &Voxels, to: &Voxels, c: usize| {
+                from.column_spans(c).all(|i| {
+                    let s = &from.spans[i];
+                    let (lo, hi) = (top - s.top as f32, top - s.bottom as f32);
+                    to.column_spans(c).any(|j| {
+                        let t = &to.spans[j];
+                        t.bottom as f32 <= lo + 1.0 && t.top as f32 >= hi - 1.0
+                    })
+                })
+            };
+            for c in 0..up.columns.len() - 1 {
+                prop_assert!(covered(&up, &down, c), "column {}: upright run not mirrored", c);
+                prop_assert!(covered(&down, &up, c), "column {}: mirrored run not upright", c);
             }
         }
     }
