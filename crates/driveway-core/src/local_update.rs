@@ -93,22 +93,25 @@ fn local_moves(
             continue;
         }
         let mesh = now.mesh_of(b, meshes)?;
-        let kept = |o: &crate::scene::LayoutObject| -> Vec<[DVec3; 3]> {
-            o.place(mesh)
-                .into_iter()
-                .filter(crate::scene::usable_triangle)
-                .collect()
-        };
-        let (old, new) = (kept(a), kept(b));
+        let new: Vec<[DVec3; 3]> = b
+            .place(mesh)
+            .into_par_iter()
+            .filter(crate::scene::usable_triangle)
+            .collect();
         let range = scene.objects[k].triangles.clone();
-        if old.len() != new.len() || new.len() != range.len() {
+        if new.len() != range.len() {
             return None;
         }
         // The origin is the bounds' minimum: it stays only if the object never reached it
-        // and does not go below it.
+        // (its local coordinates, where it stands now, never reach zero) and does not go
+        // below it.
         let o = scene.origin;
-        let min = |t: &[[DVec3; 3]]| t.iter().flatten().fold(DVec3::INFINITY, |m, p| m.min(*p));
-        if min(&old).cmple(o).any() || min(&new).cmplt(o).any() {
+        let old_min = scene.triangles[range.clone()]
+            .iter()
+            .flatten()
+            .fold(glam::Vec3::INFINITY, |m, p| m.min(*p));
+        let min = new.iter().flatten().fold(DVec3::INFINITY, |m, p| m.min(*p));
+        if old_min.cmple(glam::Vec3::ZERO).any() || min.cmplt(o).any() {
             return None;
         }
         placed.push((range, new));
@@ -136,9 +139,10 @@ fn local_moves(
         whole_extent |= local_max(old).cmpge(index.extent).any();
         index.remove(range.clone(), old);
         let o = scene.origin;
-        for (slot, t) in scene.triangles[range.clone()].iter_mut().zip(&new) {
-            *slot = [0, 1, 2].map(|i| (t[i] - o).as_vec3());
-        }
+        scene.triangles[range.clone()]
+            .par_iter_mut()
+            .zip(&new)
+            .for_each(|(slot, t)| *slot = [0, 1, 2].map(|i| (t[i] - o).as_vec3()));
         let placed = &scene.triangles[range.clone()];
         cover(placed);
         index.extent = index.extent.max(local_max(placed));

@@ -108,10 +108,9 @@ impl Level {
 }
 
 /// Adds the top of span `s` to a tile's floors.
-fn add_level(levels: &mut [Level; LEVELS], vox: &Voxels, s: usize) {
+fn add_level(levels: &mut [Level; LEVELS], vox: &Voxels, s: usize, (x, z): (u32, u32)) {
     let span = &vox.spans[s];
     let h = span.height;
-    let (x, z) = vox.span_cell(s);
     let (x, z) = (x as f32 + 0.5, z as f32 + 0.5);
     let near = |l: &Level| h >= l.lo - LEVEL_GAP && h <= l.hi + LEVEL_GAP;
     if let Some(l) = levels.iter_mut().find(|l| near(l)) {
@@ -366,8 +365,7 @@ impl Edge {
     /// The border of span `i`'s cell towards `d`, where it has no link: the near face of
     /// what stands in the neighbouring cell within the vehicle's height when that is known
     /// (every such solid stands on a floor covering the cell), else the cell edge.
-    fn border(vox: &Voxels, r: &Rules, i: usize, d: usize) -> Edge {
-        let (x, z) = vox.span_cell(i);
+    fn border(vox: &Voxels, r: &Rules, i: usize, (x, z): (u32, u32), d: usize) -> Edge {
         let (px, pz) = (x as f32 + 0.5, z as f32 + 0.5);
         let cell_edge = Edge {
             x: px + 0.5 * DX[d] as f32,
@@ -768,7 +766,10 @@ mod tests {
                 while let Some(i) = stack.pop() {
                     for (dir, j) in walk.all(&vox, i).into_iter().enumerate() {
                         if j == NONE {
-                            faces.push((s as u32, Edge::border(&vox, &rules, i, dir)));
+                            faces.push((
+                                s as u32,
+                                Edge::border(&vox, &rules, i, vox.span_cell(i), dir),
+                            ));
                         } else if comp[j as usize] == u32::MAX {
                             comp[j as usize] = s as u32;
                             stack.push(j as usize);

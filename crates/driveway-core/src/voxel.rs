@@ -956,31 +956,46 @@ impl TriangleGrid {
         self.squares(lo, hi)
     }
 
-    /// Adds triangles `ids` (`tris[k]` is triangle `ids.start + k`).
+    /// Adds triangles `ids` (`tris[k]` is triangle `ids.start + k`). Buckets stay in
+    /// scene order, so [`TriangleGrid::near`] merges sorted runs rather than sorting.
     pub fn insert(&mut self, ids: Range<usize>, tris: &[Triangle]) {
+        let mut touched = Vec::new();
         for (i, t) in ids.zip(tris) {
             let [x0, x1, z0, z1] = self.tri_squares(t);
             for z in z0..=z1 {
                 for x in x0..=x1 {
-                    self.buckets[(z * self.nx + x) as usize].push(i as u32);
+                    let b = (z * self.nx + x) as usize;
+                    let bucket = &mut self.buckets[b];
+                    if bucket.last().is_some_and(|&l| l > i as u32) {
+                        touched.push(b);
+                    }
+                    bucket.push(i as u32);
                 }
             }
+        }
+        touched.sort_unstable();
+        touched.dedup();
+        for b in touched {
+            // Two sorted runs: a stable sort merges them in one pass.
+            self.buckets[b].sort();
         }
     }
 
     /// Takes triangles `ids` out, as they were (`tris`).
     pub fn remove(&mut self, ids: Range<usize>, tris: &[Triangle]) {
-        let mut seen = std::collections::HashSet::new();
+        let Some(first) = tris.first() else {
+            return;
+        };
+        // The squares under the triangles lie in the box of their squares.
+        let mut sq = self.tri_squares(first);
         for t in tris {
             let [x0, x1, z0, z1] = self.tri_squares(t);
-            for z in z0..=z1 {
-                for x in x0..=x1 {
-                    let b = (z * self.nx + x) as usize;
-                    if seen.insert(b) {
-                        let (a, e) = (ids.start as u32, ids.end as u32);
-                        self.buckets[b].retain(|&k| k < a || k >= e);
-                    }
-                }
+            sq = [sq[0].min(x0), sq[1].max(x1), sq[2].min(z0), sq[3].max(z1)];
+        }
+        let (a, e) = (ids.start as u32, ids.end as u32);
+        for z in sq[2]..=sq[3] {
+            for x in sq[0]..=sq[1] {
+                self.buckets[(z * self.nx + x) as usize].retain(|&k| k < a || k >= e);
             }
         }
     }
@@ -994,7 +1009,8 @@ impl TriangleGrid {
                 out.extend_from_slice(&self.buckets[(z * self.nx + x) as usize]);
             }
         }
-        out.sort_unstable();
+        // Sorted runs, one per square: the stable sort merges them.
+        out.sort();
         out.dedup();
         out
     }

@@ -11,6 +11,7 @@ pub use formats::{MeshFrame, MeshUnit, MeshUp};
 use crate::error::{InputError, Result};
 use crate::vehicle::{Preset, Up, VehicleClass, VehicleOverrides};
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::io::{BufRead, Read};
@@ -539,8 +540,8 @@ impl LayoutObject {
             DVec3::new(c * p.x + s * p.z, p.y, -s * p.x + c * p.z) + pos
         };
         mesh.objects
-            .iter()
-            .flat_map(|(_, t)| t.iter())
+            .par_iter()
+            .flat_map_iter(|(_, t)| t.iter())
             .map(|t| t.map(place))
             .collect()
     }

@@ -310,7 +310,7 @@ impl Tiling {
                 let l = &mut levels[((z / TILE - sz0) * sw + (x / TILE - sx0)) as usize];
                 for s in vox.column_spans(c) {
                     if self.stand[s] {
-                        add_level(l, vox, s);
+                        add_level(l, vox, s, (x, z));
                     }
                 }
             }
@@ -362,8 +362,9 @@ impl Tiling {
             }
         }
         if !class.lanes.is_empty() {
-            for &(s, _, _) in &usable {
-                let p = vox.to_world(vox.span_point(s as usize));
+            for &(s, x, z) in &usable {
+                let (cx, cz) = vox.cell_center(x, z);
+                let p = vox.to_world(Vec3::new(cx, vox.spans[s as usize].height, cz));
                 let m = class
                     .lanes
                     .iter()
@@ -442,12 +443,22 @@ impl Tiling {
             border.edge_y.extend(res.edge_y);
         }
         if !class.lanes.is_empty() {
+            // Neighbouring spans mostly lie in the same lanes: the last mask's rule is kept
+            // at hand rather than hashed again.
+            let mut last: Option<(u64, u16)> = None;
             for &(s, m) in &res.masks {
-                let next = lanes.rules.len() as u16;
-                let id = *self.lane_ids.entry(m).or_insert(next);
-                if id == next {
-                    lanes.rules.push(LaneRule::of(&class.lanes, m, class.speed));
-                }
+                let id = match last {
+                    Some((lm, id)) if lm == m => id,
+                    _ => {
+                        let next = lanes.rules.len() as u16;
+                        let id = *self.lane_ids.entry(m).or_insert(next);
+                        if id == next {
+                            lanes.rules.push(LaneRule::of(&class.lanes, m, class.speed));
+                        }
+                        last = Some((m, id));
+                        id
+                    }
+                };
                 lanes.rule_of[s as usize] = id;
             }
         }
@@ -676,7 +687,7 @@ impl Window {
                 if ll[k][d] != NONE {
                     continue;
                 }
-                let e = Edge::border(vox, rules, i, d);
+                let e = Edge::border(vox, rules, i, (px as u32, pz as u32), d);
                 // The same side of the cell before this one along the edge: -z for a face
                 // across x, -x for a face across z. It comes earlier in raster order.
                 let pk = ll[k][if d % 2 == 0 { 3 } else { 0 }];
@@ -733,7 +744,8 @@ impl Window {
                 return;
             }
             let e = nearest[j as usize];
-            if e != NONE {
+            // `d2[k]` is the distance to `nearest[k]` already: the same edge cannot be nearer.
+            if e != NONE && e != nearest[k] {
                 let (px, pz) = pos[k];
                 let dd = edges[e as usize].dist2(px, pz);
                 if dd < d2[k] {
