@@ -34,7 +34,8 @@ pub struct DragPreview {
     pub latest: Option<Arc<Preview>>,
     /// Previews shown since the editor opened.
     pub shown: u64,
-    state: Arc<Mutex<Option<LocalPlan>>>,
+    /// The local plan, and the generation of the full plan seen at its last update.
+    state: Arc<Mutex<(Option<LocalPlan>, u64)>>,
     task: Option<LocalTask>,
 }
 
@@ -81,6 +82,11 @@ pub(super) fn start_local_update(
         let t = std::time::Instant::now();
         let preview = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             let mut guard = state.lock().unwrap_or_else(|e| e.into_inner());
+            let (slot, seen) = &mut *guard;
+            // A full plan came in since the last local update: a new drag, where a worn
+            // plan is made afresh (never in the middle of one).
+            let new_drag = *seen != base.generation;
+            *seen = base.generation;
             // The vehicles are what the plan was made for: another set of them (an edit of
             // a vehicle) waits for the full replan.
             let want = class_requests(&layout);
@@ -93,12 +99,15 @@ pub(super) fn start_local_update(
             let fits = |p: &LocalPlan| {
                 p.requests == want && cell == Some((p.params.cell, p.params.cell_height))
             };
-            if !guard.as_ref().is_some_and(fits) {
-                *guard = LocalPlan::from_output(&base).filter(fits);
+            if !slot
+                .as_ref()
+                .is_some_and(|p| fits(p) && !(new_drag && p.worn()))
+            {
+                *slot = LocalPlan::from_output(&base).filter(fits);
             }
-            let plan = guard.as_mut()?;
+            let plan = slot.as_mut()?;
             if plan.apply_layout(&layout, &meshes).is_err() {
-                *guard = None;
+                *slot = None;
                 return None;
             }
             Some(preview_of(plan, &layout, generation, requests, t))

@@ -165,9 +165,19 @@ pub struct UpdateTimes {
     pub local: bool,
 }
 
+/// Spans a drag may add before a per-span table moves: a sixteenth more, reserved when a
+/// plan is made. Only address space until a drag uses it (the pages stay untouched), where
+/// growing past a table's end would copy every table, doubled, at the drag's first step.
+fn headroom(vox: &Voxels) -> usize {
+    vox.spans.len() / 16
+}
+
 fn pieces(vox: &Voxels, r: &ClassRequest) -> Result<SurfacePieces, SeedError> {
-    let surface = driving_surface(vox, &r.class, r.seed)?;
-    let rects = framed_rects(vox, &surface);
+    let mut surface = driving_surface(vox, &r.class, r.seed)?;
+    surface.reserve_spans(headroom(vox));
+    let mut rects = framed_rects(vox, &surface);
+    // Before the graph shares the rectangles' span table.
+    rects.reserve_spans(headroom(vox));
     let graph = NavGraph::build(vox, &rects);
     Ok(SurfacePieces {
         surface,
@@ -184,7 +194,10 @@ impl LocalPlan {
             up: need(Up::PosY),
             down: need(Up::NegY),
         };
-        let (up, down) = voxelize_views(&scene, &params, views);
+        let (mut up, mut down) = voxelize_views(&scene, &params, views);
+        for v in [up.as_mut(), down.as_mut()].into_iter().flatten() {
+            v.reserve_spans(headroom(v));
+        }
         let mut plan = LocalPlan {
             scene,
             params,
@@ -261,6 +274,7 @@ impl LocalPlan {
         plan.vehicle_surface = (0..plan.requests.len())
             .map(|i| plan.find_surface(i))
             .collect::<Option<Vec<_>>>()?;
+        plan.reserve_spans();
         Some(plan)
     }
 
@@ -300,6 +314,37 @@ impl LocalPlan {
                 Ok(u)
             }
         }
+    }
+
+    /// Reserves room for a drag's growing columns in the voxels and in the per-span tables
+    /// of every surface (see [`headroom`]).
+    fn reserve_spans(&mut self) {
+        for v in [self.up.as_mut(), self.down.as_mut()].into_iter().flatten() {
+            v.reserve_spans(headroom(v));
+        }
+        let (up, down) = (self.up.as_ref(), self.down.as_ref());
+        for s in &mut self.surfaces {
+            let vox = match s.request.class.up {
+                Up::PosY => up,
+                Up::NegY => down,
+            };
+            if let (Ok(p), Some(vox)) = (&mut s.surface, vox) {
+                p.surface.reserve_spans(headroom(vox));
+                p.rects.reserve_spans(headroom(vox));
+            }
+        }
+    }
+
+    /// Whether local updates have left more dead slots in the per-span tables than the
+    /// plan reserved room for ([`headroom`]): every growing column moves to the tables'
+    /// end and every recomputed tile adds its border edges, so a long session's tables
+    /// only grow. A plan made afresh holds none: the editor makes one from the last full
+    /// plan before a drag when this one is worn.
+    pub fn worn(&self) -> bool {
+        [self.up.as_ref(), self.down.as_ref()]
+            .into_iter()
+            .flatten()
+            .any(|v| v.dead_spans() > (v.spans.len() - v.dead_spans()) / 16)
     }
 
     fn voxels(&self, u: Up) -> &Voxels {

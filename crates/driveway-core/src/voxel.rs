@@ -1131,6 +1131,24 @@ impl Span {
 }
 
 impl Voxels {
+    /// Room for `extra` more spans, reserved (not touched) now: what columns growing in
+    /// place ([`Voxels::update_views`]) move to the end takes no copy of the whole grid.
+    pub fn reserve_spans(&mut self, extra: usize) {
+        self.spans.reserve(extra);
+        self.span_column.reserve(extra);
+    }
+
+    /// Span slots no column holds any more (freed by in-place updates).
+    pub fn dead_spans(&self) -> usize {
+        let live: usize = self
+            .columns
+            .iter()
+            .zip(&self.ends)
+            .map(|(&a, &b)| (b - a) as usize)
+            .sum();
+        self.spans.len() - live
+    }
+
     /// Whether the spans lie column after column with none dead, as `voxelize` makes them.
     pub fn is_compact(&self) -> bool {
         self.ends[..] == self.columns[1..]

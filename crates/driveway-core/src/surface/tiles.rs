@@ -849,6 +849,22 @@ impl DrivingSurface {
     /// Brings the surface up to date after `change` rewrote columns of `vox` in place: the
     /// tiles whose window holds a changed column are computed again and the flood is
     /// repeated over the components. Equals [`driving_surface`] on the new voxels.
+    /// Room for `extra` more spans in the per-span tables, reserved (not touched) now so
+    /// that the columns a drag grows do not move every table at its first step.
+    pub fn reserve_spans(&mut self, extra: usize) {
+        let t = &mut self.tiling;
+        t.stand.reserve(extra);
+        t.walk.0.reserve(extra);
+        t.comp.reserve(extra);
+        self.reached.reserve(extra);
+        if !self.border.cells.is_empty() {
+            self.border.cells.reserve(extra);
+        }
+        if !self.lanes.rule_of.is_empty() {
+            self.lanes.rule_of.reserve(extra);
+        }
+    }
+
     pub fn update(&mut self, vox: &Voxels, change: &ColumnChange) -> Result<(), SeedError> {
         let rules = Rules::new(&self.class, vox);
         let n = vox.spans.len();

@@ -280,6 +280,31 @@ fn random_edits_case(start: Vec<(f64, f64, f64, f64, bool)>, edits: Vec<(u8, usi
     }
 }
 
+/// A beam dragged back and forth leaves dead slots behind (a column it enters holds one
+/// span more and moves to the tables' end). Past the room the plan reserved for them it
+/// reports itself worn (the editor makes it afresh before the next drag); it still equals
+/// planning from scratch, and a fresh plan is not worn.
+#[test]
+fn a_long_drag_wears_the_plan_out_and_it_still_equals_from_scratch() {
+    let mut boxes = vec![(3.0, 4.0, 2.0, 1.5, true)];
+    let scene = hall(&boxes);
+    let (_, hi) = scene.local_bounds();
+    let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+    let mut plan = LocalPlan::new(scene, params, requests());
+    assert!(!plan.worn());
+    let mut steps = 0;
+    while !plan.worn() && steps < 1000 {
+        boxes[0].0 += if (steps / 20) % 2 == 0 { 0.15 } else { -0.15 };
+        assert!(plan.apply(hall(&boxes)).local);
+        steps += 1;
+    }
+    assert!(plan.worn(), "not worn after {steps} steps");
+    assert!(steps > 5, "worn after {steps} steps already");
+    assert_same(&plan, &[d(1.0, 0.0, 11.0), d(8.0, 0.0, 6.0)], "worn");
+    let fresh = LocalPlan::new(plan.scene.clone(), plan.params, plan.requests.clone());
+    assert!(!fresh.worn());
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
     #[test]
