@@ -498,6 +498,7 @@ impl Band {
         spans.len() - start
     }
 
+    #[inline(always)]
     fn add(&mut self, col: usize, mut bottom: u16, mut top: Top, ext: Ext) {
         // The piece and every span it merges with, as (low, low_top, high) parts.
         let (mut low, mut low_top, mut high) = if top.level <= bottom + 1 {
