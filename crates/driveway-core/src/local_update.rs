@@ -3,7 +3,7 @@
 //! A [`LocalPlan`] owns the voxels, each distinct driving surface with its rectangles and
 //! search graph, and keeps them up to date edit by edit:
 //! 1. voxels: the columns under the object's old and new place are rasterized again in
-//!    place ([`Voxels::update_columns`]), every other span keeps its index;
+//!    place ([`Voxels::update_views`]), every other span keeps its index;
 //! 2. surfaces: the tiles whose window holds a changed column are computed again and the
 //!    flood over tile components is repeated ([`DrivingSurface::update`]);
 //! 3. rectangles: the tiles whose surface changed are cut again, portals are found again
@@ -169,7 +169,11 @@ pub struct UpdateTimes {
 /// plan is made. Only address space until a drag uses it (the pages stay untouched), where
 /// growing past a table's end would copy every table, doubled, at the drag's first step.
 fn headroom(vox: &Voxels) -> usize {
-    vox.spans.len() / 16
+    headroom_of(vox.spans.len())
+}
+
+fn headroom_of(spans: usize) -> usize {
+    spans / 16
 }
 
 fn pieces(vox: &Voxels, r: &ClassRequest) -> Result<SurfacePieces, SeedError> {
@@ -336,15 +340,18 @@ impl LocalPlan {
     }
 
     /// Whether local updates have left more dead slots in the per-span tables than the
-    /// plan reserved room for ([`headroom`]): every growing column moves to the tables'
-    /// end and every recomputed tile adds its border edges, so a long session's tables
-    /// only grow. A plan made afresh holds none: the editor makes one from the last full
-    /// plan before a drag when this one is worn.
+    /// plan reserved room for (a sixteenth of the live spans): every growing column moves
+    /// to the tables' end and every recomputed tile adds its border edges, so a long
+    /// session's tables only grow. A plan made afresh holds none: the editor makes one
+    /// from the last full plan before a drag when this one is worn.
     pub fn worn(&self) -> bool {
         [self.up.as_ref(), self.down.as_ref()]
             .into_iter()
             .flatten()
-            .any(|v| v.dead_spans() > (v.spans.len() - v.dead_spans()) / 16)
+            .any(|v| {
+                let dead = v.dead_spans();
+                dead > headroom_of(v.spans.len() - dead)
+            })
     }
 
     fn voxels(&self, u: Up) -> &Voxels {

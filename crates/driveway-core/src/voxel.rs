@@ -275,7 +275,7 @@ pub struct Voxels {
     /// First span of each column (plus the span count at the end).
     pub columns: Vec<u32>,
     /// One past the last span of each column: `columns[c]..ends[c]`. After an in-place
-    /// update ([`Voxels::update_columns`]) a column's spans may sit anywhere, and spans no
+    /// update ([`Voxels::update_views`]) a column's spans may sit anywhere, and spans no
     /// column holds are dead ([`Span::is_dead`]).
     pub ends: Vec<u32>,
     pub spans: Vec<Span>,
@@ -958,7 +958,7 @@ impl TriangleGrid {
     }
 
     /// Adds triangles `ids` (`tris[k]` is triangle `ids.start + k`). Buckets stay in
-    /// scene order, so [`TriangleGrid::near`] merges sorted runs rather than sorting.
+    /// scene order, so `near` merges sorted runs rather than sorting.
     pub fn insert(&mut self, ids: Range<usize>, tris: &[Triangle]) {
         let mut touched = Vec::new();
         for (i, t) in ids.zip(tris) {
