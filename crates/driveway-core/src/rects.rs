@@ -173,14 +173,14 @@ pub fn framed_rects(vox: &Voxels, surf: &DrivingSurface) -> FramedRects {
 }
 
 impl FramedRects {
-    /// Brings the rectangles up to date with `surf`: tiles whose surface changed are cut
-    /// again, portals are found again around them, and the list is renumbered. Equals
-    /// [`framed_rects`] on the same surface.
     /// Room for `extra` more spans in the span table (see [`DrivingSurface::reserve_spans`]).
     pub fn reserve_spans(&mut self, extra: usize) {
         Arc::make_mut(&mut self.index.span_local).reserve(extra);
     }
 
+    /// Brings the rectangles up to date with `surf`: tiles whose surface changed are cut
+    /// again, portals are found again around them, and the list is renumbered. Equals
+    /// [`framed_rects`] on the same surface.
     pub fn update(&mut self, vox: &Voxels, surf: &DrivingSurface) {
         let tiling = &surf.tiling;
         let nt = tiling.tiles.len();

@@ -672,6 +672,31 @@ impl Poly {
     }
 }
 
+/// A triangle's box seen from above: (min x, min z), (max x, max z).
+#[inline]
+fn ground_box(t: &Triangle) -> (glam::Vec2, glam::Vec2) {
+    (
+        glam::Vec2::new(
+            t[0].x.min(t[1].x).min(t[2].x),
+            t[0].z.min(t[1].z).min(t[2].z),
+        ),
+        glam::Vec2::new(
+            t[0].x.max(t[1].x).max(t[2].x),
+            t[0].z.max(t[1].z).max(t[2].z),
+        ),
+    )
+}
+
+/// The grid rows a triangle's box covers, clamped to the `nz` rows (`inv`: 1 / cell).
+#[inline]
+fn tri_rows(t: &Triangle, inv: f32, nz: u32) -> (u32, u32) {
+    let (lo, hi) = ground_box(t);
+    (
+        cell_floor(lo.y * inv).min(nz - 1),
+        cell_floor(hi.y * inv).min(nz - 1),
+    )
+}
+
 /// `x.floor().max(0.0) as u32` without a call into libm (x86-64's baseline has no rounding
 /// instruction, and the rasterizer floors several times a cell): from zero up truncation is
 /// the floor, and below zero both give 0.
@@ -838,19 +863,11 @@ fn window_parts(
         .into_par_iter()
         .filter_map(|i| {
             let t = behind_its_face(scene.triangles[i as usize]);
-            let (tx0, tx1) = (
-                t[0].x.min(t[1].x).min(t[2].x),
-                t[0].x.max(t[1].x).max(t[2].x),
-            );
-            let (tz0, tz1) = (
-                t[0].z.min(t[1].z).min(t[2].z),
-                t[0].z.max(t[1].z).max(t[2].z),
-            );
-            if tx1 < reach_lo.x || tx0 > reach_hi.x || tz1 < reach_lo.y || tz0 > reach_hi.y {
+            let (lo, hi) = ground_box(&t);
+            if hi.cmplt(reach_lo).any() || lo.cmpgt(reach_hi).any() {
                 return None;
             }
-            let r0 = cell_floor(tz0 * inv).min(nz - 1);
-            let r1 = cell_floor(tz1 * inv).min(nz - 1);
+            let (r0, r1) = tri_rows(&t, inv, nz);
             (r1 >= b[2] && r0 < b[3]).then(|| (t, object_of(i as usize), (r0, r1)))
         })
         .collect();
@@ -946,14 +963,7 @@ impl TriangleGrid {
     }
 
     fn tri_squares(&self, t: &Triangle) -> [u32; 4] {
-        let lo = glam::Vec2::new(
-            t[0].x.min(t[1].x).min(t[2].x),
-            t[0].z.min(t[1].z).min(t[2].z),
-        );
-        let hi = glam::Vec2::new(
-            t[0].x.max(t[1].x).max(t[2].x),
-            t[0].z.max(t[1].z).max(t[2].z),
-        );
+        let (lo, hi) = ground_box(t);
         self.squares(lo, hi)
     }
 
@@ -1273,16 +1283,7 @@ fn rasterize(
     let nz = ((extent.z / cs).ceil() as u32).max(1);
     let inv = 1.0 / cs;
     // Row range per triangle, computed once for band selection.
-    let rows: Vec<(u32, u32)> = tris
-        .par_iter()
-        .map(|t| {
-            let lo = t[0].z.min(t[1].z).min(t[2].z);
-            let hi = t[0].z.max(t[1].z).max(t[2].z);
-            let r0 = cell_floor(lo * inv).min(nz - 1);
-            let r1 = cell_floor(hi * inv).min(nz - 1);
-            (r0, r1)
-        })
-        .collect();
+    let rows: Vec<(u32, u32)> = tris.par_iter().map(|t| tri_rows(t, inv, nz)).collect();
     let nbands = nbands.min(nz).max(1);
     let per = nz.div_ceil(nbands);
     // Each band flattened as soon as it is rasterized, its pools dropped: per view, its
@@ -1464,16 +1465,10 @@ fn rasterize_tri(
         let centred = !vertical && piece.contains_xz(cx, cz);
         put(bands, x, z, (lo.y, hi.y), centred, ext);
     };
-    let (xlo, xhi) = (
-        t[0].x.min(t[1].x).min(t[2].x),
-        t[0].x.max(t[1].x).max(t[2].x),
-    );
-    let c0 = cell_floor(xlo * inv).min(nx - 1);
-    let c1 = cell_floor(xhi * inv).min(nx - 1);
-    let (zlo, zhi) = (
-        t[0].z.min(t[1].z).min(t[2].z),
-        t[0].z.max(t[1].z).max(t[2].z),
-    );
+    let (lo, hi) = ground_box(t);
+    let c0 = cell_floor(lo.x * inv).min(nx - 1);
+    let c1 = cell_floor(hi.x * inv).min(nx - 1);
+    let (zlo, zhi) = (lo.y, hi.y);
     // Rows of the whole triangle in the grid, not clamped to the band: a triangle crossing
     // the band's last row border is not in one cell, wherever the bands are cut.
     let whole_z0 = cell_floor(zlo * inv);

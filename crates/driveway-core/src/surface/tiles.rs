@@ -846,9 +846,6 @@ impl DrivingSurface {
         surf
     }
 
-    /// Brings the surface up to date after `change` rewrote columns of `vox` in place: the
-    /// tiles whose window holds a changed column are computed again and the flood is
-    /// repeated over the components. Equals [`driving_surface`] on the new voxels.
     /// Room for `extra` more spans in the per-span tables, reserved (not touched) now so
     /// that the columns a drag grows do not move every table at its first step.
     pub fn reserve_spans(&mut self, extra: usize) {
@@ -865,6 +862,9 @@ impl DrivingSurface {
         }
     }
 
+    /// Brings the surface up to date after `change` rewrote columns of `vox` in place: the
+    /// tiles whose window holds a changed column are computed again and the flood is
+    /// repeated over the components. Equals [`driving_surface`] on the new voxels.
     pub fn update(&mut self, vox: &Voxels, change: &ColumnChange) -> Result<(), SeedError> {
         let rules = Rules::new(&self.class, vox);
         let n = vox.spans.len();
