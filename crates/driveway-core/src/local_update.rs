@@ -687,19 +687,30 @@ pub struct ConnectionRoute {
 /// it names none).
 pub fn connection_routes(layout: &crate::scene::Layout, plan: &LocalPlan) -> Vec<ConnectionRoute> {
     let planned: Vec<String> = plan.requests.iter().map(|r| r.class.name.clone()).collect();
-    connection_routes_by(layout, &planned, |i, a, b| plan.find_path(i, a, b))
+    connection_routes_by(
+        layout,
+        &planned,
+        |i| plan.vehicle_surface.get(i).copied(),
+        |i, a, b| plan.find_path(i, a, b),
+    )
 }
 
 /// [`connection_routes`] over any plan: `planned` names the planned vehicles, `find(i, a, b)`
-/// is vehicle `planned[i]`'s path (`None` without a surface).
+/// is vehicle `planned[i]`'s path (`None` without a surface). `surface_of(i)` names the
+/// surface vehicle `i` drives on (`None`: its own): vehicles on one surface get one search
+/// per pair of ends, since a path is found and timed on the surface alone, and each gets
+/// it with its own name in the reason when none is found.
 pub fn connection_routes_by(
     layout: &crate::scene::Layout,
     planned: &[String],
+    surface_of: impl Fn(usize) -> Option<usize>,
     find: impl Fn(usize, DVec3, DVec3) -> Option<PathResult> + Sync,
 ) -> Vec<ConnectionRoute> {
     let station = |name: &str| layout.stations.iter().find(|s| s.name == name);
-    // Every (connection, vehicle) pair first, then the searches on all cores.
+    // Every (connection, vehicle) pair first, each with the search that answers it.
     let mut pairs = Vec::new();
+    let mut searches: Vec<(usize, DVec3, DVec3)> = Vec::new();
+    let mut seen = std::collections::HashMap::new();
     for c in &layout.connections {
         let (Some(a), Some(b)) = (station(&c.from), station(&c.to)) else {
             continue;
@@ -710,18 +721,32 @@ pub fn connection_routes_by(
         } else {
             c.vehicles.iter().collect()
         };
+        let bits = |p: DVec3| p.to_array().map(f64::to_bits);
         for v in names {
             if let Some(i) = planned.iter().position(|r| r == v) {
-                pairs.push((c, v, i, a, b));
+                let key = (surface_of(i).ok_or(i), bits(a), bits(b));
+                let k = *seen.entry(key).or_insert_with(|| {
+                    searches.push((i, a, b));
+                    searches.len() - 1
+                });
+                pairs.push((c, v, k));
             }
         }
     }
-    pairs
+    // The searches on all cores.
+    let found: Vec<Option<PathResult>> = searches
         .into_par_iter()
-        .map(|(c, v, i, a, b)| {
-            let path = find(i, a, b).unwrap_or_else(|| {
-                PathResult::not_found(crate::path::PathError::NoSurface { vehicle: v.clone() })
-            });
+        .map(|(i, a, b)| find(i, a, b))
+        .collect();
+    pairs
+        .into_iter()
+        .map(|(c, v, k)| {
+            let path = match &found[k] {
+                Some(p) => p.clone().for_vehicle(v),
+                None => {
+                    PathResult::not_found(crate::path::PathError::NoSurface { vehicle: v.clone() })
+                }
+            };
             ConnectionRoute {
                 vehicle: v.clone(),
                 from: c.from.clone(),

@@ -180,6 +180,71 @@ fn a_plan_taken_from_a_pipeline_result_updates_to_the_next_layout() {
     assert_same(&plan, &[], "then nudged");
 }
 
+/// Vehicles on one surface share a connection's search; each still gets its own answer:
+/// the path its own search finds, and its own name where none is found. Both forklifts
+/// serve two connections of the demo on one surface, and a third vehicle with no surface
+/// (its home off every floor) names itself.
+#[test]
+fn routes_shared_between_vehicles_are_each_vehicles_own() {
+    let d = demo();
+    let mut l = d.layout.clone();
+    let mut lost = l
+        .vehicles
+        .iter()
+        .find(|v| v.name == "forklift_2")
+        .unwrap()
+        .clone();
+    lost.name = "forklift_lost".into();
+    lost.home = Some([-50.0, 0.0, -50.0]);
+    l.vehicles.push(lost);
+    for c in &mut l.connections {
+        if c.vehicles.iter().any(|v| v == "forklift_1") {
+            c.vehicles.push("forklift_lost".into());
+        }
+    }
+    let res = Resolution::Cell(0.1);
+    let (_, hi) = l.to_scene_from(&d.meshes).unwrap().local_bounds();
+    let plan = LocalPlan::from_layout(&l, &d.meshes, VoxelParams::resolve(res, None, hi).unwrap())
+        .unwrap();
+    let i = |name: &str| {
+        plan.requests
+            .iter()
+            .position(|r| r.class.name == name)
+            .unwrap()
+    };
+    let (f1, f2) = (i("forklift_1"), i("forklift_2"));
+    assert_eq!(
+        plan.vehicle_surface[f1], plan.vehicle_surface[f2],
+        "the two forklifts share a surface"
+    );
+    let out = driveway_core::pipeline::replan(&l, &d.meshes, res, 1, None);
+    let station = |n: &str| l.stations.iter().find(|s| s.name == n).unwrap();
+    for routes in [connection_routes(&l, &plan), out.connection_routes(&l)] {
+        let mut forklifts = 0;
+        for r in &routes {
+            let (a, b) = (station(&r.from).pickup_point(), station(&r.to).position);
+            // `None`: the vehicle has no surface to search on.
+            let own = plan.find_path(i(&r.vehicle), a, glam::DVec3::from(b));
+            let (found, points) = own.map_or((false, Vec::new()), |p| (p.found, p.points));
+            assert_eq!(r.path.found, found, "{} {} -> {}", r.vehicle, r.from, r.to);
+            assert_eq!(
+                r.path.points, points,
+                "{} {} -> {}",
+                r.vehicle, r.from, r.to
+            );
+            if r.vehicle == "forklift_lost" {
+                assert!(!r.path.found);
+                let why = r.path.reason.as_ref().unwrap().to_string();
+                assert!(why.contains("forklift_lost"), "{why}");
+            } else if r.vehicle.starts_with("forklift") {
+                assert!(r.path.found, "{} {} -> {}", r.vehicle, r.from, r.to);
+                forklifts += 1;
+            }
+        }
+        assert_eq!(forklifts, 4, "two connections, two forklifts each");
+    }
+}
+
 /// A random hall: a floor, a deck on a ramp, boxes.
 fn hall(boxes: &[(f64, f64, f64, f64, bool)]) -> Scene {
     let mut b = SceneBuilder::new();
