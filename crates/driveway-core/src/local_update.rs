@@ -579,15 +579,33 @@ impl LocalPlan {
         s.surface.as_ref().map(|p| (vox, p))
     }
 
-    /// A path for request `i` from `from` to `to` (world).
+    /// A path for request `i` from `from` to `to` (world), timed at its own speed (the
+    /// surface it shares may have been grown for a slower or faster vehicle).
     pub fn find_path(&self, i: usize, from: DVec3, to: DVec3) -> Option<PathResult> {
         let (vox, p) = self.vehicle(i).ok()?;
-        let name = &self.requests[i].class.name;
+        let class = &self.requests[i].class;
         Some(
             p.graph
-                .find_path(vox, &p.surface, from, to)
-                .for_vehicle(name),
+                .find_path_as(vox, &p.surface, class, from, to)
+                .for_vehicle(&class.name),
         )
+    }
+
+    /// The first request that gets the same paths as request `i`: on its surface, and the
+    /// same vehicle but for its name.
+    fn same_paths_as(&self, i: usize) -> usize {
+        let r = &self.requests[i].class;
+        (0..i)
+            .find(|&j| {
+                let c = &self.requests[j].class;
+                self.vehicle_surface[j] == self.vehicle_surface[i]
+                    && *c
+                        == crate::vehicle::VehicleClass {
+                            name: c.name.clone(),
+                            ..r.clone()
+                        }
+            })
+            .unwrap_or(i)
     }
 }
 
@@ -690,20 +708,20 @@ pub fn connection_routes(layout: &crate::scene::Layout, plan: &LocalPlan) -> Vec
     connection_routes_by(
         layout,
         &planned,
-        |i| plan.vehicle_surface.get(i).copied(),
+        |i| Some(plan.same_paths_as(i)),
         |i, a, b| plan.find_path(i, a, b),
     )
 }
 
 /// [`connection_routes`] over any plan: `planned` names the planned vehicles, `find(i, a, b)`
-/// is vehicle `planned[i]`'s path (`None` without a surface). `surface_of(i)` names the
-/// surface vehicle `i` drives on (`None`: its own): vehicles on one surface get one search
-/// per pair of ends, since a path is found and timed on the surface alone, and each gets
-/// it with its own name in the reason when none is found.
+/// is vehicle `planned[i]`'s path (`None` without a surface). `shares(i)` is equal for
+/// vehicles that get the same path between the same ends (one surface, the same speed;
+/// `None`: its own): those get one search per pair of ends, each the answer with its own
+/// name in the reason when none is found.
 pub fn connection_routes_by(
     layout: &crate::scene::Layout,
     planned: &[String],
-    surface_of: impl Fn(usize) -> Option<usize>,
+    shares: impl Fn(usize) -> Option<usize>,
     find: impl Fn(usize, DVec3, DVec3) -> Option<PathResult> + Sync,
 ) -> Vec<ConnectionRoute> {
     let station = |name: &str| layout.stations.iter().find(|s| s.name == name);
@@ -724,7 +742,7 @@ pub fn connection_routes_by(
         let bits = |p: DVec3| p.to_array().map(f64::to_bits);
         for v in names {
             if let Some(i) = planned.iter().position(|r| r == v) {
-                let key = (surface_of(i).ok_or(i), bits(a), bits(b));
+                let key = (shares(i).ok_or(i), bits(a), bits(b));
                 let k = *seen.entry(key).or_insert_with(|| {
                     searches.push((i, a, b));
                     searches.len() - 1

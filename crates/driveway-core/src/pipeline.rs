@@ -460,12 +460,13 @@ impl PlanOutput {
             .iter()
             .flat_map(|p| p.classes.iter().map(|c| c.request.class.name.clone()))
             .collect();
-        // Vehicles on one surface (the same copy: its class times the paths) share searches.
-        let surface_of = |i: usize| {
+        // Vehicles on one surface copy (its class times the paths: a vehicle of another
+        // speed has its own copy) share searches.
+        let shares = |i: usize| {
             self.vehicle(&planned[i])
                 .map(|(p, _, _)| Arc::as_ptr(&p.surface) as usize)
         };
-        crate::local_update::connection_routes_by(layout, &planned, surface_of, |i, a, b| {
+        crate::local_update::connection_routes_by(layout, &planned, shares, |i, a, b| {
             let name = &planned[i];
             let (plan, vox, graph) = self.vehicle(name)?;
             Some(graph.find_path(vox, &plan.surface, a, b).for_vehicle(name))

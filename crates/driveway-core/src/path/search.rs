@@ -66,14 +66,28 @@ impl NavGraph {
         from: DVec3,
         to: DVec3,
     ) -> PathResult {
-        let [(rs, ps), (rg, pg)] = match self.snap_ends(vox, surf, from, to) {
+        self.find_path_as(vox, surf, &surf.class, from, to)
+    }
+
+    /// [`NavGraph::find_path`] for `class`, a vehicle that shares the surface (the same
+    /// limits) but may be faster or slower than the one it was grown for: the candidates
+    /// are timed, and the quickest chosen, at its own speed.
+    pub fn find_path_as(
+        &self,
+        vox: &Voxels,
+        surf: &DrivingSurface,
+        class: &VehicleClass,
+        from: DVec3,
+        to: DVec3,
+    ) -> PathResult {
+        let [(rs, ps), (rg, pg)] = match self.snap_ends(vox, surf, class, from, to) {
             Ok(ends) => ends,
             Err(e) => return PathResult::not_found(e),
         };
         let (pieces, hops) = match self.corridor(rs, ps, rg, pg) {
             Some(p) => p,
             None => {
-                let class = surf.class.name.clone();
+                let class = class.name.clone();
                 let reason = if self.directed
                     && self.rect_part[rs as usize] == self.rect_part[rg as usize]
                 {
@@ -109,9 +123,9 @@ impl NavGraph {
         // one-way rule, or through a slow zone the wave went round, the funnel's path, or
         // else the wave's own hops (each obeys the rule of the rectangle it crosses), stands.
         if self.rules.is_empty() {
-            self.quickest(vox, surf, vec![local])
+            self.quickest(vox, surf, class, vec![local])
         } else {
-            self.quickest(vox, surf, vec![local, straight, simplify(hops)])
+            self.quickest(vox, surf, class, vec![local, straight, simplify(hops)])
         }
     }
 
@@ -120,6 +134,7 @@ impl NavGraph {
         &self,
         vox: &Voxels,
         surf: &DrivingSurface,
+        class: &VehicleClass,
         from: DVec3,
         to: DVec3,
     ) -> Result<[(u32, Vec3); 2], PathError> {
@@ -128,7 +143,7 @@ impl NavGraph {
             let s = snap_point(vox, l, |s| surf.reached[s]).map_err(|_| PathError::OffSurface {
                 end,
                 point: w,
-                class: surf.class.name.clone(),
+                class: class.name.clone(),
             })?;
             let r = self.piece_of(vox, s as usize);
             Ok((r, self.on_rect(r, Vec2::new(l.x, l.z))))
@@ -142,6 +157,7 @@ impl NavGraph {
         &self,
         vox: &Voxels,
         surf: &DrivingSurface,
+        class: &VehicleClass,
         candidates: Vec<Vec<Vec3>>,
     ) -> PathResult {
         let last = candidates.len() - 1;
@@ -150,7 +166,7 @@ impl NavGraph {
             .into_iter()
             .enumerate()
             .filter(|(i, l)| *i == last || !self.directed || self.obeys_one_way(vox, surf, l))
-            .map(|(_, l)| timed(&surf.class, world(&l)))
+            .map(|(_, l)| timed(class, world(&l)))
             .min_by(|a, b| {
                 a.1.last()
                     .unwrap_or(&0.0)
@@ -183,7 +199,7 @@ impl NavGraph {
         avoid: &[(DVec3, f64)],
         max_time: f64,
     ) -> PathResult {
-        let [(rs, ps), (rg, pg)] = match self.snap_ends(vox, surf, from, to) {
+        let [(rs, ps), (rg, pg)] = match self.snap_ends(vox, surf, &surf.class, from, to) {
             Ok(ends) => ends,
             Err(e) => return PathResult::not_found(e),
         };
@@ -211,7 +227,7 @@ impl NavGraph {
             });
         };
         let straight = self.straighten(&pieces, ps, pg);
-        self.quickest(vox, surf, vec![straight, simplify(hops)])
+        self.quickest(vox, surf, &surf.class, vec![straight, simplify(hops)])
     }
 
     /// Whether every motion along the local path obeys the one-way rule of the surface

@@ -181,9 +181,10 @@ fn a_plan_taken_from_a_pipeline_result_updates_to_the_next_layout() {
 }
 
 /// Vehicles on one surface share a connection's search; each still gets its own answer:
-/// the path its own search finds, and its own name where none is found. Both forklifts
-/// serve two connections of the demo on one surface, and a third vehicle with no surface
-/// (its home off every floor) names itself.
+/// the path its own search finds, timed at its own speed, and its own name where none is
+/// found. Both forklifts serve two connections of the demo on one surface; a slower third
+/// forklift drives there too, and a fourth with no surface (its home off every floor) names
+/// itself.
 #[test]
 fn routes_shared_between_vehicles_are_each_vehicles_own() {
     let d = demo();
@@ -196,10 +197,21 @@ fn routes_shared_between_vehicles_are_each_vehicles_own() {
         .clone();
     lost.name = "forklift_lost".into();
     lost.home = Some([-50.0, 0.0, -50.0]);
+    let mut slow = lost.clone();
+    slow.name = "forklift_slow".into();
+    slow.home = l
+        .vehicles
+        .iter()
+        .find(|v| v.name == "forklift_1")
+        .unwrap()
+        .home;
+    slow.speed = Some(l.class_of(&slow).speed * 0.5);
     l.vehicles.push(lost);
+    l.vehicles.push(slow);
     for c in &mut l.connections {
         if c.vehicles.iter().any(|v| v == "forklift_1") {
             c.vehicles.push("forklift_lost".into());
+            c.vehicles.push("forklift_slow".into());
         }
     }
     let res = Resolution::Cell(0.1);
@@ -213,13 +225,36 @@ fn routes_shared_between_vehicles_are_each_vehicles_own() {
             .unwrap()
     };
     let (f1, f2) = (i("forklift_1"), i("forklift_2"));
-    assert_eq!(
-        plan.vehicle_surface[f1], plan.vehicle_surface[f2],
-        "the two forklifts share a surface"
-    );
+    for other in [f2, i("forklift_slow")] {
+        assert_eq!(
+            plan.vehicle_surface[f1], plan.vehicle_surface[other],
+            "the forklifts share a surface"
+        );
+    }
     let out = driveway_core::pipeline::replan(&l, &d.meshes, res, 1, None);
     let station = |n: &str| l.stations.iter().find(|s| s.name == n).unwrap();
-    for routes in [connection_routes(&l, &plan), out.connection_routes(&l)] {
+    let time = |routes: &[driveway_core::local_update::ConnectionRoute], v: &str, to: &str| {
+        let r = routes
+            .iter()
+            .find(|r| r.vehicle == v && r.to == to)
+            .unwrap();
+        r.path.time_s
+    };
+    let (local, full) = (connection_routes(&l, &plan), out.connection_routes(&l));
+    for to in ["interim_storage", "truck"] {
+        let (fast, slow) = (
+            time(&local, "forklift_1", to),
+            time(&local, "forklift_slow", to),
+        );
+        assert!(slow > 1.5 * fast, "to {to}: {slow} s slow against {fast} s");
+        // Planning from scratch gives the slow forklift a copy of the surface to time on.
+        let scratch = time(&full, "forklift_slow", to);
+        assert!(
+            (slow - scratch).abs() <= 1e-9 * scratch,
+            "{slow} against {scratch}"
+        );
+    }
+    for routes in [local, full] {
         let mut forklifts = 0;
         for r in &routes {
             let (a, b) = (station(&r.from).pickup_point(), station(&r.to).position);
@@ -241,7 +276,7 @@ fn routes_shared_between_vehicles_are_each_vehicles_own() {
                 forklifts += 1;
             }
         }
-        assert_eq!(forklifts, 4, "two connections, two forklifts each");
+        assert_eq!(forklifts, 6, "two connections, three forklifts each");
     }
 }
 
