@@ -594,16 +594,17 @@ impl LocalPlan {
     /// The first request that gets the same paths as request `i`: on its surface, and the
     /// same vehicle but for its name.
     fn same_paths_as(&self, i: usize) -> usize {
-        let r = &self.requests[i].class;
+        // Request `i`'s vehicle under the other's name, compared whole: a field added to
+        // the class later counts too.
+        let mut probe = self.requests[i].class.clone();
         (0..i)
             .find(|&j| {
                 let c = &self.requests[j].class;
-                self.vehicle_surface[j] == self.vehicle_surface[i]
-                    && *c
-                        == crate::vehicle::VehicleClass {
-                            name: c.name.clone(),
-                            ..r.clone()
-                        }
+                if self.vehicle_surface[j] != self.vehicle_surface[i] {
+                    return false;
+                }
+                probe.name.clone_from(&c.name);
+                probe == *c
             })
             .unwrap_or(i)
     }
