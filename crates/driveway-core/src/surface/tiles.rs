@@ -1,19 +1,24 @@
 //! The driving surface tile by tile, so an edit recomputes only the tiles it can reach.
 //!
-//! The grid is cut into square tiles of [`SURFACE_TILE`] cells. Per tile, every result
-//! depends only on the voxels of the tile and a halo around it (the clearance radius plus
-//! the reach of links and border faces):
-//! - the clearance field, propagated over the links inside the tile's window (the tile and
-//!   its halo), keeps the spans of the tile that are at least the radius from every border;
-//! - those *usable* spans split into components linked inside the tile;
+//! The grid is cut into square tiles of [`SURFACE_TILE`] cells, each made of border tiles
+//! of [`TILE`] cells. Every result depends only on the voxels of a tile and a halo around
+//! it (the clearance radius plus the reach of links and border faces):
+//! - per border tile, a [`Block`]: its walkable spans split into parts linked inside it,
+//!   the links leaving it, and the sides of its spans without a link;
+//! - per border tile, its clearance field from the blocks within the halo alone: their
+//!   parts joined by their links, and per span the exact distance to the nearest side of
+//!   its own joined part, which keeps the spans at least the radius from every border;
+//! - per surface tile, those *usable* spans split into components linked inside it;
 //! - components of neighbouring tiles joined by a link form the graph the surface's flood
 //!   runs on: the driving surface is every component reached from the seed's.
 //!
-//! Planning from scratch and updating after an edit run the same per-tile functions, so
-//! an update equals planning the new scene from scratch: an edit dirties the tiles whose
-//! window holds a changed column, those are computed again, and the flood over components
-//! (a few per tile) is repeated, which is what catches connectivity changes such as a
-//! docked truck joining a new region.
+//! Planning from scratch and updating after an edit run the same functions, so an update
+//! equals planning the new scene from scratch: an edit invalidates the blocks next to a
+//! changed column and the fields that read them; a surface tile is computed again where a
+//! link changed or its usable spans did, and the flood over components (a few per tile) is
+//! repeated, which is what catches connectivity changes such as a docked truck joining a
+//! new region. A field's cost does not depend on the tile grid, so a drag recomputes the
+//! fields within the halo of what it moved, not whole surface tiles' windows.
 
 use super::*;
 use crate::voxel::ColumnChange;
@@ -138,6 +143,35 @@ impl Walk {
     }
 }
 
+/// One flag a span, 64 to a word.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Bits(Vec<u64>);
+
+impl Bits {
+    fn new(n: usize) -> Bits {
+        Bits(vec![0; n.div_ceil(64)])
+    }
+
+    fn resize(&mut self, n: usize) {
+        self.0.resize(n.div_ceil(64), 0);
+    }
+
+    #[inline]
+    fn get(&self, i: usize) -> bool {
+        self.0[i / 64] >> (i % 64) & 1 != 0
+    }
+
+    #[inline]
+    fn set(&mut self, i: usize, v: bool) {
+        let (w, b) = (i / 64, 1u64 << (i % 64));
+        if v {
+            self.0[w] |= b;
+        } else {
+            self.0[w] &= !b;
+        }
+    }
+}
+
 /// The per-class state behind a driving surface, kept so edits can update it locally.
 #[derive(Debug, Clone, Default)]
 pub struct Tiling {
@@ -159,8 +193,17 @@ pub struct Tiling {
     pub(crate) comp_reached: Vec<Vec<bool>>,
     /// Lane rule ids by the set of lanes holding a span.
     pub(crate) lane_ids: std::collections::HashMap<u64, u16>,
-    /// Halo of a tile's window (cells).
+    /// Halo of a tile's window (cells): for a class with a radius, whole border tiles.
     pub halo: u32,
+    /// Per border tile, its share of the clearance field, valid where `block_done`.
+    pub(crate) blocks: Vec<Block>,
+    pub(crate) block_done: Vec<bool>,
+    /// Per border tile: its field is stored (the border cells, edges and floors of its
+    /// spans and their `usable` flags).
+    pub(crate) field_done: Vec<bool>,
+    /// Per span: the class keeps the clearance there (valid where the field is stored;
+    /// unused for a class without a radius, whose usable spans are where it stands).
+    pub(crate) usable: Bits,
     next_version: u64,
 }
 
@@ -216,8 +259,20 @@ impl Tiling {
             comp_reached: vec![Vec::new(); nt],
             lane_ids: std::collections::HashMap::from([(0, 0)]),
             // The clearance radius, the two cells the border field keeps beyond it, and
-            // the cell a border face may reach into.
-            halo: (r.radius_cells.max(0.0).ceil() as u32) + 3,
+            // the cell a border face may reach into; the field reads whole border tiles.
+            halo: if r.radius_cells > 0.0 {
+                (r.radius_cells.ceil() as u32 + 3).div_ceil(TILE) * TILE
+            } else {
+                3
+            },
+            blocks: Vec::new(),
+            block_done: Vec::new(),
+            field_done: Vec::new(),
+            usable: if r.radius_cells > 0.0 {
+                Bits::new(n)
+            } else {
+                Bits::default()
+            },
             next_version: 0,
         }
     }
@@ -225,8 +280,19 @@ impl Tiling {
     /// Bytes of the per-span tables and tiles kept for updates.
     pub fn memory_bytes(&self) -> usize {
         self.stand.len()
+            + self.usable.0.len() * 8
             + self.walk.len() * 8
             + self.comp.len() * 2
+            + self.block_done.len() * 2
+            + self
+                .blocks
+                .iter()
+                .map(|b| {
+                    std::mem::size_of::<Block>()
+                        + b.links.len() * 8
+                        + b.edges.len() * std::mem::size_of::<(Edge, [f32; 2], u32)>()
+                })
+                .sum::<usize>()
             + self
                 .tiles
                 .iter()
@@ -254,71 +320,30 @@ impl Tiling {
         out
     }
 
-    /// Computes tile `t` (its links must be known over its window): clearance over the
-    /// window, usable spans, components, the links leaving it, border edges and floors,
-    /// lane masks. Reads only; [`Tiling::apply`] stores the result.
+    /// Computes tile `t` (its links and its border tiles' fields must be known): its usable
+    /// spans' components, the links leaving it, lane masks. Reads only; [`Tiling::apply`]
+    /// stores the result.
     fn tile_result(&self, vox: &Voxels, r: &Rules, class: &VehicleClass, t: usize) -> TileResult {
-        let win = tile_box(vox, self.tiles_x, t, self.halo);
         let core = tile_box(vox, self.tiles_x, t, 0);
-        let r2 = r.radius_cells * r.radius_cells;
-        let near2 = (r.radius_cells + 2.0) * (r.radius_cells + 2.0);
         let mut res = TileResult {
             t,
             ..TileResult::default()
         };
-        // Usable spans of the core, by the clearance over the window.
+        // Usable spans of the core: where the class stands or, with a radius, the border
+        // tiles' fields keep it.
         let mut usable: Vec<(u32, u32, u32)> = Vec::new();
-        let xz = |c: usize| (c as u32 % vox.nx, c as u32 / vox.nx);
-        if r.radius_cells <= 0.0 {
-            for c in self.columns_of(vox, core) {
-                let (x, z) = xz(c);
-                for s in vox.column_spans(c) {
-                    if self.stand[s] {
-                        usable.push((s as u32, x, z));
-                    }
+        let radius = r.radius_cells > 0.0;
+        for c in self.columns_of(vox, core) {
+            let (x, z) = (c as u32 % vox.nx, c as u32 / vox.nx);
+            for s in vox.column_spans(c) {
+                if if radius {
+                    self.usable.get(s)
+                } else {
+                    self.stand[s]
+                } {
+                    usable.push((s as u32, x, z));
                 }
             }
-        } else {
-            let w = Window::new(vox, win);
-            let f = w.border_distance(vox, r, &self.stand, &self.walk);
-            let wx = win[1] - win[0];
-            for c in self.columns_of(vox, core) {
-                let (x, z) = xz(c);
-                let k0 = w.base[((z - win[2]) * wx + (x - win[0])) as usize] as usize;
-                for (o, s) in vox.column_spans(c).enumerate() {
-                    if !self.stand[s] {
-                        continue;
-                    }
-                    let k = f.wl[k0 + o] as usize;
-                    if f.nearest[k] != NONE && f.d2[k] < near2 {
-                        res.cells.push((s as u32, f.nearest[k]));
-                    }
-                    if f.d2[k] >= r2 * (1.0 - 1e-4) {
-                        usable.push((s as u32, x, z));
-                    }
-                }
-            }
-            res.edges = f.edges;
-            res.edge_y = f.edge_y;
-            // The floors of each border tile of the core, in order.
-            let (sx0, sz0) = (core[0] / TILE, core[2] / TILE);
-            let sw = core[1].div_ceil(TILE) - sx0;
-            let sh = core[3].div_ceil(TILE) - sz0;
-            let mut levels = vec![[NO_LEVEL; LEVELS]; (sw * sh) as usize];
-            for c in self.columns_of(vox, core) {
-                let (x, z) = xz(c);
-                let l = &mut levels[((z / TILE - sz0) * sw + (x / TILE - sx0)) as usize];
-                for s in vox.column_spans(c) {
-                    if self.stand[s] {
-                        add_level(l, vox, s, (x, z));
-                    }
-                }
-            }
-            res.levels = (0..sh)
-                .flat_map(|z| (0..sw).map(move |x| (x, z)))
-                .zip(levels)
-                .map(|((x, z), l)| ((sx0 + x, sz0 + z), l))
-                .collect();
         }
         // Components of the usable spans, linked inside the tile.
         let cw = Window::new(vox, core);
@@ -377,23 +402,13 @@ impl Tiling {
         res
     }
 
-    /// Stores a tile's result in the per-span tables, the border field and the lanes.
-    fn apply(
-        &mut self,
-        vox: &Voxels,
-        class: &VehicleClass,
-        border: &mut BorderField,
-        lanes: &mut LaneMap,
-        res: TileResult,
-    ) {
+    /// Stores a tile's result in the per-span tables and the lanes.
+    fn apply(&mut self, vox: &Voxels, class: &VehicleClass, lanes: &mut LaneMap, res: TileResult) {
         let t = res.t;
         let core = tile_box(vox, self.tiles_x, t, 0);
         for c in self.columns_of(vox, core) {
             for s in vox.column_spans(c) {
                 self.comp[s] = NO_COMP;
-                if let Some(cell) = border.cells.get_mut(s) {
-                    *cell = BorderCell(NO_EDGE);
-                }
                 if let Some(l) = lanes.rule_of.get_mut(s) {
                     *l = 0;
                 }
@@ -401,46 +416,6 @@ impl Tiling {
         }
         for &(s, k) in &res.comp {
             self.comp[s as usize] = k;
-        }
-        if !border.cells.is_empty() {
-            // This tile's edges join the field's list; an older copy of them stays unused.
-            let offset = border.edges.len() as u32;
-            for &(s, e) in &res.cells {
-                border.cells[s as usize] = BorderCell(offset + e);
-            }
-            let (sx0, sz0) = (core[0] / TILE, core[2] / TILE);
-            let (sx1, sz1) = (core[1].div_ceil(TILE), core[3].div_ceil(TILE));
-            let bx = border.tiles_x;
-            for sz in sz0..sz1 {
-                for sx in sx0..sx1 {
-                    let k = (sz * bx + sx) as usize;
-                    border.tile_edges[k].clear();
-                    border.tile_levels[k] = [NO_LEVEL; LEVELS];
-                }
-            }
-            for ((x, z), l) in res.levels {
-                border.tile_levels[(z * bx + x) as usize] = l;
-            }
-            // Edges within the radius (and a cell) of each border tile of the core.
-            let reach = border.radius + 1.0;
-            for (k, e) in res.edges.iter().enumerate() {
-                let (a, b) = e.ends();
-                let lo = (a.min(b) - Vec2::splat(reach)) / TILE as f32;
-                let hi = (a.max(b) + Vec2::splat(reach)) / TILE as f32;
-                let x0 = (lo.x.max(0.0) as u32).max(sx0);
-                let z0 = (lo.y.max(0.0) as u32).max(sz0);
-                let (x1, z1) = (
-                    (hi.x.max(0.0) as u32).min(sx1 - 1),
-                    (hi.y.max(0.0) as u32).min(sz1 - 1),
-                );
-                for sz in z0..=z1 {
-                    for sx in x0..=x1 {
-                        border.tile_edges[(sz * bx + sx) as usize].push(offset + k as u32);
-                    }
-                }
-            }
-            border.edges.extend(res.edges);
-            border.edge_y.extend(res.edge_y);
         }
         if !class.lanes.is_empty() {
             // Neighbouring spans mostly lie in the same lanes: the last mask's rule is kept
@@ -482,6 +457,121 @@ impl Tiling {
             out_start,
             reached: 0,
         };
+    }
+
+    /// Brings the fields of border tiles `list` up to date where they are not (their links
+    /// must be known over their windows): first the [`Block`]s those windows hold, then
+    /// each field, stored in the border field and the usable flags. Returns the border
+    /// tiles whose usable spans changed.
+    fn ensure_fields(
+        &mut self,
+        vox: &Voxels,
+        r: &Rules,
+        border: &mut BorderField,
+        list: &[usize],
+    ) -> Vec<usize> {
+        let bw = vox.nx.div_ceil(TILE);
+        let bh = vox.nz.div_ceil(TILE);
+        let nb = (bw * bh) as usize;
+        if self.blocks.len() != nb {
+            self.blocks = vec![Block::default(); nb];
+            self.block_done = vec![false; nb];
+            self.field_done = vec![false; nb];
+        }
+        let mut todo: Vec<usize> = list
+            .iter()
+            .copied()
+            .filter(|&k| !self.field_done[k])
+            .collect();
+        todo.sort_unstable();
+        todo.dedup();
+        if todo.is_empty() {
+            return Vec::new();
+        }
+        let reach = self.halo / TILE;
+        let mut blocks: Vec<usize> = Vec::new();
+        for &k in &todo {
+            for b in border_tiles_near(k, reach, (bw, bh)) {
+                if !self.block_done[b] {
+                    self.block_done[b] = true;
+                    blocks.push(b);
+                }
+            }
+        }
+        let (stand, walk) = (&self.stand, &self.walk);
+        let made: Vec<Block> = blocks
+            .par_iter()
+            .map(|&k| block(vox, r, stand, walk, (k as u32 % bw, k as u32 / bw)))
+            .collect();
+        for (k, b) in blocks.into_iter().zip(made) {
+            self.blocks[k] = b;
+        }
+        let all = &self.blocks;
+        let r2 = r.radius_cells * r.radius_cells * (1.0 - 1e-4);
+        let near2 = (r.radius_cells + 2.0) * (r.radius_cells + 2.0);
+        let mut changed = Vec::new();
+        // A few hundred at a time, so that planning from scratch does not hold every
+        // tile's field at once.
+        for todo in todo.chunks(256) {
+            let (usable, cells) = (&self.usable, &border.cells);
+            // Per border tile, in parallel: its field, its floors, the spans whose stored flag
+            // or edge must be cleared first, and whether its usable spans change.
+            let found: Vec<(BlockField, [Level; LEVELS], Vec<u32>, bool)> = todo
+                .par_iter()
+                .map(|&k| {
+                    let at = (k as u32 % bw, k as u32 / bw);
+                    let f = block_field(vox, r, stand, walk, all, at, reach);
+                    let mut levels = [NO_LEVEL; LEVELS];
+                    for &(s, _, _) in &f.spans {
+                        add_level(&mut levels, vox, s as usize, vox.span_cell(s as usize));
+                    }
+                    let mut clear = Vec::new();
+                    let mut was = Vec::new();
+                    for c in columns_in(vox, block_box(vox, at)) {
+                        for s in vox.column_spans(c) {
+                            let u = usable.get(s);
+                            if u {
+                                was.push(s as u32);
+                            }
+                            if u || cells[s].edge().is_some() {
+                                clear.push(s as u32);
+                            }
+                        }
+                    }
+                    let now = f.spans.iter().filter(|x| x.1 >= r2).map(|x| x.0);
+                    let differs = !now.eq(was.iter().copied());
+                    (f, levels, clear, differs)
+                })
+                .collect();
+            for (&k, (f, levels, clear, differs)) in todo.iter().zip(found) {
+                self.field_done[k] = true;
+                for s in clear {
+                    let cell = &mut border.cells[s as usize];
+                    cell.0 = (cell.0 & REACHED_BIT) | NO_EDGE;
+                    self.usable.set(s as usize, false);
+                }
+                // This tile's edges join the field's list; an older copy of them stays unused.
+                let offset = border.edges.len() as u32;
+                for &(s, d2, e) in &f.spans {
+                    let su = s as usize;
+                    if e != NONE && d2 < near2 {
+                        let cell = &mut border.cells[su];
+                        cell.0 = (cell.0 & REACHED_BIT) | (offset + e);
+                    }
+                    if d2 >= r2 {
+                        self.usable.set(su, true);
+                    }
+                }
+                if differs {
+                    changed.push(k);
+                }
+                border.tile_levels[k] = levels;
+                border.tile_edges[k] = f.near.iter().map(|&e| offset + e).collect();
+                border.edges.extend(f.edges);
+                border.edge_y.extend(f.edge_y);
+            }
+        }
+        changed
     }
 
     /// Computes tiles `list` (none computed yet), in parallel: first the links over their
@@ -547,12 +637,25 @@ impl Tiling {
             }
             self.links_done[*u] = true;
         }
+        if r.radius_cells > 0.0 {
+            let bw = vox.nx.div_ceil(TILE);
+            let mut fields: Vec<usize> = Vec::new();
+            for &t in list {
+                let b = tile_box(vox, self.tiles_x, t, 0);
+                for z in b[2] / TILE..b[3].div_ceil(TILE) {
+                    for x in b[0] / TILE..b[1].div_ceil(TILE) {
+                        fields.push((z * bw + x) as usize);
+                    }
+                }
+            }
+            self.ensure_fields(vox, r, border, &fields);
+        }
         let results: Vec<TileResult> = list
             .par_iter()
             .map(|&t| self.tile_result(vox, r, class, t))
             .collect();
         for res in results {
-            self.apply(vox, class, border, lanes, res);
+            self.apply(vox, class, lanes, res);
         }
     }
 }
@@ -565,12 +668,6 @@ struct TileResult {
     /// Usable spans of the tile with their component.
     comp: Vec<(u32, u16)>,
     out: Vec<(u16, u32, u32)>,
-    /// Spans near a border with their nearest edge (in `edges`).
-    cells: Vec<(u32, u32)>,
-    edges: Vec<Edge>,
-    edge_y: Vec<[f32; 2]>,
-    /// Floors per border tile (x, z in the field's grid).
-    levels: Vec<((u32, u32), [Level; LEVELS])>,
     /// Lanes holding each usable span, as a bit set.
     masks: Vec<(u32, u64)>,
 }
@@ -582,15 +679,6 @@ struct Window {
     base: Vec<u32>,
     /// Spans in the window.
     len: usize,
-}
-
-struct WindowField {
-    /// Per span of the window, its number in `d2` and `nearest` (`NONE`: not walkable).
-    wl: Vec<u32>,
-    d2: Vec<f32>,
-    nearest: Vec<u32>,
-    edges: Vec<Edge>,
-    edge_y: Vec<[f32; 2]>,
 }
 
 impl Window {
@@ -609,190 +697,441 @@ impl Window {
             len: len as usize,
         }
     }
-
-    /// The border distance over the walkable spans of the window (vector propagation as
-    /// in the paper's erosion): the link graph is cut at the window's rim, so the field is
-    /// exact only deeper inside than the halo. Runs in the window's own numbering.
-    fn border_distance(
-        &self,
-        vox: &Voxels,
-        rules: &Rules,
-        stand: &[bool],
-        links: &Walk,
-    ) -> WindowField {
-        const OUT: u32 = NONE - 1;
-        // Walkable spans in raster order get the numbers 0..n (`wl`: per span of the
-        // window, its number or `NONE`); then their links in those numbers (`OUT`: a link
-        // leaving the window) and their cell centres.
-        let mut wl = vec![NONE; self.len];
-        let mut globals: Vec<u32> = Vec::new();
-        let mut pos: Vec<(f32, f32)> = Vec::new();
+    /// Local number of span `s` of column (x, z), which lies in the window.
+    #[inline]
+    fn local(&self, vox: &Voxels, s: usize, x: u32, z: u32) -> usize {
         let w = self.b[1] - self.b[0];
-        for z in self.b[2]..self.b[3] {
-            for x in self.b[0]..self.b[1] {
-                let c = vox.column_index(x, z);
-                let k0 = self.base[((z - self.b[2]) * w + (x - self.b[0])) as usize];
-                for (o, s) in vox.column_spans(c).enumerate() {
-                    if stand[s] {
-                        wl[k0 as usize + o] = globals.len() as u32;
-                        globals.push(s as u32);
-                        pos.push((x as f32 + 0.5, z as f32 + 0.5));
-                    }
-                }
+        self.base[((z - self.b[2]) * w + (x - self.b[0])) as usize] as usize
+            + (s - vox.columns[vox.column_index(x, z)] as usize)
+    }
+
+    fn holds(&self, x: i64, z: i64) -> bool {
+        x >= self.b[0] as i64
+            && x < self.b[1] as i64
+            && z >= self.b[2] as i64
+            && z < self.b[3] as i64
+    }
+}
+
+/// The border field of one border tile: its walkable spans with the squared distance (cells²)
+/// to their nearest border edge and that edge, and the edges a path check near the tile
+/// reads.
+struct BlockField {
+    /// (span, squared distance, nearest edge in `edges` or `NONE`), for every walkable span.
+    spans: Vec<(u32, f32, u32)>,
+    edges: Vec<Edge>,
+    edge_y: Vec<[f32; 2]>,
+    /// Edges within the radius and a cell of the tile.
+    near: Vec<u32>,
+}
+
+/// A border tile's own share of the clearance field: its walkable spans split into the
+/// parts linked inside it, the links leaving it, and the sides of its spans without a link,
+/// merged along linked runs inside it. Depends only on its columns' spans and links and on
+/// the voxels of the columns next to them.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Block {
+    parts: u32,
+    /// Links leaving the tile across each side (-x, +z, +x, -z), side after side (`ends`):
+    /// (span linked to, the span's part), sorted by the span linked to across +x and +z, by
+    /// the span itself across -x and -z, so the two tiles' lists of one side pair off in
+    /// order. Kept only for a tile of several parts: one part joins all it links to.
+    links: Vec<(u32, u32)>,
+    ends: [u32; 4],
+    /// The sides some link crosses, as bits.
+    crossed: u8,
+    /// Its sides without a link: the edge, its lowest and highest span top, its part.
+    edges: Vec<(Edge, [f32; 2], u32)>,
+    /// Lowest and highest corner of all its edges.
+    bounds: (Vec2, Vec2),
+}
+
+impl Block {
+    fn side(&self, d: usize) -> &[(u32, u32)] {
+        let start = if d == 0 { 0 } else { self.ends[d - 1] };
+        &self.links[start as usize..self.ends[d] as usize]
+    }
+}
+
+/// The border tiles within `reach` tiles of border tile `k` (both ways), in a grid of
+/// `bw` × `bh` of them.
+fn border_tiles_near(k: usize, reach: u32, (bw, bh): (u32, u32)) -> impl Iterator<Item = usize> {
+    let (x, z) = (k as u32 % bw, k as u32 / bw);
+    (z.saturating_sub(reach)..(z + reach + 1).min(bh)).flat_map(move |bz| {
+        (x.saturating_sub(reach)..(x + reach + 1).min(bw)).map(move |bx| (bz * bw + bx) as usize)
+    })
+}
+
+/// Cell range of border tile (bx, bz).
+fn block_box(vox: &Voxels, (bx, bz): (u32, u32)) -> [u32; 4] {
+    [
+        bx * TILE,
+        ((bx + 1) * TILE).min(vox.nx),
+        bz * TILE,
+        ((bz + 1) * TILE).min(vox.nz),
+    ]
+}
+
+/// Border tile `at`'s [`Block`].
+fn block(vox: &Voxels, rules: &Rules, stand: &[bool], walk: &Walk, at: (u32, u32)) -> Block {
+    let (mut blk, win, part) = block_parts(vox, stand, walk, at, true);
+    faces(vox, rules, walk, &win, &part, &mut blk);
+    blk.bounds = blk.edges.iter().fold(
+        (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
+        |(lo, hi), (e, _, _)| {
+            let (a, b) = e.ends();
+            (lo.min(a.min(b)), hi.max(a.max(b)))
+        },
+    );
+    blk
+}
+
+/// Border tile `at`'s parts and (with `links`) the links leaving it, with the part of each
+/// of its spans (by local number in the returned window; `NONE` for spans the class cannot
+/// stand on).
+fn block_parts(
+    vox: &Voxels,
+    stand: &[bool],
+    walk: &Walk,
+    at: (u32, u32),
+    links: bool,
+) -> (Block, Window, Vec<u32>) {
+    let win = Window::new(vox, block_box(vox, at));
+    let mut blk = Block::default();
+    let mut sides: [Vec<(u32, u32)>; 4] = Default::default();
+    let mut part = vec![NONE; win.len];
+    let mut stack: Vec<(u32, u32, u32)> = Vec::new();
+    let b = win.b;
+    for c in columns_in(vox, b) {
+        let (x, z) = (c as u32 % vox.nx, c as u32 / vox.nx);
+        for s in vox.column_spans(c) {
+            let k = win.local(vox, s, x, z);
+            if !stand[s] || part[k] != NONE {
+                continue;
             }
-        }
-        let n = globals.len();
-        let ll: Vec<[u32; 4]> = (0..n)
-            .map(|k| {
-                let s = globals[k] as usize;
-                let (x, z) = (pos[k].0 as i64, pos[k].1 as i64);
-                let mut l = [NONE; 4];
+            let id = blk.parts;
+            blk.parts += 1;
+            part[k] = id;
+            stack.push((s as u32, x, z));
+            while let Some((i, x, z)) = stack.pop() {
                 for d in 0..4 {
-                    let Some(j) = links.place(s, d) else {
+                    let Some(p) = walk.place(i as usize, d) else {
                         continue;
                     };
-                    // A link leads to the next column that way: its number from that
-                    // column's first span, no division.
-                    let (tx, tz) = (x + DX[d] as i64, z + DZ[d] as i64);
-                    l[d] = if tx < self.b[0] as i64
-                        || tx >= self.b[1] as i64
-                        || tz < self.b[2] as i64
-                        || tz >= self.b[3] as i64
-                    {
-                        OUT
-                    } else {
-                        let (tx, tz) = (tx as u32, tz as u32);
-                        let k = self.base[((tz - self.b[2]) * w + (tx - self.b[0])) as usize] + j;
-                        wl[k as usize]
-                    };
-                }
-                l
-            })
-            .collect();
-        let mut nearest: Vec<u32> = vec![NONE; n];
-        let mut d2 = vec![f32::INFINITY; n];
-        let mut edges: Vec<Edge> = Vec::new();
-        let mut edge_y: Vec<[f32; 2]> = Vec::new();
-        let mut first_side = vec![NONE; n];
-        let mut side_edge: Vec<u32> = Vec::new();
-        let side_of = |first_side: &[u32], ll: &[[u32; 4]], k: usize, d: usize| -> usize {
-            let before = ll[k][..d].iter().filter(|&&l| l == NONE).count();
-            first_side[k] as usize + before
-        };
-        for k in 0..n as u32 {
-            let k = k as usize;
-            let i = globals[k] as usize;
-            let (px, pz) = pos[k];
-            for d in 0..4 {
-                if ll[k][d] != NONE {
-                    continue;
-                }
-                let e = Edge::border(vox, rules, i, (px as u32, pz as u32), d);
-                // The same side of the cell before this one along the edge: -z for a face
-                // across x, -x for a face across z. It comes earlier in raster order.
-                let pk = ll[k][if d % 2 == 0 { 3 } else { 0 }];
-                let mut id = NONE;
-                if pk < OUT && ll[pk as usize][d] == NONE {
-                    let pe = side_edge[side_of(&first_side, &ll, pk as usize, d)];
-                    if edges[pe as usize].extend(&e) {
-                        id = pe;
+                    let (tx, tz) = (x as i64 + DX[d] as i64, z as i64 + DZ[d] as i64);
+                    let j = vox.columns[vox.column_index(tx as u32, tz as u32)] + p;
+                    if !win.holds(tx, tz) {
+                        if links {
+                            let key = if d == 1 || d == 2 { j } else { i };
+                            sides[d].push((key, id));
+                        }
+                        continue;
                     }
-                }
-                let h = vox.spans[i].height;
-                if id == NONE {
-                    id = edges.len() as u32;
-                    edges.push(e);
-                    edge_y.push([h, h]);
-                } else {
-                    let y = &mut edge_y[id as usize];
-                    *y = [y[0].min(h), y[1].max(h)];
-                }
-                if first_side[k] == NONE {
-                    first_side[k] = side_edge.len() as u32;
-                }
-                side_edge.push(id);
-            }
-            for d in 0..4 {
-                if ll[k][d] == NONE {
-                    let id = side_edge[side_of(&first_side, &ll, k, d)];
-                    let dd = edges[id as usize].dist2(px, pz);
-                    if dd < d2[k] {
-                        d2[k] = dd;
-                        nearest[k] = id;
+                    let kj = win.local(vox, j as usize, tx as u32, tz as u32);
+                    if part[kj] == NONE {
+                        part[kj] = id;
+                        stack.push((j, tx as u32, tz as u32));
                     }
                 }
             }
-        }
-        drop(first_side);
-        // A span that borders a wall further on may have met only its own short piece of it.
-        for k in 0..n as u32 {
-            let k = k as usize;
-            if nearest[k] != NONE {
-                let (px, pz) = pos[k];
-                d2[k] = edges[nearest[k] as usize].dist2(px, pz);
-            }
-        }
-        // Steps over links; none beyond the window's rim.
-        let step = |k: u32, d: usize| -> u32 {
-            match ll[k as usize][d] {
-                OUT => NONE,
-                j => j,
-            }
-        };
-        let relax = |k: usize, j: u32, nearest: &mut [u32], d2: &mut [f32]| {
-            if j == NONE {
-                return;
-            }
-            let e = nearest[j as usize];
-            // `d2[k]` is the distance to `nearest[k]` already: the same edge cannot be nearer.
-            if e != NONE && e != nearest[k] {
-                let (px, pz) = pos[k];
-                let dd = edges[e as usize].dist2(px, pz);
-                if dd < d2[k] {
-                    d2[k] = dd;
-                    nearest[k] = e;
-                }
-            }
-        };
-        let diag = |k: u32, a: usize, b: usize| -> u32 {
-            let j = step(k, a);
-            if j != NONE {
-                let m = step(j, b);
-                if m != NONE {
-                    return m;
-                }
-            }
-            let j = step(k, b);
-            if j != NONE { step(j, a) } else { NONE }
-        };
-        for k in 0..n as u32 {
-            let ku = k as usize;
-            if d2[ku] == 0.0 {
-                continue;
-            }
-            relax(ku, step(k, 0), &mut nearest, &mut d2);
-            relax(ku, step(k, 3), &mut nearest, &mut d2);
-            relax(ku, diag(k, 0, 3), &mut nearest, &mut d2);
-            relax(ku, diag(k, 2, 3), &mut nearest, &mut d2);
-        }
-        for k in (0..n as u32).rev() {
-            let ku = k as usize;
-            if d2[ku] == 0.0 {
-                continue;
-            }
-            relax(ku, step(k, 2), &mut nearest, &mut d2);
-            relax(ku, step(k, 1), &mut nearest, &mut d2);
-            relax(ku, diag(k, 2, 1), &mut nearest, &mut d2);
-            relax(ku, diag(k, 0, 1), &mut nearest, &mut d2);
-        }
-        WindowField {
-            wl,
-            d2,
-            nearest,
-            edges,
-            edge_y,
         }
     }
+    for (d, mut l) in sides.into_iter().enumerate() {
+        if !l.is_empty() {
+            blk.crossed |= 1 << d;
+        }
+        if blk.parts > 1 {
+            l.sort_unstable();
+            blk.links.extend(l);
+        }
+        blk.ends[d] = blk.links.len() as u32;
+    }
+    (blk, win, part)
+}
+
+/// The sides of a border tile's walkable spans without a link, with their parts.
+fn faces(vox: &Voxels, rules: &Rules, walk: &Walk, win: &Window, part: &[u32], blk: &mut Block) {
+    let b = win.b;
+    // The sides without a link, in raster order so that a run along a wall grows from the
+    // cell before it.
+    let mut side = vec![NONE; win.len * 4];
+    for c in columns_in(vox, b) {
+        let (x, z) = (c as u32 % vox.nx, c as u32 / vox.nx);
+        for s in vox.column_spans(c) {
+            let k = win.local(vox, s, x, z);
+            if part[k] == NONE {
+                continue;
+            }
+            for d in 0..4 {
+                if walk.place(s, d).is_some() {
+                    continue;
+                }
+                let e = Edge::border(vox, rules, s, (x, z), d);
+                // The same side of the cell before this one along the edge: -z for a face
+                // across x, -x for a face across z.
+                let pd = if d % 2 == 0 { 3 } else { 0 };
+                let mut id = NONE;
+                if let Some(p) = walk.place(s, pd) {
+                    let (px, pz) = (x as i64 + DX[pd] as i64, z as i64 + DZ[pd] as i64);
+                    if win.holds(px, pz) {
+                        let (px, pz) = (px as u32, pz as u32);
+                        let j = (vox.columns[vox.column_index(px, pz)] + p) as usize;
+                        let pe = side[win.local(vox, j, px, pz) * 4 + d];
+                        if pe != NONE && blk.edges[pe as usize].0.extend(&e) {
+                            id = pe;
+                        }
+                    }
+                }
+                let h = vox.spans[s].height;
+                if id == NONE {
+                    id = blk.edges.len() as u32;
+                    blk.edges.push((e, [h, h], part[k]));
+                } else {
+                    let y = &mut blk.edges[id as usize].1;
+                    *y = [y[0].min(h), y[1].max(h)];
+                }
+                side[k * 4 + d] = id;
+            }
+        }
+    }
+}
+
+/// The border field of border tile `at` from the [`Block`]s within `nb` tiles of it alone,
+/// so it is the same whichever surface tile asks and wherever the grid is cut: their parts
+/// joined by links inside that window, their sides, and per walkable span of the tile the
+/// exact distance to the nearest side of its own joined part. With `nb` tiles reaching the
+/// radius plus three cells, every side within the radius and two cells of a span is there.
+fn block_field(
+    vox: &Voxels,
+    rules: &Rules,
+    stand: &[bool],
+    walk: &Walk,
+    blocks: &[Block],
+    (bx, bz): (u32, u32),
+    nb: u32,
+) -> BlockField {
+    let (bw, bh) = (vox.nx.div_ceil(TILE), vox.nz.div_ceil(TILE));
+    let (x0, x1) = (bx.saturating_sub(nb), (bx + nb + 1).min(bw));
+    let (z0, z1) = (bz.saturating_sub(nb), (bz + nb + 1).min(bh));
+    let ww = x1 - x0;
+    let index = |x: u32, z: u32| ((z - z0) * ww + (x - x0)) as usize;
+    let global = |x: u32, z: u32| (z * bw + x) as usize;
+    // The sides near the tile: none on open floor, where every span keeps the clearance.
+    let bb = block_box(vox, (bx, bz));
+    let reach = rules.radius_cells.max(0.0) + 2.0;
+    let (lo, hi) = (
+        Vec2::new(bb[0] as f32, bb[2] as f32) - Vec2::splat(reach),
+        Vec2::new(bb[1] as f32, bb[3] as f32) + Vec2::splat(reach),
+    );
+    let meets = |(a, c): (Vec2, Vec2), lo: Vec2, hi: Vec2| {
+        a.min(c).cmple(hi).all() && a.max(c).cmpge(lo).all()
+    };
+    let mut picked: Vec<(usize, usize)> = Vec::new();
+    for z in z0..z1 {
+        for x in x0..x1 {
+            let blk = &blocks[global(x, z)];
+            if !meets(blk.bounds, lo, hi) {
+                continue;
+            }
+            for (k, (e, _, _)) in blk.edges.iter().enumerate() {
+                if meets(e.ends(), lo, hi) {
+                    picked.push((global(x, z), k));
+                }
+            }
+        }
+    }
+    if picked.is_empty() {
+        let spans = columns_in(vox, bb)
+            .flat_map(|c| vox.column_spans(c))
+            .filter(|&s| stand[s])
+            .map(|s| (s as u32, f32::INFINITY, NONE))
+            .collect();
+        return BlockField {
+            spans,
+            edges: Vec::new(),
+            edge_y: Vec::new(),
+            near: Vec::new(),
+        };
+    }
+    // Every part of the window one number; joined where a link crosses between its tiles.
+    let mut off = vec![0u32; (ww * (z1 - z0)) as usize + 1];
+    for z in z0..z1 {
+        for x in x0..x1 {
+            let i = index(x, z);
+            off[i + 1] = off[i] + blocks[global(x, z)].parts;
+        }
+    }
+    let mut up: Vec<u32> = (0..off[off.len() - 1]).collect();
+    fn root(up: &mut [u32], mut a: u32) -> u32 {
+        while up[a as usize] != a {
+            let p = up[up[a as usize] as usize];
+            up[a as usize] = p;
+            a = p;
+        }
+        a
+    }
+    // Links are mutual: the spans linked to across a side are the other tile's spans
+    // linking back, so the two lists hold the same keys in the same order.
+    for z in z0..z1 {
+        for x in x0..x1 {
+            let i = index(x, z);
+            let here = &blocks[global(x, z)];
+            for (d, (nx, nz)) in [(2usize, (x + 1, z)), (1, (x, z + 1))] {
+                if nx >= x1 || nz >= z1 {
+                    continue;
+                }
+                let j = index(nx, nz);
+                let other = &blocks[global(nx, nz)];
+                if here.crossed & (1 << d) == 0 {
+                    continue;
+                }
+                let mut join = |p: u32, q: u32| {
+                    let (a, b) = (root(&mut up, off[i] + p), root(&mut up, off[j] + q));
+                    up[a.max(b) as usize] = a.min(b);
+                };
+                match (here.parts > 1, other.parts > 1) {
+                    (false, false) => join(0, 0),
+                    (false, true) => other
+                        .side((d + 2) % 4)
+                        .iter()
+                        .for_each(|&(_, q)| join(0, q)),
+                    (true, false) => here.side(d).iter().for_each(|&(_, p)| join(p, 0)),
+                    (true, true) => {
+                        let there = other.side((d + 2) % 4);
+                        let mut k = 0;
+                        for &(key, p) in here.side(d) {
+                            while k < there.len() && there[k].0 < key {
+                                k += 1;
+                            }
+                            if k < there.len() && there[k].0 == key {
+                                join(p, there[k].1);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // Each with its joined part, merged along each line where the tiles cut them.
+    let mut cand: Vec<(Edge, [f32; 2], u32)> = Vec::with_capacity(picked.len());
+    for (g, k) in picked {
+        let (x, z) = (g as u32 % bw, g as u32 / bw);
+        let blk = &blocks[g];
+        let (e, y, p) = blk.edges[k];
+        cand.push((e, y, root(&mut up, off[index(x, z)] + p)));
+    }
+    let key = |c: &(Edge, [f32; 2], u32)| {
+        let (line, lo, _) = c.0.on_line();
+        (c.0.along_x, line, c.2, lo)
+    };
+    cand.sort_by(|a, b| {
+        let (ka, kb) = (key(a), key(b));
+        ka.0.cmp(&kb.0)
+            .then(ka.1.total_cmp(&kb.1))
+            .then(ka.2.cmp(&kb.2))
+            .then(ka.3.total_cmp(&kb.3))
+    });
+    let climb = rules.climb;
+    let mut edges: Vec<Edge> = Vec::new();
+    let mut edge_y: Vec<[f32; 2]> = Vec::new();
+    let mut edge_root: Vec<u32> = Vec::new();
+    for (e, y, r) in cand {
+        if let Some(last) = edges.last_mut() {
+            let ly = edge_y.last_mut().unwrap();
+            // Pieces of one floor's side meet in height too: not a floor's side running on
+            // above another's.
+            if *edge_root.last().unwrap() == r
+                && y[0] <= ly[1] + climb
+                && ly[0] <= y[1] + climb
+                && last.extend(&e)
+            {
+                *ly = [ly[0].min(y[0]), ly[1].max(y[1])];
+                continue;
+            }
+        }
+        edges.push(e);
+        edge_y.push(y);
+        edge_root.push(r);
+    }
+    // Per walkable span of the tile, the nearest side of its own part (the parts flooded
+    // again: keeping every span's part between edits would cost memory).
+    let (me, win, part) = block_parts(vox, stand, walk, (bx, bz), false);
+    debug_assert_eq!(me.parts, blocks[global(bx, bz)].parts);
+    let centre = index(bx, bz);
+    let mut out = BlockField {
+        spans: Vec::new(),
+        edges: Vec::new(),
+        edge_y: Vec::new(),
+        near: Vec::new(),
+    };
+    // Nearest first by how close each edge comes to the tile's cell centres, so a span's
+    // search stops at the first edge that cannot beat the nearest so far.
+    let (clo, chi) = (
+        Vec2::new(bb[0] as f32 + 0.5, bb[2] as f32 + 0.5),
+        Vec2::new(bb[1] as f32 - 0.5, bb[3] as f32 - 0.5),
+    );
+    let mut order: Vec<(f32, u32)> = edges
+        .iter()
+        .enumerate()
+        .map(|(k, e)| {
+            let (a, c) = e.ends();
+            let gap = (a.min(c) - chi).max(clo - a.max(c)).max(Vec2::ZERO);
+            (gap.length_squared(), k as u32)
+        })
+        .collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut keep = vec![NONE; edges.len()];
+    for c in columns_in(vox, bb) {
+        let (x, z) = (c as u32 % vox.nx, c as u32 / vox.nx);
+        let (px, pz) = (x as f32 + 0.5, z as f32 + 0.5);
+        for s in vox.column_spans(c) {
+            let p = part[win.local(vox, s, x, z)];
+            if p == NONE {
+                continue;
+            }
+            let r = root(&mut up, off[centre] + p);
+            let mut best = (f32::INFINITY, NONE);
+            for &(bound, k) in &order {
+                if bound > best.0 {
+                    break;
+                }
+                if edge_root[k as usize] == r {
+                    let d2 = edges[k as usize].dist2(px, pz);
+                    if d2 < best.0 || (d2 == best.0 && k < best.1) {
+                        best = (d2, k);
+                    }
+                }
+            }
+            if best.1 != NONE {
+                keep[best.1 as usize] = 0;
+            }
+            out.spans.push((s as u32, best.0, best.1));
+        }
+    }
+    // The edges a path check near the tile reads (within the radius and a cell of it) and
+    // the spans' nearest are kept, renumbered in order.
+    let near = rules.radius_cells.max(0.0) + 1.0;
+    let (nlo, nhi) = (
+        Vec2::new(bb[0] as f32, bb[2] as f32) - Vec2::splat(near),
+        Vec2::new(bb[1] as f32, bb[3] as f32) + Vec2::splat(near),
+    );
+    for (k, e) in edges.iter().enumerate() {
+        let close = meets(e.ends(), nlo, nhi);
+        if close || keep[k] != NONE {
+            keep[k] = out.edges.len() as u32;
+            if close {
+                out.near.push(keep[k]);
+            }
+            out.edges.push(*e);
+            out.edge_y.push(edge_y[k]);
+        }
+    }
+    for (_, _, e) in &mut out.spans {
+        if *e != NONE {
+            *e = keep[*e as usize];
+        }
+    }
+    out
 }
 
 impl DrivingSurface {
@@ -870,6 +1209,9 @@ impl DrivingSurface {
         let n = vox.spans.len();
         let t = &mut self.tiling;
         t.stand.resize(n, false);
+        if !t.usable.0.is_empty() {
+            t.usable.resize(n);
+        }
         t.walk.resize(n);
         t.comp.resize(n, NO_COMP);
         self.reached.resize(n, false);
@@ -882,6 +1224,9 @@ impl DrivingSurface {
         for &s in &change.dead {
             let s = s as usize;
             t.stand[s] = false;
+            if !t.usable.0.is_empty() {
+                t.usable.set(s, false);
+            }
             t.walk.clear(s);
             t.comp[s] = NO_COMP;
             self.reached[s] = false;
@@ -897,9 +1242,8 @@ impl DrivingSurface {
                 t.stand[s] = foothold(vox, &rules, &self.class, s);
             }
         }
-        // Links change in the changed columns and the ones next to them; a span's border
-        // sides read its links and the columns next to it: a tile is dirty when its window
-        // comes within two columns of a changed one.
+        // Links change in the changed columns and the ones next to them. Without a radius,
+        // a tile is dirty when its window comes within two columns of a changed one.
         let (nx, nz) = (vox.nx as i64, vox.nz as i64);
         let mut ring: Vec<u32> = Vec::with_capacity(change.columns.len() * 5);
         let mut dirty: Vec<usize> = Vec::new();
@@ -923,10 +1267,52 @@ impl DrivingSurface {
         }
         ring.sort_unstable();
         ring.dedup();
-        for c in ring {
+        for &c in &ring {
             for s in vox.column_spans(c as usize) {
                 let l = mutual_links(vox, &t.stand, &rules, s);
                 t.walk.set(vox, s, l);
+            }
+        }
+        if rules.radius_cells > 0.0 && !t.block_done.is_empty() {
+            // A tile's components read its usable spans and their links: it is dirty where
+            // a link changed or where its border tiles' fields keep other spans. A border
+            // tile's share reads its spans' links and the columns next to them; its field
+            // reads the shares within the halo.
+            dirty.clear();
+            let bw = vox.nx.div_ceil(TILE);
+            let bh = vox.nz.div_ceil(TILE);
+            let reach = t.halo / TILE;
+            let mut stale: Vec<usize> = Vec::new();
+            for &c in &ring {
+                let (x, z) = ((c % vox.nx) as i64, (c / vox.nx) as i64);
+                dirty.push(tile_of(vox, t.tiles_x, c as usize));
+                for (dx, dz) in [(-1, -1), (1, -1), (-1, 1), (1, 1)] {
+                    let (px, pz) = ((x + dx).clamp(0, nx - 1), (z + dz).clamp(0, nz - 1));
+                    let k = (pz as u32 / TILE * bw + px as u32 / TILE) as usize;
+                    if t.block_done[k] {
+                        t.block_done[k] = false;
+                        stale.push(k);
+                    }
+                }
+            }
+            let mut redo: Vec<usize> = Vec::new();
+            for &k in &stale {
+                for f in border_tiles_near(k, reach, (bw, bh)) {
+                    if t.field_done[f] {
+                        t.field_done[f] = false;
+                        redo.push(f);
+                    }
+                }
+            }
+            // Fields of tiles not computed wait for them.
+            let (tiles_per, tiles_x) = (SURFACE_TILE / TILE, t.tiles_x);
+            let tile_of_block = |k: usize| {
+                let (x, z) = (k as u32 % bw / tiles_per, k as u32 / bw / tiles_per);
+                (z * tiles_x + x) as usize
+            };
+            redo.retain(|&k| t.tiles[tile_of_block(k)].computed);
+            for k in t.ensure_fields(vox, &rules, &mut self.border, &redo) {
+                dirty.push(tile_of_block(k));
             }
         }
         dirty.sort_unstable();

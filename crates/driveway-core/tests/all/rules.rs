@@ -343,7 +343,7 @@ fn several_classes_in_parallel_match_one_at_a_time() {
 
 /// The clearance is measured to the walls and obstacle sides themselves: the border of a
 /// hall with one box lies on its four walls and the box's four sides, straight edges
-/// (merged cell by cell within each tile's window).
+/// (merged cell by cell within each border tile's neighbourhood).
 #[test]
 fn the_border_of_a_hall_with_a_box_is_eight_straight_edges() {
     let mut b = SceneBuilder::new();
@@ -370,6 +370,28 @@ fn the_border_of_a_hall_with_a_box_is_eight_straight_edges() {
     lines.sort();
     lines.dedup();
     assert_eq!(lines.len(), 8, "{lines:?}");
-    // Merged: far fewer edges than border cells (the walls alone border 360 cells).
-    assert!(border.edges.len() < 120, "{}", border.edges.len());
+    // Merged: what a path check near any border tile reads is one edge a line, not one a
+    // cell (the walls alone border 360 cells).
+    let line = |e: u32| {
+        let (a, b) = border.edges[e as usize].ends();
+        let along = (a.y - b.y).abs() < 1e-6;
+        (
+            along,
+            ((if along { a.y } else { a.x }) * 1000.0).round() as i64,
+        )
+    };
+    let mut read = 0;
+    for list in &border.tile_edges {
+        let mut seen: Vec<(bool, i64)> = list
+            .iter()
+            .filter(|&&e| border.edge_y[e as usize][1] < 0.5)
+            .map(|&e| line(e))
+            .collect();
+        read += seen.len();
+        let n = seen.len();
+        seen.sort();
+        seen.dedup();
+        assert_eq!(seen.len(), n, "{list:?}");
+    }
+    assert!(read > 8, "{read}");
 }
