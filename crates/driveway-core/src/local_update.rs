@@ -93,11 +93,14 @@ fn local_moves(
             continue;
         }
         let mesh = now.mesh_of(b, meshes)?;
-        let new: Vec<[DVec3; 3]> = b
-            .place(mesh)
-            .into_par_iter()
-            .filter(crate::scene::usable_triangle)
-            .collect();
+        let mut new: Vec<[DVec3; 3]> = b.place(mesh);
+        if !new
+            .par_iter()
+            .with_min_len(4096)
+            .all(crate::scene::usable_triangle)
+        {
+            new.retain(crate::scene::usable_triangle);
+        }
         let range = scene.objects[k].triangles.clone();
         if new.len() != range.len() {
             return None;
@@ -127,6 +130,7 @@ fn local_moves(
         }
     };
     let mut whole_extent = false;
+    let mut moved = Vec::new();
     let local_max = |t: &[crate::scene::Triangle]| {
         t.iter()
             .flatten()
@@ -137,7 +141,7 @@ fn local_moves(
         cover(old);
         // An object that held the scene's far corner may have taken it along.
         whole_extent |= local_max(old).cmpge(index.extent).any();
-        index.remove(range.clone(), old);
+        index.take_out(range.clone(), old);
         let o = scene.origin;
         scene.triangles[range.clone()]
             .par_iter_mut()
@@ -146,8 +150,10 @@ fn local_moves(
         let placed = &scene.triangles[range.clone()];
         cover(placed);
         index.extent = index.extent.max(local_max(placed));
-        index.insert(range, placed);
+        index.moved_to(range.clone(), placed);
+        moved.push(range);
     }
+    index.settle(&moved, &scene.triangles);
     if whole_extent {
         index.extent = scene.local_bounds().1.max(glam::Vec3::ZERO);
     }

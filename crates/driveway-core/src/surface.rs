@@ -253,7 +253,7 @@ impl Rules {
 /// A border segment in cell units (cell (x, z) spans x..x+1, z..z+1): its midpoint,
 /// direction and half length. A cell edge, or the face of a solid that stands in only part
 /// of the neighbouring cell.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {
     x: f32,
     z: f32,

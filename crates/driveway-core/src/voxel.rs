@@ -927,6 +927,10 @@ pub struct TriangleGrid {
     nx: u32,
     nz: u32,
     buckets: Vec<Vec<u32>>,
+    /// Objects taken out of the buckets while they move (a drag), with the ground box of
+    /// their triangles: a drag step re-files none of its object's triangles, and `near`
+    /// lists a loose object whole where its box meets.
+    loose: Vec<(Range<usize>, glam::Vec2, glam::Vec2)>,
     /// The scene's local extent (its bounds' maximum, at least zero).
     pub extent: Vec3,
 }
@@ -945,6 +949,7 @@ impl TriangleGrid {
             nx,
             nz,
             buckets: vec![Vec::new(); (nx * nz) as usize],
+            loose: Vec::new(),
             extent,
         };
         g.insert(0..scene.triangles.len(), &scene.triangles);
@@ -1011,6 +1016,39 @@ impl TriangleGrid {
         }
     }
 
+    /// Takes object triangles `ids` (as they were: `tris`) out of the buckets while the
+    /// object moves; [`TriangleGrid::moved_to`] then keeps its box. Once per drag.
+    pub fn take_out(&mut self, ids: Range<usize>, tris: &[Triangle]) {
+        if self.loose.iter().all(|l| l.0 != ids) {
+            self.remove(ids.clone(), tris);
+            self.loose.push((ids, glam::Vec2::ZERO, glam::Vec2::ZERO));
+        }
+    }
+
+    /// Where the loose object `ids` lies now (`tris`).
+    pub fn moved_to(&mut self, ids: Range<usize>, tris: &[Triangle]) {
+        let (mut lo, mut hi) = (glam::Vec2::INFINITY, glam::Vec2::NEG_INFINITY);
+        for t in tris {
+            let (a, b) = ground_box(t);
+            (lo, hi) = (lo.min(a), hi.max(b));
+        }
+        if let Some(l) = self.loose.iter_mut().find(|l| l.0 == ids) {
+            (l.1, l.2) = (lo, hi);
+        }
+    }
+
+    /// Files the loose objects not in `keep` back into the buckets (`tris`: the scene's
+    /// triangles): an object whose drag ended.
+    pub fn settle(&mut self, keep: &[Range<usize>], tris: &[Triangle]) {
+        let (stay, done): (Vec<_>, Vec<_>) = std::mem::take(&mut self.loose)
+            .into_iter()
+            .partition(|l| keep.contains(&l.0));
+        self.loose = stay;
+        for (ids, _, _) in done {
+            self.insert(ids.clone(), &tris[ids]);
+        }
+    }
+
     /// The triangles over the box, in scene order.
     fn near(&self, lo: glam::Vec2, hi: glam::Vec2) -> Vec<u32> {
         let [x0, x1, z0, z1] = self.squares(lo, hi);
@@ -1020,7 +1058,12 @@ impl TriangleGrid {
                 out.extend_from_slice(&self.buckets[(z * self.nx + x) as usize]);
             }
         }
-        // Sorted runs, one per square: the stable sort merges them.
+        for (ids, a, b) in &self.loose {
+            if a.cmple(hi).all() && b.cmpge(lo).all() {
+                out.extend(ids.start as u32..ids.end as u32);
+            }
+        }
+        // Sorted runs, one per square and loose object: the stable sort merges them.
         out.sort();
         out.dedup();
         out
@@ -1580,6 +1623,55 @@ mod tests {
                         (a.bottom, a.top, a.height.to_bits(), a.normal, a.extent),
                         (b.bottom, b.top, b.height.to_bits(), b.normal, b.extent)
                     );
+                }
+            }
+        }
+
+        /// However objects move (taken out of the buckets while they move, filed back when
+        /// another one moves), `near` lists every triangle whose ground box meets the box
+        /// asked for, once each and in scene order.
+        #[test]
+        fn the_grid_lists_every_triangle_near_a_box_after_moves(
+            tris in prop::collection::vec(
+                prop::array::uniform3((0.0f32..20.0, 0.0f32..2.0, 0.0f32..20.0)), 4..60),
+            moves in prop::collection::vec((0usize..4, -6.0f32..6.0, -6.0f32..6.0), 1..8),
+            boxes in prop::collection::vec((0.0f32..20.0, 0.0f32..20.0, 0.0f32..6.0), 1..6),
+        ) {
+            let mut tris: Vec<Triangle> = tris
+                .iter()
+                .map(|t| t.map(|(x, y, z)| Vec3::new(x, y, z)))
+                .collect();
+            // Four objects holding consecutive ranges.
+            let n = tris.len();
+            let ranges: Vec<Range<usize>> =
+                (0..4).map(|k| k * n / 4..(k + 1) * n / 4).collect();
+            let scene = Scene {
+                triangles: tris.clone(),
+                ..Scene::default()
+            };
+            let mut grid = TriangleGrid::new(&scene);
+            for (k, dx, dz) in moves {
+                let r = ranges[k].clone();
+                grid.take_out(r.clone(), &tris[r.clone()]);
+                for t in &mut tris[r.clone()] {
+                    for p in t.iter_mut() {
+                        // Kept inside the grid, as the local updates keep the extent.
+                        p.x = (p.x + dx).clamp(0.0, 20.0);
+                        p.z = (p.z + dz).clamp(0.0, 20.0);
+                    }
+                }
+                grid.moved_to(r.clone(), &tris[r.clone()]);
+                grid.settle(&[r], &tris);
+                for &(x, z, w) in &boxes {
+                    let (lo, hi) = (glam::Vec2::new(x, z), glam::Vec2::new(x + w, z + w));
+                    let got = grid.near(lo, hi);
+                    prop_assert!(got.windows(2).all(|p| p[0] < p[1]), "not in scene order");
+                    for (i, t) in tris.iter().enumerate() {
+                        let (a, b) = ground_box(t);
+                        if a.cmple(hi).all() && b.cmpge(lo).all() {
+                            prop_assert!(got.contains(&(i as u32)), "triangle {} missed", i);
+                        }
+                    }
                 }
             }
         }

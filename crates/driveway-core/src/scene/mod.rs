@@ -539,11 +539,13 @@ impl LayoutObject {
             let p = frame.apply(p.as_dvec3());
             DVec3::new(c * p.x + s * p.z, p.y, -s * p.x + c * p.z) + pos
         };
-        mesh.objects
-            .par_iter()
-            .flat_map_iter(|(_, t)| t.iter())
-            .map(|t| t.map(place))
-            .collect()
+        // Object by object, each written straight into place (an indexed extend: no lists
+        // of pieces copied together, which cost a drag step of a detailed machine 1-2 ms).
+        let mut out = Vec::with_capacity(mesh.objects.iter().map(|(_, t)| t.len()).sum());
+        for (_, t) in &mesh.objects {
+            out.par_extend(t.par_iter().with_min_len(4096).map(|t| t.map(place)));
+        }
+        out
     }
 }
 

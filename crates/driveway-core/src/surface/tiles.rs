@@ -729,7 +729,7 @@ struct BlockField {
 /// parts linked inside it, the links leaving it, and the sides of its spans without a link,
 /// merged along linked runs inside it. Depends only on its columns' spans and links and on
 /// the voxels of the columns next to them.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub(crate) struct Block {
     parts: u32,
     /// Links leaving the tile across each side (-x, +z, +x, -z), side after side (`ends`):
@@ -1295,8 +1295,25 @@ impl DrivingSurface {
                     }
                 }
             }
+            // The stale shares made again now: one that comes out as it was changes no
+            // other tile's field (a field reads the shares near it and its own tile's
+            // spans), so only its own field is made again (its spans may have moved).
+            let (stand, walk) = (&t.stand, &t.walk);
+            let made: Vec<Block> = stale
+                .par_iter()
+                .map(|&k| block(vox, &rules, stand, walk, (k as u32 % bw, k as u32 / bw)))
+                .collect();
             let mut redo: Vec<usize> = Vec::new();
-            for &k in &stale {
+            for (&k, b) in stale.iter().zip(made) {
+                t.block_done[k] = true;
+                if t.blocks[k] == b {
+                    if t.field_done[k] {
+                        t.field_done[k] = false;
+                        redo.push(k);
+                    }
+                    continue;
+                }
+                t.blocks[k] = b;
                 for f in border_tiles_near(k, reach, (bw, bh)) {
                     if t.field_done[f] {
                         t.field_done[f] = false;
