@@ -28,6 +28,14 @@ pub const SURFACE_TILE: u32 = 32;
 /// No component: the span is not usable.
 pub const NO_COMP: u16 = u16::MAX;
 
+/// A tile's components' links to other tiles' components: those of component `c` are
+/// `to[start[c]..start[c + 1]]`, sorted, each once.
+#[derive(Debug, Clone, Default)]
+struct CompLinks {
+    start: Vec<u32>,
+    to: Vec<(u32, u16)>,
+}
+
 /// What a tile's computation found, beyond the per-span tables.
 #[derive(Debug, Clone, Default)]
 pub struct TileState {
@@ -191,6 +199,11 @@ pub struct Tiling {
     pub(crate) raw_done: Vec<bool>,
     /// Per tile, which of its components the flood reached.
     pub(crate) comp_reached: Vec<Vec<bool>>,
+    /// Per tile, its components' links as the (tile, component) pairs they reach, each
+    /// once: what the flood walks instead of every span's link. Made when the tiles linked
+    /// to are computed; dropped when the tile or a neighbour is computed again (its
+    /// components are numbered anew).
+    comp_links: Vec<Option<CompLinks>>,
     /// Lane rule ids by the set of lanes holding a span.
     pub(crate) lane_ids: std::collections::HashMap<u64, u16>,
     /// Halo of a tile's window (cells): for a class with a radius, whole border tiles.
@@ -257,6 +270,7 @@ impl Tiling {
             links_done: vec![false; nt],
             raw_done: vec![false; nt],
             comp_reached: vec![Vec::new(); nt],
+            comp_links: vec![None; nt],
             lane_ids: std::collections::HashMap::from([(0, 0)]),
             // The clearance radius, the two cells the border field keeps beyond it, and
             // the cell a border face may reach into; the field reads whole border tiles.
@@ -300,6 +314,51 @@ impl Tiling {
                     t.out.len() * 12 + t.out_start.len() * 4 + std::mem::size_of::<TileState>()
                 })
                 .sum::<usize>()
+            + self
+                .comp_links
+                .iter()
+                .flatten()
+                .map(|l| l.to.len() * 8 + l.start.len() * 4)
+                .sum::<usize>()
+    }
+
+    /// Makes tile `t`'s component links unless some tile it links to is not computed;
+    /// whether they are there.
+    fn ensure_comp_links(&mut self, t: usize) -> bool {
+        if self.comp_links[t].is_some() {
+            return true;
+        }
+        let tile = &self.tiles[t];
+        if !tile.computed
+            || tile
+                .out
+                .iter()
+                .any(|&(_, u, _)| !self.tiles[u as usize].computed)
+        {
+            return false;
+        }
+        let mut links = CompLinks {
+            start: Vec::with_capacity(tile.comps as usize + 1),
+            to: Vec::new(),
+        };
+        links.start.push(0);
+        for c in 0..tile.comps as usize {
+            let from = links.to.len();
+            let run = &tile.out[tile.out_start[c] as usize..tile.out_start[c + 1] as usize];
+            for &(_, u, j) in run {
+                let cj = self.comp[j as usize];
+                if cj != NO_COMP {
+                    links.to.push((u, cj));
+                }
+            }
+            links.to[from..].sort_unstable();
+            let mut seg = links.to.split_off(from);
+            seg.dedup();
+            links.to.extend(seg);
+            links.start.push(links.to.len() as u32);
+        }
+        self.comp_links[t] = Some(links);
+        true
     }
 
     fn columns_of(&self, vox: &Voxels, b: [u32; 4]) -> impl Iterator<Item = usize> + use<> {
@@ -439,6 +498,22 @@ impl Tiling {
         }
         self.next_version += 1;
         self.comp_reached[t] = vec![false; res.comps as usize];
+        // Its links and its neighbours' name its components by their old numbers.
+        let (tx, tz) = (t as u32 % self.tiles_x, t as u32 / self.tiles_x);
+        self.comp_links[t] = None;
+        let tiles_x = self.tiles_x as usize;
+        if tx > 0 {
+            self.comp_links[t - 1] = None;
+        }
+        if tx + 1 < self.tiles_x {
+            self.comp_links[t + 1] = None;
+        }
+        if tz > 0 {
+            self.comp_links[t - tiles_x] = None;
+        }
+        if tz + 1 < self.tiles_z {
+            self.comp_links[t + tiles_x] = None;
+        }
         let mut out = res.out;
         out.sort_unstable();
         out.dedup();
@@ -1426,6 +1501,27 @@ impl DrivingSurface {
             let mut waiting = Vec::new();
             while let Some((t, c)) = stack.pop() {
                 let mut blocked = false;
+                if self.tiling.ensure_comp_links(t) {
+                    let links = self.tiling.comp_links[t].as_ref().expect("made above");
+                    let (k0, k1) = (links.start[c as usize], links.start[c as usize + 1]);
+                    for &(u, cj) in &links.to[k0 as usize..k1 as usize] {
+                        let u = u as usize;
+                        // Marked for computing again by this update, not computed yet.
+                        if !self.tiling.tiles[u].computed {
+                            need.push(u);
+                            blocked = true;
+                            continue;
+                        }
+                        if !self.tiling.comp_reached[u][cj as usize] {
+                            self.tiling.comp_reached[u][cj as usize] = true;
+                            stack.push((u, cj));
+                        }
+                    }
+                    if blocked {
+                        waiting.push((t, c));
+                    }
+                    continue;
+                }
                 let run = &self.tiling.tiles[t].out_start;
                 let (k0, k1) = (run[c as usize] as usize, run[c as usize + 1] as usize);
                 for k in k0..k1 {
