@@ -23,7 +23,7 @@ use crate::rects::{FramedRects, framed_rects};
 use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface, snap_point};
 use crate::vehicle::Up;
-use crate::voxel::{TriangleGrid, Views, VoxelParams, Voxels, voxelize_views};
+use crate::voxel::{TriangleGrid, Views, VoxelParams, Voxels, ground_bounds, voxelize_views};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -120,12 +120,11 @@ fn local_moves(
         placed.push((range, new));
     }
     let mut region: Option<(glam::Vec2, glam::Vec2)> = None;
-    let mut cover = |tris: &[crate::scene::Triangle]| {
-        for p in tris.iter().flatten() {
-            let q = glam::Vec2::new(p.x, p.z);
+    let mut cover = |(a, b): (glam::Vec2, glam::Vec2)| {
+        if a.cmple(b).all() {
             region = Some(match region {
-                Some((lo, hi)) => (lo.min(q), hi.max(q)),
-                None => (q, q),
+                Some((lo, hi)) => (lo.min(a), hi.max(b)),
+                None => (a, b),
             });
         }
     };
@@ -138,7 +137,7 @@ fn local_moves(
     };
     for (range, new) in placed {
         let old = &scene.triangles[range.clone()];
-        cover(old);
+        cover(ground_bounds(old));
         // An object that held the scene's far corner may have taken it along.
         whole_extent |= local_max(old).cmpge(index.extent).any();
         index.take_out(range.clone(), old);
@@ -148,9 +147,10 @@ fn local_moves(
             .zip(&new)
             .for_each(|(slot, t)| *slot = [0, 1, 2].map(|i| (t[i] - o).as_vec3()));
         let placed = &scene.triangles[range.clone()];
-        cover(placed);
+        let now = ground_bounds(placed);
+        cover(now);
         index.extent = index.extent.max(local_max(placed));
-        index.moved_to(range.clone(), placed);
+        index.moved_to(range.clone(), now);
         moved.push(range);
     }
     index.settle(&moved, &scene.triangles);

@@ -687,6 +687,17 @@ fn ground_box(t: &Triangle) -> (glam::Vec2, glam::Vec2) {
     )
 }
 
+/// The box of triangles seen from above (inverted when there are none).
+pub fn ground_bounds(tris: &[Triangle]) -> (glam::Vec2, glam::Vec2) {
+    tris.iter().fold(
+        (glam::Vec2::INFINITY, glam::Vec2::NEG_INFINITY),
+        |(lo, hi), t| {
+            let (a, b) = ground_box(t);
+            (lo.min(a), hi.max(b))
+        },
+    )
+}
+
 /// The grid rows a triangle's box covers, clamped to the `nz` rows (`inv`: 1 / cell).
 #[inline]
 fn tri_rows(t: &Triangle, inv: f32, nz: u32) -> (u32, u32) {
@@ -1025,13 +1036,8 @@ impl TriangleGrid {
         }
     }
 
-    /// Where the loose object `ids` lies now (`tris`).
-    pub fn moved_to(&mut self, ids: Range<usize>, tris: &[Triangle]) {
-        let (mut lo, mut hi) = (glam::Vec2::INFINITY, glam::Vec2::NEG_INFINITY);
-        for t in tris {
-            let (a, b) = ground_box(t);
-            (lo, hi) = (lo.min(a), hi.max(b));
-        }
+    /// Where the loose object `ids` lies now: its triangles' ground box.
+    pub fn moved_to(&mut self, ids: Range<usize>, (lo, hi): (glam::Vec2, glam::Vec2)) {
         if let Some(l) = self.loose.iter_mut().find(|l| l.0 == ids) {
             (l.1, l.2) = (lo, hi);
         }
@@ -1660,7 +1666,7 @@ mod tests {
                         p.z = (p.z + dz).clamp(0.0, 20.0);
                     }
                 }
-                grid.moved_to(r.clone(), &tris[r.clone()]);
+                grid.moved_to(r.clone(), ground_bounds(&tris[r.clone()]));
                 grid.settle(&[r], &tris);
                 for &(x, z, w) in &boxes {
                     let (lo, hi) = (glam::Vec2::new(x, z), glam::Vec2::new(x + w, z + w));

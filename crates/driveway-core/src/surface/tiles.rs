@@ -322,11 +322,10 @@ impl Tiling {
                 .sum::<usize>()
     }
 
-    /// Makes tile `t`'s component links unless some tile it links to is not computed;
-    /// whether they are there.
-    fn ensure_comp_links(&mut self, t: usize) -> bool {
+    /// Makes tile `t`'s component links unless some tile it links to is not computed.
+    fn ensure_comp_links(&mut self, t: usize) {
         if self.comp_links[t].is_some() {
-            return true;
+            return;
         }
         let tile = &self.tiles[t];
         if !tile.computed
@@ -335,7 +334,7 @@ impl Tiling {
                 .iter()
                 .any(|&(_, u, _)| !self.tiles[u as usize].computed)
         {
-            return false;
+            return;
         }
         let mut links = CompLinks {
             start: Vec::with_capacity(tile.comps as usize + 1),
@@ -358,7 +357,6 @@ impl Tiling {
             links.start.push(links.to.len() as u32);
         }
         self.comp_links[t] = Some(links);
-        true
     }
 
     fn columns_of(&self, vox: &Voxels, b: [u32; 4]) -> impl Iterator<Item = usize> + use<> {
@@ -500,19 +498,17 @@ impl Tiling {
         self.comp_reached[t] = vec![false; res.comps as usize];
         // Its links and its neighbours' name its components by their old numbers.
         let (tx, tz) = (t as u32 % self.tiles_x, t as u32 / self.tiles_x);
+        let w = self.tiles_x as usize;
         self.comp_links[t] = None;
-        let tiles_x = self.tiles_x as usize;
-        if tx > 0 {
-            self.comp_links[t - 1] = None;
-        }
-        if tx + 1 < self.tiles_x {
-            self.comp_links[t + 1] = None;
-        }
-        if tz > 0 {
-            self.comp_links[t - tiles_x] = None;
-        }
-        if tz + 1 < self.tiles_z {
-            self.comp_links[t + tiles_x] = None;
+        for (on, u) in [
+            (tx > 0, t.wrapping_sub(1)),
+            (tx + 1 < self.tiles_x, t + 1),
+            (tz > 0, t.wrapping_sub(w)),
+            (tz + 1 < self.tiles_z, t + w),
+        ] {
+            if on {
+                self.comp_links[u] = None;
+            }
         }
         let mut out = res.out;
         out.sort_unstable();
@@ -1500,41 +1496,45 @@ impl DrivingSurface {
             let mut need = Vec::new();
             let mut waiting = Vec::new();
             while let Some((t, c)) = stack.pop() {
+                // The component's (tile, component) pairs, or, while a tile it links to is
+                // not computed, its span links.
+                self.tiling.ensure_comp_links(t);
+                let Tiling {
+                    tiles,
+                    comp,
+                    comp_links,
+                    comp_reached,
+                    ..
+                } = &mut self.tiling;
+                let (pairs, spans) = match &comp_links[t] {
+                    Some(l) => {
+                        let run =
+                            &l.to[l.start[c as usize] as usize..l.start[c as usize + 1] as usize];
+                        (run, &[][..])
+                    }
+                    None => {
+                        let run = &tiles[t].out_start;
+                        (
+                            &[][..],
+                            &tiles[t].out[run[c as usize] as usize..run[c as usize + 1] as usize],
+                        )
+                    }
+                };
                 let mut blocked = false;
-                if self.tiling.ensure_comp_links(t) {
-                    let links = self.tiling.comp_links[t].as_ref().expect("made above");
-                    let (k0, k1) = (links.start[c as usize], links.start[c as usize + 1]);
-                    for &(u, cj) in &links.to[k0 as usize..k1 as usize] {
-                        let u = u as usize;
-                        // Marked for computing again by this update, not computed yet.
-                        if !self.tiling.tiles[u].computed {
-                            need.push(u);
-                            blocked = true;
-                            continue;
-                        }
-                        if !self.tiling.comp_reached[u][cj as usize] {
-                            self.tiling.comp_reached[u][cj as usize] = true;
-                            stack.push((u, cj));
-                        }
-                    }
-                    if blocked {
-                        waiting.push((t, c));
-                    }
-                    continue;
-                }
-                let run = &self.tiling.tiles[t].out_start;
-                let (k0, k1) = (run[c as usize] as usize, run[c as usize + 1] as usize);
-                for k in k0..k1 {
-                    let (_, u, j) = self.tiling.tiles[t].out[k];
+                let linked = pairs
+                    .iter()
+                    .copied()
+                    .chain(spans.iter().map(|&(_, u, j)| (u, comp[j as usize])));
+                for (u, cj) in linked {
                     let u = u as usize;
-                    if !self.tiling.tiles[u].computed {
+                    // Not computed yet (or marked for computing again by this update).
+                    if !tiles[u].computed {
                         need.push(u);
                         blocked = true;
                         continue;
                     }
-                    let cj = self.tiling.comp[j as usize];
-                    if cj != NO_COMP && !self.tiling.comp_reached[u][cj as usize] {
-                        self.tiling.comp_reached[u][cj as usize] = true;
+                    if cj != NO_COMP && !comp_reached[u][cj as usize] {
+                        comp_reached[u][cj as usize] = true;
                         stack.push((u, cj));
                     }
                 }
