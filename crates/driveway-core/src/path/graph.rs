@@ -2,6 +2,7 @@
 //! connected parts, and the ALT landmark tables.
 
 use super::*;
+use rayon::prelude::*;
 
 impl NavGraph {
     pub fn build(vox: &Voxels, rects: &FramedRects) -> NavGraph {
@@ -239,9 +240,14 @@ impl NavGraph {
         d
     }
 
-    /// Farthest-point landmarks: each next one is the node farthest (by graph distance)
-    /// from those chosen so far, so they sit at the ends of floors and dead ends.
+    /// Farthest-point landmarks, chosen a round at a time so that each round's distance
+    /// tables are computed in parallel: the round's first landmark is the node farthest
+    /// (by graph distance) from those chosen before; each further one the node farthest
+    /// from those and, by the straight line (never more than the graph distance), from
+    /// the round's picks. So they sit at the ends of floors and dead ends. The rounds have
+    /// a fixed size: the choice does not depend on the machine's threads.
     pub(super) fn choose_landmarks(&self, k: usize) -> Landmarks {
+        const ROUND: usize = 4;
         let n = self.nodes.len();
         if n == 0 {
             return Landmarks::default();
@@ -252,27 +258,49 @@ impl NavGraph {
                 .max_by(|&a, &b| d[a].total_cmp(&d[b]))
                 .unwrap_or(0) as u32
         };
-        let mut first = farthest(&self.distances_from(0, false));
+        let first = farthest(&self.distances_from(0, false));
         let mut tables: Vec<Vec<f32>> = Vec::new();
         let mut backs: Vec<Vec<f32>> = Vec::new();
-        let mut nearest = vec![f32::INFINITY; n];
-        for _ in 0..k.min(n) {
-            let d = self.distances_from(first, false);
-            if self.directed {
-                backs.push(self.distances_from(first, true));
+        // Unreached nodes (other components) count as farthest.
+        let mut nearest = vec![f32::MAX; n];
+        let mut round = vec![first];
+        while !round.is_empty() {
+            let found: Vec<(Vec<f32>, Vec<f32>)> = round
+                .par_iter()
+                .map(|&l| {
+                    let back = if self.directed {
+                        self.distances_from(l, true)
+                    } else {
+                        Vec::new()
+                    };
+                    (self.distances_from(l, false), back)
+                })
+                .collect();
+            for (d, back) in found {
+                for (m, &x) in nearest.iter_mut().zip(&d) {
+                    *m = m.min(if x.is_finite() { x } else { f32::MAX });
+                }
+                tables.push(d);
+                if self.directed {
+                    backs.push(back);
+                }
             }
-            for (m, &x) in nearest.iter_mut().zip(&d) {
-                // Unreached nodes (other components) count as farthest.
-                *m = m.min(if x.is_finite() { x } else { f32::MAX });
+            round.clear();
+            let want = ROUND.min(k.min(n).saturating_sub(tables.len()));
+            let mut guess = nearest.clone();
+            while round.len() < want {
+                let next = (0..n)
+                    .max_by(|&a, &b| guess[a].total_cmp(&guess[b]))
+                    .unwrap();
+                if guess[next] <= 0.0 {
+                    break;
+                }
+                round.push(next as u32);
+                let p = self.nodes[next];
+                for (g, q) in guess.iter_mut().zip(&self.nodes) {
+                    *g = g.min(p.distance(*q));
+                }
             }
-            tables.push(d);
-            let next = (0..n)
-                .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]))
-                .unwrap() as u32;
-            if nearest[next as usize] <= 0.0 {
-                break;
-            }
-            first = next;
         }
         let k = tables.len();
         let mut dist = vec![0.0; n * k];

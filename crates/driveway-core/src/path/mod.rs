@@ -125,7 +125,7 @@ struct Landmarks {
 }
 
 /// How many landmarks the heuristic uses.
-const LANDMARKS: usize = 8;
+const LANDMARKS: usize = 16;
 
 /// Outcome of a path query.
 #[derive(Debug, Clone, PartialEq)]
