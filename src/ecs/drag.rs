@@ -37,6 +37,11 @@ pub struct DragPreview {
     /// The local plan, and the generation of the full plan seen at its last update.
     state: Arc<Mutex<(Option<LocalPlan>, u64)>>,
     task: Option<LocalTask>,
+    /// Local plans made from a full plan so far (each a copy of its tables).
+    copies: Arc<std::sync::atomic::AtomicU64>,
+    /// The full plan the local plan was last made ready for, and the task doing it.
+    warmed: u64,
+    warming: Option<Task<()>>,
 }
 
 struct LocalTask {
@@ -46,6 +51,17 @@ struct LocalTask {
 
 impl DragPreview {
     /// A local update is in flight.
+    /// How many local plans have been made from a full plan (a copy of its tables each):
+    /// one after each full plan that the kept one does not fit, made before a drag needs it.
+    pub fn copies(&self) -> u64 {
+        self.copies.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// The local plan is being made ready for the last full plan.
+    pub fn warming(&self) -> bool {
+        self.warming.as_ref().is_some_and(|t| !t.is_finished())
+    }
+
     pub fn running(&self) -> bool {
         self.task.is_some()
     }
@@ -75,6 +91,7 @@ pub(super) fn start_local_update(
     let meshes = doc.meshes.clone();
     let requests = routes.requests.clone();
     let state = drag.state.clone();
+    let copies = drag.copies.clone();
     let wake = planning.wake.clone();
     let done = Arc::new(Mutex::new(None));
     let slot = done.clone();
@@ -82,32 +99,9 @@ pub(super) fn start_local_update(
         let t = std::time::Instant::now();
         let preview = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             let mut guard = state.lock().unwrap_or_else(|e| e.into_inner());
-            let (slot, seen) = &mut *guard;
-            // A full plan came in since the last local update: a new drag, where a worn
-            // plan is made afresh (never in the middle of one).
-            let new_drag = *seen != base.generation;
-            *seen = base.generation;
-            // The vehicles are what the plan was made for: another set of them (an edit of
-            // a vehicle) waits for the full replan.
-            let want = class_requests(&layout);
-            // And the grid of the last full plan (the cell size is an edit too).
-            let cell = base
-                .planned
-                .as_ref()
-                .and_then(|p| p.up.as_ref().or(p.down.as_ref()))
-                .map(|v| (v.cell, v.cell_height));
-            let fits = |p: &LocalPlan| {
-                p.requests == want && cell == Some((p.params.cell, p.params.cell_height))
-            };
-            if !slot
-                .as_ref()
-                .is_some_and(|p| fits(p) && !(new_drag && p.worn()))
-            {
-                *slot = LocalPlan::from_output(&base).filter(fits);
-            }
-            let plan = slot.as_mut()?;
+            let plan = ready_plan(&mut guard, &base, &layout, false, &copies)?;
             if plan.apply_layout(&layout, &meshes).is_err() {
-                *slot = None;
+                guard.0 = None;
                 return None;
             }
             Some(preview_of(plan, &layout, generation, requests, t))
@@ -123,6 +117,85 @@ pub(super) fn start_local_update(
         }
     });
     drag.task = Some(LocalTask { done, _task: task });
+}
+
+/// The local plan a drag goes on from, made ready for the full plan `base`: the kept one
+/// while it fits, else a copy of `base`'s tables. `None` when `base` has no plan to copy.
+/// `planned` says that `layout` is the layout `base` was planned from.
+fn ready_plan<'a>(
+    guard: &'a mut (Option<LocalPlan>, u64),
+    base: &driveway_core::pipeline::PlanOutput,
+    layout: &driveway_core::scene::Layout,
+    planned: bool,
+    copies: &std::sync::atomic::AtomicU64,
+) -> Option<&'a mut LocalPlan> {
+    let (slot, seen) = guard;
+    // A full plan came in since the last local update: a new drag, where a worn plan is
+    // made afresh (never in the middle of one).
+    let new_drag = *seen != base.generation;
+    *seen = base.generation;
+    // The vehicles are what the plan was made for: another set of them (an edit of a
+    // vehicle) waits for the full replan.
+    let want = class_requests(layout);
+    // And the grid of the last full plan (the cell size is an edit too).
+    let cell = base
+        .planned
+        .as_ref()
+        .and_then(|p| p.up.as_ref().or(p.down.as_ref()))
+        .map(|v| (v.cell, v.cell_height));
+    let fits =
+        |p: &LocalPlan| p.requests == want && cell == Some((p.params.cell, p.params.cell_height));
+    if !slot
+        .as_ref()
+        .is_some_and(|p| fits(p) && !(new_drag && p.worn()))
+    {
+        let made = if planned {
+            LocalPlan::from_output_of(base, layout)
+        } else {
+            LocalPlan::from_output(base)
+        };
+        if made.is_some() {
+            copies.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        *slot = made.filter(fits);
+    }
+    slot.as_mut()
+}
+
+/// Once a full plan is in and nothing waits to be planned, makes the local plan ready for
+/// it in the background: copying a large plan's tables takes hundreds of milliseconds,
+/// which the first move of a drag would otherwise wait for. (The copy is what a drag keeps
+/// anyway; until the first drag it is memory held ahead.)
+pub(super) fn warm_local_plan(
+    planning: Res<Planning>,
+    doc: Res<Document>,
+    mut drag: ResMut<DragPreview>,
+) {
+    if planning.busy() || drag.warming() {
+        return;
+    }
+    let Some(base) = planning.result.clone().filter(|r| r.error.is_none()) else {
+        return;
+    };
+    if drag.warmed == base.generation || base.generation != planning.generation {
+        return;
+    }
+    drag.warmed = base.generation;
+    let layout = doc.layout.clone();
+    let state = drag.state.clone();
+    let copies = drag.copies.clone();
+    drag.warming = Some(AsyncComputeTaskPool::get().spawn(async move {
+        let made = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let mut guard = state.lock().unwrap_or_else(|e| e.into_inner());
+            ready_plan(&mut guard, &base, &layout, true, &copies).is_some()
+        }));
+        if let Err(panic) = made {
+            warn!(
+                "making the local plan ready failed: {}",
+                panic_message(&*panic)
+            );
+        }
+    }));
 }
 
 fn preview_of(

@@ -32,6 +32,12 @@ pub struct Document(pub driveway_core::document::Document);
 #[derive(Message, Debug, Clone, PartialEq, Deref)]
 pub struct DocumentEdit(pub Edit);
 
+/// The pointer took hold of something to drag: the moves that follow are a drag from the
+/// first one on (updated locally, the full replan waiting for the pointer to rest), not a
+/// single edit that replans at once.
+#[derive(Message, Debug, Clone, Copy)]
+pub struct DragStarted;
+
 /// The pointer let go of what it dragged: the edits of the drag are complete, so the
 /// replan starts at once instead of waiting out the debounce, and the latency counts from
 /// here.
@@ -99,6 +105,7 @@ impl Plugin for PlanningPlugin {
             .init_resource::<DragPreview>()
             .init_resource::<LiveSimulation>()
             .add_message::<DocumentEdit>()
+            .add_message::<DragStarted>()
             .add_message::<DragEnded>()
             .add_message::<SimControl>()
             .add_systems(
@@ -111,6 +118,7 @@ impl Plugin for PlanningPlugin {
                         update_routes,
                         finish_local_update,
                         start_local_update,
+                        warm_local_plan,
                     )
                         .chain()
                         .in_set(PlanningSet),

@@ -22,6 +22,8 @@ pub struct Planning {
     released: Option<Instant>,
     /// Edits came in since the last drag ended.
     unreleased: bool,
+    /// The pointer holds something it drags.
+    held: bool,
     /// The last edit came shortly after the one before (a drag): wait out the debounce.
     streaming: bool,
     /// When each of the latest generations' edits came in (a drag's local updates show
@@ -89,11 +91,15 @@ impl Planning {
 
 pub(super) fn apply_edits(
     mut edits: MessageReader<DocumentEdit>,
+    mut started: MessageReader<DragStarted>,
     mut released: MessageReader<DragEnded>,
     mut doc: ResMut<Document>,
     mut planning: ResMut<Planning>,
     mut config: ResMut<PlanConfig>,
 ) {
+    if started.read().count() > 0 {
+        planning.held = true;
+    }
     for edit in edits.read() {
         let changed = match &**edit {
             Edit::SetResolution(r) => {
@@ -116,9 +122,10 @@ pub(super) fn apply_edits(
                 task.cancel.store(true, Ordering::Relaxed);
             }
             let now = Instant::now();
-            planning.streaming = planning
-                .last_edit
-                .is_some_and(|t| now - t < Duration::from_millis(250));
+            planning.streaming = planning.held
+                || planning
+                    .last_edit
+                    .is_some_and(|t| now - t < Duration::from_millis(250));
             planning.last_edit = Some(now);
             let g = planning.generation;
             planning.edits.push_back((g, now));
@@ -129,7 +136,11 @@ pub(super) fn apply_edits(
             planning.unreleased = true;
         }
     }
-    if released.read().count() > 0 && std::mem::take(&mut planning.unreleased) {
+    let released = released.read().count() > 0;
+    if released {
+        planning.held = false;
+    }
+    if released && std::mem::take(&mut planning.unreleased) {
         let now = Instant::now();
         planning.streaming = false;
         planning.released = Some(now);

@@ -102,6 +102,15 @@ pub(super) fn end_drag(
     zones::end_zone(&mut view, &doc, &mut edits);
 }
 
+/// Taking hold of anything draggable starts a drag's stream of edits: its first move is
+/// updated locally too, not replanned in full.
+pub(super) fn hold_drag(
+    _: On<Pointer<DragStart>>,
+    mut started: MessageWriter<crate::ecs::DragStarted>,
+) {
+    started.write(crate::ecs::DragStarted);
+}
+
 /// Letting go of anything draggable ends the drag's stream of edits: replan now.
 pub(super) fn release_drag(
     _: On<Pointer<DragEnd>>,

@@ -210,7 +210,7 @@ pub(super) fn sync_objects(
                 .observe(drag_object)
                 .observe(end_drag);
             if o.role.is_movable() {
-                entity.observe(release_drag);
+                entity.observe(hold_drag).observe(release_drag);
             }
             entity.observe(click_object);
         }
@@ -312,6 +312,7 @@ pub(super) fn sync_home_markers(
                     },
                 ))
                 .observe(drag_home)
+                .observe(hold_drag)
                 .observe(release_drag);
         },
     );
@@ -363,6 +364,7 @@ pub(super) fn sync_station_markers(
                     },
                 ))
                 .observe(drag_station)
+                .observe(hold_drag)
                 .observe(release_drag);
         },
     );

@@ -335,6 +335,54 @@ fn a_single_edit_replans_at_once_and_the_finished_task_wakes_the_host() {
     assert!(planning.result.as_ref().unwrap().generation < planning.generation);
 }
 
+/// A drag is a drag from its first move: once the pointer has taken hold, even a single
+/// move is updated locally and the full replan waits for the release.
+#[test]
+fn a_drag_is_updated_locally_from_its_first_move() {
+    let mut app = app_with_truck_away("ecs-first-move");
+    app.world_mut()
+        .resource_mut::<driveway::ecs::PlanConfig>()
+        .debounce = Duration::from_secs(3600);
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    let planned = app.world().resource::<Planning>().generation;
+    app.world_mut().write_message(driveway::ecs::DragStarted);
+    move_truck(&mut app, TRUCK_DOCKED);
+    app.update();
+    assert!(
+        !app.world().resource::<Planning>().running(),
+        "the first move of a drag starts no full replan"
+    );
+    let t = std::time::Instant::now();
+    loop {
+        app.update();
+        let drag = app.world().resource::<driveway::ecs::DragPreview>();
+        if drag
+            .latest
+            .as_ref()
+            .is_some_and(|p| p.generation == planned + 1)
+        {
+            break;
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(120),
+            "no preview of the first move"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let planning = app.world().resource::<Planning>();
+    assert_eq!(planning.result.as_ref().unwrap().generation, planned);
+    assert!(!planning.running());
+    assert!(app.world().resource::<Routes>().connections_generation == Some(planned + 1));
+    app.world_mut().write_message(driveway::ecs::DragEnded);
+    app.update();
+    assert!(
+        app.world().resource::<Planning>().running(),
+        "the release replans at once"
+    );
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    assert!(truck_bed_route(&mut app).found, "docked after the release");
+}
+
 #[test]
 fn the_end_of_a_drag_replans_at_once() {
     let mut app = app_with_truck_away("ecs-release");
@@ -513,6 +561,24 @@ fn a_drag_updates_rectangles_and_routes_locally_while_the_full_replan_waits() {
             .collect::<Vec<_>>()
     };
     assert_eq!(to_truck(&app), [false, false]);
+    // The local plan a drag starts from is made once the full plan is in, before the
+    // first move: the drag's moves make no copy of their own.
+    let t = std::time::Instant::now();
+    while app
+        .world()
+        .resource::<driveway::ecs::DragPreview>()
+        .warming()
+    {
+        assert!(t.elapsed() < Duration::from_secs(120), "still warming");
+        app.update();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let copies = |app: &App| {
+        app.world()
+            .resource::<driveway::ecs::DragPreview>()
+            .copies()
+    };
+    assert_eq!(copies(&app), 1, "made ready after the full plan");
     let planned = app
         .world()
         .resource::<Planning>()
@@ -552,6 +618,11 @@ fn a_drag_updates_rectangles_and_routes_locally_while_the_full_replan_waits() {
     );
     let drag = world.resource::<driveway::ecs::DragPreview>();
     assert!(drag.shown >= 1, "{} previews", drag.shown);
+    assert_eq!(
+        drag.copies(),
+        1,
+        "the drag went on from the plan made ready"
+    );
     let preview = drag.latest.clone().unwrap();
     // The routes follow: the docked truck's bed is reachable in the preview.
     let routes = world.resource::<Routes>();

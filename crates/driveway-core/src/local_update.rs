@@ -288,6 +288,17 @@ impl LocalPlan {
         Some(plan)
     }
 
+    /// [`LocalPlan::from_output`] for `layout`, the layout `out` was planned from (the
+    /// caller knows it): the first update then compares layouts instead of whole scenes,
+    /// and the triangle grid it looks moved objects up in is made now. What the editor
+    /// makes ready after a full plan, before a drag asks for it.
+    pub fn from_output_of(out: &crate::pipeline::PlanOutput, layout: &Layout) -> Option<LocalPlan> {
+        let mut plan = LocalPlan::from_output(out)?;
+        plan.index = Some(TriangleGrid::new(&plan.scene));
+        plan.layout = Some(layout.clone());
+        Some(plan)
+    }
+
     /// Moves the plan to `layout`, an edit of the layout it follows. When only where objects
     /// stand changed, only those objects' triangles are placed again (the others' are kept
     /// as they are), and the update is local; any other change (objects added or removed,

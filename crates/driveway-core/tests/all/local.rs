@@ -178,6 +178,11 @@ fn a_plan_taken_from_a_pipeline_result_updates_to_the_next_layout() {
     l.objects[truck].position[2] += 0.5;
     assert!(plan.apply_layout(&l, &d.meshes).unwrap().local);
     assert_same(&plan, &[], "then nudged");
+    // Taken over knowing the layout it was planned from: the same, from the first move on.
+    let mut plan = LocalPlan::from_output_of(&out, &away).unwrap();
+    let u = plan.apply_layout(&d.layout, &d.meshes).unwrap();
+    assert!(u.local);
+    assert_same(&plan, &[], "taken over with its layout, then docked");
 }
 
 /// Vehicles on one surface share a connection's search; each still gets its own answer:
