@@ -486,7 +486,27 @@ fn raw_links<const N: usize>(
     }
     let (h, ceiling) = (vox.spans[i].height, vox.ceiling(i));
     let (x, z) = vox.span_cell(i);
-    dirs.map(|d| {
+    // A plain loop: `[T; N]::map` with this closure compiled to an iterator over the array
+    // that cost more than the search itself.
+    let mut out = [NONE; N];
+    for (o, &d) in out.iter_mut().zip(&dirs) {
+        *o = raw_link_towards(vox, stand, r, (h, ceiling), (x, z), d);
+    }
+    out
+}
+
+/// The search of [`raw_links`] in direction `d` from a span of cell (x, z) at height `h`
+/// with ceiling `ceiling`.
+#[inline(always)]
+fn raw_link_towards(
+    vox: &Voxels,
+    stand: &[bool],
+    r: &Rules,
+    (h, ceiling): (f32, f32),
+    (x, z): (u32, u32),
+    d: usize,
+) -> u32 {
+    {
         let nx = x as i32 + DX[d];
         let nz = z as i32 + DZ[d];
         if nx < 0 || nz < 0 || nx >= vox.nx as i32 || nz >= vox.nz as i32 {
@@ -511,7 +531,7 @@ fn raw_links<const N: usize>(
             }
         }
         best
-    })
+    }
 }
 
 /// Finds the span a 3D point (local) stands on: the nearest one whose top is within 0.5 m
