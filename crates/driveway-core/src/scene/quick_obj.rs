@@ -14,18 +14,21 @@ pub(super) type Model = (String, Vec<Triangle>);
 /// The name `tobj` gives a model without one.
 pub(super) const UNNAMED: &str = "unnamed_object";
 
-/// A face corner as written: position, texture and normal numbers (0: absent).
-type Corner = [i64; 3];
+/// A face corner as written: position, texture and normal numbers (0: absent). 32 bits
+/// each (a larger number is out of range in any file we read, and goes to `tobj`): a
+/// stretch holds every corner of its faces until the faces are resolved.
+type Corner = [i32; 3];
 
 /// Index `x` as written among `n` defined so far (negative: counted back), if in range.
-fn resolve(x: i64, n: u64) -> Option<u32> {
+fn resolve(x: i32, n: u64) -> Option<u32> {
+    let x = x as i64;
     let i = if x < 0 { n as i64 + x } else { x - 1 };
     (0..n as i64).contains(&i).then_some(i as u32)
 }
 
 /// A face corner token (`v`, `v/vt`, `v//vn`, `v/vt/vn`) as written.
 fn corner(token: &str) -> Option<Corner> {
-    let mut c = [0i64; 3];
+    let mut c = [0i32; 3];
     for (k, part) in token.split('/').enumerate() {
         match (k, part) {
             (3.., _) => return None,
@@ -49,14 +52,16 @@ struct Chunk<'a> {
     /// Faces and object names in order: a face's corners and how many positions, texture
     /// coordinates and normals this chunk defined before it.
     items: Vec<Item<'a>>,
-    texcoords: u64,
-    normals: u64,
+    texcoords: usize,
+    normals: usize,
 }
 
 enum Item<'a> {
+    /// Corners `start..end` of the chunk's.
     Face {
-        corners: std::ops::Range<usize>,
-        before: [u64; 3],
+        start: u32,
+        end: u32,
+        before: [u32; 3],
     },
     Name(&'a str),
 }
@@ -99,9 +104,11 @@ fn read_chunk(text: &str) -> Option<Chunk<'_>> {
                 if c.corners.len() - first < 3 {
                     return None;
                 }
+                let n = |x: usize| u32::try_from(x).ok();
                 c.items.push(Item::Face {
-                    corners: first..c.corners.len(),
-                    before: [c.pos.len() as u64, c.texcoords, c.normals],
+                    start: n(first)?,
+                    end: n(c.corners.len())?,
+                    before: [n(c.pos.len())?, n(c.texcoords)?, n(c.normals)?],
                 });
             }
             Some("o") | Some("g") => {
@@ -172,18 +179,23 @@ fn read_in<'a>(
         let tris = faces.iter().map(|f| f.map(|i| pos[i as usize])).collect();
         (name, tris)
     };
-    for c in &chunks {
+    // Each chunk is dropped once resolved, so its corners are not all held to the end.
+    for c in chunks {
         // A face names only what is defined before it: the chunk's positions can join now.
         let base = [pos.len() as u64, texcoords, normals];
         pos.extend_from_slice(&c.pos);
-        texcoords += c.texcoords;
-        normals += c.normals;
+        texcoords += c.texcoords as u64;
+        normals += c.normals as u64;
         for item in &c.items {
-            match item {
-                Item::Face { corners, before } => {
-                    let n = [0, 1, 2].map(|k| base[k] + before[k]);
+            match *item {
+                Item::Face {
+                    start,
+                    end: stop,
+                    before,
+                } => {
+                    let n = [0, 1, 2].map(|k| base[k] + before[k] as u64);
                     let mut v = [0u32; 3];
-                    for (k, cr) in c.corners[corners.clone()].iter().enumerate() {
+                    for (k, cr) in c.corners[start as usize..stop as usize].iter().enumerate() {
                         for m in 1..3 {
                             if cr[m] != 0 {
                                 resolve(cr[m], n[m])?;
@@ -270,6 +282,8 @@ mod tests {
             "v 0 0 x\n",                                    // not a number
             "v 0 0 0\nv 1 0 0\nv 0 0 1\nusemtl\nf 1 2 3\n", // usemtl without a name
             "  o indented\nv 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\n",
+            "v 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3000000000\n", // beyond 32 bits
+            "v 0 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 -3000000000\n",
         ] {
             assert_eq!(read(text), None, "{text:?}");
             assert_eq!(read_cut(text, 3), None, "{text:?}");
