@@ -597,7 +597,9 @@ impl Poly {
         Poly { n: 3, v }
     }
 
-    /// Keeps the part with `p[axis] >= lo` (sign 1) or `p[axis] <= lo` (sign -1).
+    /// Keeps the part with `p[axis] >= lo` (sign 1) or `p[axis] <= lo` (sign -1): one plane
+    /// at a time, what [`Poly::slab`] is checked against.
+    #[cfg(test)]
     fn clip(&self, axis: usize, lo: f32, sign: f32) -> Poly {
         let mut out = Poly {
             n: 0,
@@ -634,8 +636,51 @@ impl Poly {
         }
     }
 
+    /// The part with `lo <= p[axis] <= hi`, in one pass over the edges: what clipping at `lo`
+    /// and then at `hi` gives (up to rounding: an edge crossing both planes is cut at each
+    /// from its own ends), for half the work. The rasterizer's pieces are these.
     fn slab(&self, axis: usize, lo: f32, hi: f32) -> Poly {
-        self.clip(axis, lo, 1.0).clip(axis, hi, -1.0)
+        let mut out = Poly {
+            n: 0,
+            v: [Vec3::ZERO; POLY_MAX],
+        };
+        if self.n == 0 {
+            return out;
+        }
+        let cut = |a: Vec3, b: Vec3, pa: f32, pb: f32, at: f32| {
+            let t = (pa - at) / (pa - pb);
+            let mut p = a + (b - a) * t;
+            p[axis] = at; // exact on the slab plane
+            p
+        };
+        let mut a = self.v[self.n - 1];
+        let mut pa = a[axis];
+        for &b in &self.v[..self.n] {
+            let pb = b[axis];
+            // The crossings of the edge a -> b in the order it meets them.
+            let at_lo = (pa >= lo) != (pb >= lo);
+            let at_hi = (pa <= hi) != (pb <= hi);
+            if pa <= pb {
+                if at_lo {
+                    out.push(cut(a, b, pa, pb, lo));
+                }
+                if at_hi {
+                    out.push(cut(a, b, pa, pb, hi));
+                }
+            } else {
+                if at_hi {
+                    out.push(cut(a, b, pa, pb, hi));
+                }
+                if at_lo {
+                    out.push(cut(a, b, pa, pb, lo));
+                }
+            }
+            if pb >= lo && pb <= hi {
+                out.push(b);
+            }
+            (a, pa) = (b, pb);
+        }
+        out
     }
 
     /// Whether the polygon covers the point (x, z) seen from above (either winding).
@@ -1600,6 +1645,31 @@ fn rasterize_tri(
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    proptest! {
+        /// A slab cut in one pass is the triangle clipped at one plane and then the other:
+        /// the same corners in the same order, up to rounding.
+        #[test]
+        fn a_slab_is_two_clips(
+            tri in prop::array::uniform3((-5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0)),
+            axis in prop::sample::select(vec![0usize, 2]),
+            lo in -6.0f32..6.0,
+            width in 0.0f32..4.0,
+            then in -6.0f32..6.0,
+        ) {
+            let t = tri.map(|(x, y, z)| Vec3::new(x, y, z));
+            // The triangle and, as the rasterizer cuts rows before cells, a row of it.
+            let row = Poly::from_tri(&t).slab(2 - axis, then, then + 1.0);
+            for poly in [Poly::from_tri(&t), row] {
+                let one = poly.slab(axis, lo, lo + width);
+                let two = poly.clip(axis, lo, 1.0).clip(axis, lo + width, -1.0);
+                prop_assert_eq!(one.n, two.n);
+                for (a, b) in one.v[..one.n].iter().zip(&two.v[..two.n]) {
+                    prop_assert!((*a - *b).abs().max_element() < 1e-4, "{a} vs {b}");
+                }
+            }
+        }
+    }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
