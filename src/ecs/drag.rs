@@ -50,7 +50,6 @@ struct LocalTask {
 }
 
 impl DragPreview {
-    /// A local update is in flight.
     /// How many local plans have been made from a full plan (a copy of its tables each):
     /// one after each full plan that the kept one does not fit, made before a drag needs it.
     pub fn copies(&self) -> u64 {
@@ -62,6 +61,7 @@ impl DragPreview {
         self.warming.as_ref().is_some_and(|t| !t.is_finished())
     }
 
+    /// A local update is in flight.
     pub fn running(&self) -> bool {
         self.task.is_some()
     }

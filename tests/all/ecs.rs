@@ -36,6 +36,32 @@ fn app_with_truck_away(name: &str) -> App {
     factory_app(name, false)
 }
 
+/// The demo with its truck away, planned, and a debounce no pointer outwaits: only a
+/// single edit or a release replans.
+fn planned_with_long_debounce(name: &str) -> App {
+    let mut app = app_with_truck_away(name);
+    app.world_mut()
+        .resource_mut::<driveway::ecs::PlanConfig>()
+        .debounce = Duration::from_secs(3600);
+    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    app
+}
+
+/// Updates until the local preview of the newest layout is in.
+fn wait_for_preview(app: &mut App) {
+    let t = std::time::Instant::now();
+    loop {
+        app.update();
+        let drag = app.world().resource::<driveway::ecs::DragPreview>();
+        let latest = app.world().resource::<Planning>().generation;
+        if !drag.running() && drag.latest.as_ref().is_some_and(|p| p.generation == latest) {
+            return;
+        }
+        assert!(t.elapsed() < Duration::from_secs(120), "no preview");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
 fn truck_bed_route(app: &mut App) -> driveway_core::path::PathResult {
     let lm = named_points(&FactoryParams::default());
     app.world_mut().resource_mut::<Routes>().requests = vec![RouteRequest {
@@ -339,11 +365,7 @@ fn a_single_edit_replans_at_once_and_the_finished_task_wakes_the_host() {
 /// move is updated locally and the full replan waits for the release.
 #[test]
 fn a_drag_is_updated_locally_from_its_first_move() {
-    let mut app = app_with_truck_away("ecs-first-move");
-    app.world_mut()
-        .resource_mut::<driveway::ecs::PlanConfig>()
-        .debounce = Duration::from_secs(3600);
-    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    let mut app = planned_with_long_debounce("ecs-first-move");
     let planned = app.world().resource::<Planning>().generation;
     app.world_mut().write_message(driveway::ecs::DragStarted);
     move_truck(&mut app, TRUCK_DOCKED);
@@ -352,23 +374,7 @@ fn a_drag_is_updated_locally_from_its_first_move() {
         !app.world().resource::<Planning>().running(),
         "the first move of a drag starts no full replan"
     );
-    let t = std::time::Instant::now();
-    loop {
-        app.update();
-        let drag = app.world().resource::<driveway::ecs::DragPreview>();
-        if drag
-            .latest
-            .as_ref()
-            .is_some_and(|p| p.generation == planned + 1)
-        {
-            break;
-        }
-        assert!(
-            t.elapsed() < Duration::from_secs(120),
-            "no preview of the first move"
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    wait_for_preview(&mut app);
     let planning = app.world().resource::<Planning>();
     assert_eq!(planning.result.as_ref().unwrap().generation, planned);
     assert!(!planning.running());
@@ -385,12 +391,8 @@ fn a_drag_is_updated_locally_from_its_first_move() {
 
 #[test]
 fn the_end_of_a_drag_replans_at_once() {
-    let mut app = app_with_truck_away("ecs-release");
     // A long debounce: a drag whose pointer never rests would never replan.
-    app.world_mut()
-        .resource_mut::<driveway::ecs::PlanConfig>()
-        .debounce = Duration::from_secs(3600);
-    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    let mut app = planned_with_long_debounce("ecs-release");
     let mut p = TRUCK_DOCKED;
     p.x += 1.0;
     move_truck(&mut app, p);
@@ -539,11 +541,7 @@ fn an_edit_that_cannot_be_planned_says_why_and_keeps_the_last_plan() {
 /// replan, and the last one shows what planning that layout from scratch gives.
 #[test]
 fn a_drag_updates_rectangles_and_routes_locally_while_the_full_replan_waits() {
-    let mut app = app_with_truck_away("ecs-drag-local");
-    app.world_mut()
-        .resource_mut::<driveway::ecs::PlanConfig>()
-        .debounce = Duration::from_secs(3600);
-    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
+    let mut app = planned_with_long_debounce("ecs-drag-local");
     assert!(!truck_bed_route(&mut app).found, "the truck is away");
     // Every connection's route for each of its vehicles is there without asking: seven in
     // the demo, all found but the two forklifts' into the truck that is away.
@@ -586,19 +584,6 @@ fn a_drag_updates_rectangles_and_routes_locally_while_the_full_replan_waits() {
         .clone()
         .unwrap()
         .generation;
-    let wait_for_preview = |app: &mut App| {
-        let t = std::time::Instant::now();
-        loop {
-            app.update();
-            let drag = app.world().resource::<driveway::ecs::DragPreview>();
-            let latest = app.world().resource::<Planning>().generation;
-            if !drag.running() && drag.latest.as_ref().is_some_and(|p| p.generation == latest) {
-                return;
-            }
-            assert!(t.elapsed() < Duration::from_secs(120), "no preview");
-            std::thread::sleep(Duration::from_millis(2));
-        }
-    };
     // A drag in steps onto the dock, frame after frame (as a pointer sends them: each
     // move within the debounce of the one before), then the pointer holds still.
     let steps = 6;

@@ -506,32 +506,30 @@ fn raw_link_towards(
     (x, z): (u32, u32),
     d: usize,
 ) -> u32 {
-    {
-        let nx = x as i32 + DX[d];
-        let nz = z as i32 + DZ[d];
-        if nx < 0 || nz < 0 || nx >= vox.nx as i32 || nz >= vox.nz as i32 {
-            return NONE;
-        }
-        let c = vox.column_index(nx as u32, nz as u32);
-        let mut best = NONE;
-        let mut best_dh = f32::INFINITY;
-        let spans = vox.column_spans(c);
-        let end = spans.end;
-        for j in spans {
-            let th = vox.spans[j].height;
-            let dh = (th - h).abs();
-            if dh > r.climb || dh >= best_dh || !stand[j] {
-                continue;
-            }
-            // The opening only for the few spans within the climb.
-            let tc = vox.ceiling_in(j, end);
-            if ceiling.min(tc) - h.max(th) >= r.height {
-                best = j as u32;
-                best_dh = dh;
-            }
-        }
-        best
+    let nx = x as i32 + DX[d];
+    let nz = z as i32 + DZ[d];
+    if nx < 0 || nz < 0 || nx >= vox.nx as i32 || nz >= vox.nz as i32 {
+        return NONE;
     }
+    let c = vox.column_index(nx as u32, nz as u32);
+    let mut best = NONE;
+    let mut best_dh = f32::INFINITY;
+    let spans = vox.column_spans(c);
+    let end = spans.end;
+    for j in spans {
+        let th = vox.spans[j].height;
+        let dh = (th - h).abs();
+        if dh > r.climb || dh >= best_dh || !stand[j] {
+            continue;
+        }
+        // The opening only for the few spans within the climb.
+        let tc = vox.ceiling_in(j, end);
+        if ceiling.min(tc) - h.max(th) >= r.height {
+            best = j as u32;
+            best_dh = dh;
+        }
+    }
+    best
 }
 
 /// Finds the span a 3D point (local) stands on: the nearest one whose top is within 0.5 m
