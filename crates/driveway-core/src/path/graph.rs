@@ -2,6 +2,7 @@
 //! connected parts, and the ALT landmark tables.
 
 use super::*;
+use crate::order::{packed_id, packed_key, packed_value};
 use rayon::prelude::*;
 
 impl NavGraph {
@@ -206,8 +207,9 @@ impl NavGraph {
         let mut done = vec![false; n];
         let mut heap = BinaryHeap::new();
         d[src as usize] = 0.0;
-        heap.push(Reverse((TotalOrd(0.0), src)));
-        while let Some(Reverse((TotalOrd(du), u))) = heap.pop() {
+        heap.push(Reverse(packed_key(0.0, src)));
+        while let Some(Reverse(key)) = heap.pop() {
+            let (du, u) = (packed_value(key), packed_id(key));
             let ui = u as usize;
             if done[ui] {
                 continue;
@@ -232,7 +234,7 @@ impl NavGraph {
                     if c < d[mi] {
                         d[mi] = c;
                         via[mi] = piece;
-                        heap.push(Reverse((TotalOrd(c), m)));
+                        heap.push(Reverse(packed_key(c, m)));
                     }
                 }
             }
@@ -248,6 +250,7 @@ impl NavGraph {
     /// a fixed size: the choice does not depend on the machine's threads.
     pub(super) fn choose_landmarks(&self, k: usize) -> Landmarks {
         const ROUND: usize = 4;
+        let k = k.min(LANDMARKS);
         let n = self.nodes.len();
         if n == 0 {
             return Landmarks::default();
@@ -302,20 +305,24 @@ impl NavGraph {
                 }
             }
         }
-        let k = tables.len();
-        let mut dist = vec![0.0; n * k];
-        for (l, t) in tables.iter().enumerate() {
-            for v in 0..n {
-                dist[v * k + l] = t[v];
+        let rows = |tables: &[Vec<f32>]| {
+            let mut rows = vec![[f32::INFINITY; LANDMARKS]; n];
+            for (l, t) in tables.iter().enumerate() {
+                for (row, &d) in rows.iter_mut().zip(t) {
+                    row[l] = d;
+                }
             }
+            rows
+        };
+        Landmarks {
+            k: tables.len(),
+            dist: rows(&tables),
+            back: if self.directed {
+                rows(&backs)
+            } else {
+                Vec::new()
+            },
         }
-        let mut back = vec![0.0; if self.directed { n * k } else { 0 }];
-        for (l, t) in backs.iter().enumerate() {
-            for v in 0..n {
-                back[v * k + l] = t[v];
-            }
-        }
-        Landmarks { k, dist, back }
     }
 
     pub fn node_count(&self) -> usize {

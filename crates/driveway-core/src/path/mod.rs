@@ -13,7 +13,6 @@
 //! replaced by the taut string round circles of the clearance radius about the nearest
 //! border points, checked in continuous space against the surface's border edges.
 
-use crate::order::TotalOrd;
 use crate::rects::{FramedRect, FramedRects};
 use crate::surface::{DX, DZ, DrivingSurface, NONE, TILE, snap_point};
 use crate::vehicle::VehicleClass;
@@ -118,10 +117,11 @@ impl PieceNodes {
 #[derive(Debug, Clone, Default)]
 struct Landmarks {
     k: usize,
-    /// `dist[v * k + l]`: from landmark `l` to node `v`, infinite when unreachable.
-    dist: Vec<f32>,
-    /// On a directed graph, `back[v * k + l]`: from node `v` to landmark `l`; empty otherwise.
-    back: Vec<f32>,
+    /// `dist[v][l]`: from landmark `l` to node `v`, infinite when unreachable; a row holds
+    /// [`LANDMARKS`] lanes (those past `k` infinite) so the bound is taken four at a time.
+    dist: Vec<[f32; LANDMARKS]>,
+    /// On a directed graph, `back[v][l]`: from node `v` to landmark `l`; empty otherwise.
+    back: Vec<[f32; LANDMARKS]>,
 }
 
 /// How many landmarks the heuristic uses.

@@ -2,6 +2,8 @@
 //! the ALT landmarks) for the corridor of pieces.
 
 use super::*;
+use crate::order::{packed_id, packed_key};
+use glam::{BVec4A, Vec4};
 
 /// The path cut where it enters or leaves a speed-limited lane, with the time at each point:
 /// each piece at the lowest of the vehicle's speed and the limits of the lanes holding it.
@@ -305,61 +307,60 @@ impl NavGraph {
                 heap.clear();
                 // Landmark distances of the goal point, through the nodes of its rectangle:
                 // from each landmark to it, and (directed graphs) from it to each landmark.
-                let k = self.landmarks.k;
                 let ld = &self.landmarks.dist;
                 let lb = &self.landmarks.back;
                 let mut goal_d = [f32::INFINITY; LANDMARKS];
                 let mut goal_b = [f32::INFINITY; LANDMARKS];
-                for &(m, pm) in self.piece_nodes.of(rg) {
-                    let e = self.hop(rg, pm, pg);
-                    for (l, gd) in goal_d[..k].iter_mut().enumerate() {
-                        *gd = gd.min(ld[m as usize * k + l] + e);
-                    }
-                    if self.directed {
-                        let e = self.hop(rg, pg, pm);
-                        for (l, gb) in goal_b[..k].iter_mut().enumerate() {
-                            *gb = gb.min(lb[m as usize * k + l] + e);
+                if !ld.is_empty() {
+                    for &(m, pm) in self.piece_nodes.of(rg) {
+                        let e = self.hop(rg, pm, pg);
+                        for (gd, d) in goal_d.iter_mut().zip(&ld[m as usize]) {
+                            *gd = gd.min(d + e);
+                        }
+                        if self.directed {
+                            let e = self.hop(rg, pg, pm);
+                            for (gb, b) in goal_b.iter_mut().zip(&lb[m as usize]) {
+                                *gb = gb.min(b + e);
+                            }
                         }
                     }
                 }
                 // Every node the wave meets is in the goal's part, so on an undirected graph
                 // it reaches exactly the landmarks the goal reaches. On a directed one
-                // d(v, goal) >= d(L, goal) - d(L, v) and >= d(v, L) - d(goal, L).
-                let valid = |t: &[f32; LANDMARKS]| {
-                    let mut v = [0usize; LANDMARKS];
-                    let mut nv = 0;
-                    for (l, d) in t[..k].iter().enumerate() {
-                        if d.is_finite() {
-                            v[nv] = l;
-                            nv += 1;
-                        }
-                    }
-                    (v, nv)
+                // d(v, goal) >= d(L, goal) - d(L, v) and >= d(v, L) - d(goal, L). Only the
+                // landmarks the goal reaches count; the lanes are taken four at a time.
+                let quads = |t: &[f32; LANDMARKS]| -> [(Vec4, BVec4A); LANDMARKS / 4] {
+                    std::array::from_fn(|j| {
+                        let v = Vec4::from_slice(&t[4 * j..]);
+                        (v, v.cmplt(Vec4::INFINITY))
+                    })
                 };
-                let (vf, nf) = valid(&goal_d);
-                let (vb, nb) = if self.directed {
-                    valid(&goal_b)
-                } else {
-                    ([0; LANDMARKS], 0)
-                };
+                let (gd, gb) = (quads(&goal_d), quads(&goal_b));
                 let directed = self.directed;
                 let h = |m: usize, pm: Vec3| {
-                    let dm = &ld[m * k..m * k + k];
-                    let mut best = pm.distance(pg);
+                    let best = pm.distance(pg);
+                    if ld.is_empty() {
+                        return best;
+                    }
+                    let dm = &ld[m];
+                    let mut acc = Vec4::ZERO;
                     if directed {
-                        for &l in &vf[..nf] {
-                            best = best.max(goal_d[l] - dm[l]);
-                        }
-                        let bm = &lb[m * k..m * k + k];
-                        for &l in &vb[..nb] {
-                            best = best.max(bm[l] - goal_b[l]);
+                        let bm = &lb[m];
+                        for j in 0..LANDMARKS / 4 {
+                            let d = Vec4::from_slice(&dm[4 * j..]);
+                            let b = Vec4::from_slice(&bm[4 * j..]);
+                            let lo = Vec4::NEG_INFINITY;
+                            acc = acc
+                                .max(Vec4::select(gd[j].1, gd[j].0 - d, lo))
+                                .max(Vec4::select(gb[j].1, b - gb[j].0, lo));
                         }
                     } else {
-                        for &l in &vf[..nf] {
-                            best = best.max((goal_d[l] - dm[l]).abs());
+                        for j in 0..LANDMARKS / 4 {
+                            let d = Vec4::from_slice(&dm[4 * j..]);
+                            acc = acc.max(Vec4::select(gd[j].1, (gd[j].0 - d).abs(), Vec4::ZERO));
                         }
                     }
-                    best
+                    best.max(acc.max_element())
                 };
                 for &(m, pm) in self.piece_nodes.of(rs) {
                     let c = self.hop(rs, ps, pm);
@@ -374,10 +375,11 @@ impl NavGraph {
                     st.h = h(m as usize, pm);
                     st.g = c;
                     st.via = rs;
-                    heap.push(Reverse((TotalOrd(st.g + st.h), m)));
+                    heap.push(Reverse(packed_key(st.g + st.h, m)));
                 }
                 state[n] = fresh;
-                while let Some(Reverse((TotalOrd(_), u))) = heap.pop() {
+                while let Some(Reverse(key)) = heap.pop() {
+                    let u = packed_id(key);
                     if u == goal {
                         break;
                     }
@@ -403,7 +405,7 @@ impl NavGraph {
                                 sg.g = c;
                                 sg.parent = u;
                                 sg.via = piece;
-                                heap.push(Reverse((TotalOrd(c), goal)));
+                                heap.push(Reverse(packed_key(c, goal)));
                             }
                         }
                         // A node whose estimate is past the best path to the goal found so
@@ -426,7 +428,7 @@ impl NavGraph {
                                     st.g = c;
                                     st.parent = u;
                                     st.via = piece;
-                                    heap.push(Reverse((TotalOrd(c + st.h), m)));
+                                    heap.push(Reverse(packed_key(c + st.h, m)));
                                 }
                             }
                         }
@@ -487,7 +489,7 @@ pub(super) struct Scratch {
     now: u32,
     state: Vec<State>,
     /// The open list, kept for its allocation.
-    heap: BinaryHeap<Reverse<(TotalOrd<f32>, u32)>>,
+    heap: BinaryHeap<Reverse<u64>>,
 }
 
 impl Scratch {
