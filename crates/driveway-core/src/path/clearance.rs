@@ -19,21 +19,25 @@ impl NavGraph {
 
     /// Walks the straight segment a-b over the unit squares between surface cell centres;
     /// every square it touches must have its four corners on the surface and linked, so the
-    /// segment keeps the clearance everywhere. Returns the segment lifted onto the surface
-    /// (a point wherever the height profile may bend) without `a`, or `None` when blocked.
+    /// segment keeps the clearance everywhere. Writes the segment lifted onto the surface
+    /// (a point wherever the height profile may bend) without `a` into `out` (cleared
+    /// first: string pulling reuses two buffers for its tries); `None` when blocked.
     pub(super) fn line_of_sight(
         &self,
         vox: &Voxels,
         surf: &DrivingSurface,
         a: Vec3,
         b: Vec3,
-    ) -> Option<Vec<Vec3>> {
+        out: &mut Vec<Vec3>,
+    ) -> Option<()> {
+        out.clear();
         let ua = centre_coords(self.cell, Vec2::new(a.x, a.z));
         let ub = centre_coords(self.cell, Vec2::new(b.x, b.z));
         let d = ub - ua;
         let len = d.length();
         if len < 1e-6 {
-            return Some(vec![b]);
+            out.push(b);
+            return Some(());
         }
         let start = self.span_at(vox, surf, a)?;
         let (sx, sz) = vox.span_cell(start as usize);
@@ -103,7 +107,6 @@ impl NavGraph {
             at(c[2], i, j + 1),
             at(c[3], i + 1, j + 1),
         ];
-        let mut out = Vec::new();
         loop {
             // Inside one piece's box of cell centres every square is on the surface, its
             // corners are the piece's and linked, and nothing is emitted: step on without
@@ -182,7 +185,7 @@ impl NavGraph {
             return None;
         }
         out.push(b);
-        Some(out)
+        Some(())
     }
 
     /// Whether the path bends at a cell centre `v` around a unit square that is off the
@@ -245,7 +248,10 @@ impl NavGraph {
         if path.len() <= 2 {
             return None;
         }
-        let mut out = vec![path[0]];
+        let mut out = Vec::with_capacity(path.len());
+        out.push(path[0]);
+        // The sight line being tried, and the farthest clear one so far.
+        let (mut tried, mut seen) = (Vec::new(), Vec::new());
         let mut i = 0;
         while i + 1 < path.len() {
             if i + 2 < path.len() && self.tight_corner(vox, surf, path[i], path[i + 1], path[i + 2])
@@ -260,14 +266,17 @@ impl NavGraph {
             // line costs a walk to the obstacle, and beyond one the next rarely clears (the
             // farthest-first order walked ~30 blocked lines per bend for the same paths).
             for j in i + 2..path.len().min(i + 1 + PULL_AHEAD) {
-                match self.line_of_sight(vox, surf, path[i], path[j]) {
-                    Some(pts) => next = Some((j, pts)),
+                match self.line_of_sight(vox, surf, path[i], path[j], &mut tried) {
+                    Some(()) => {
+                        std::mem::swap(&mut tried, &mut seen);
+                        next = Some(j);
+                    }
                     None => break,
                 }
             }
             match next {
-                Some((j, pts)) => {
-                    out.extend(pts);
+                Some(j) => {
+                    out.extend_from_slice(&seen);
                     i = j;
                 }
                 None => {

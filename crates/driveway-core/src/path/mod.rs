@@ -262,27 +262,29 @@ pub(super) fn segment_cross(p: Vec2, q: Vec2, a: Vec2, b: Vec2) -> Option<Vec2> 
     }
 }
 
-/// Drops points that lie on the straight 3D line between their neighbours.
-pub(super) fn simplify(pts: Vec<Vec3>) -> Vec<Vec3> {
-    let mut out: Vec<Vec3> = Vec::with_capacity(pts.len());
-    for p in pts {
-        if let Some(&last) = out.last()
-            && last.distance(p) < 1e-5
-        {
+/// Drops points that lie on the straight 3D line between their neighbours (in place: the
+/// kept points are never more than those read).
+pub(super) fn simplify(mut pts: Vec<Vec3>) -> Vec<Vec3> {
+    let mut w = 0;
+    for r in 0..pts.len() {
+        let p = pts[r];
+        if w > 0 && pts[w - 1].distance(p) < 1e-5 {
             continue;
         }
-        if out.len() >= 2 {
-            let a = out[out.len() - 2];
-            let b = out[out.len() - 1];
+        if w >= 2 {
+            let a = pts[w - 2];
+            let b = pts[w - 1];
             let ab = b - a;
             let ap = p - a;
             if ab.cross(ap).length() <= 1e-5 * ap.length().max(1e-6) && ab.dot(ap) > 0.0 {
-                out.pop();
+                w -= 1;
             }
         }
-        out.push(p);
+        pts[w] = p;
+        w += 1;
     }
-    out
+    pts.truncate(w);
+    pts
 }
 
 #[cfg(test)]
