@@ -125,9 +125,9 @@ struct Landmarks {
 }
 
 /// How many landmarks the heuristic uses. The slowest queries run from one floor to the
-/// floor below it by a far ramp, where few landmarks bound the detour; 48 (from 16) halve
-/// their expansions on the corpus's tanks and rotated halls, for 2 MB and ~35 ms more of
-/// graph building per 13,000 nodes.
+/// floor below it by a far ramp, where few landmarks bound the detour; 48 (from 16) cut
+/// their expansions by 40-65 % on the corpus's tanks and rotated halls, for 1.7 MB and
+/// ~35 ms more of graph building per 13,000 nodes.
 const LANDMARKS: usize = 48;
 
 /// Outcome of a path query.

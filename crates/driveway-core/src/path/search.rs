@@ -516,3 +516,66 @@ impl Scratch {
 thread_local! {
     static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::factory::{FactoryParams, factory, named_points};
+    use crate::rects::framed_rects;
+    use crate::surface::driving_surface;
+    use crate::vehicle::Preset;
+    use crate::voxel::{Resolution, VoxelParams, voxelize};
+
+    /// The landmark bound never overestimates: across the three floors of the demo factory
+    /// the wave finds corridors exactly as short as with the straight-line bound alone.
+    #[test]
+    fn the_landmark_bound_finds_corridors_as_short_as_the_straight_line_alone() {
+        let params = FactoryParams {
+            detail: 1,
+            truck_docked: true,
+        };
+        let scene = factory(&params).build();
+        let (_, hi) = scene.local_bounds();
+        let grid = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+        let vox = voxelize(&scene, &grid, false);
+        let class = Preset::Forklift.class();
+        let seed = named_points(&params).floor3_forklift_start;
+        let surf = driving_surface(&vox, &class, seed).unwrap();
+        let rects = framed_rects(&vox, &surf);
+        let (alt, bare) = (
+            NavGraph::build(&vox, &rects),
+            NavGraph::build_bare(&vox, &rects),
+        );
+        assert_eq!(
+            alt.landmarks.k,
+            LANDMARKS,
+            "a graph of {} nodes",
+            alt.nodes.len()
+        );
+        let n = alt.nodes.len();
+        let len = |p: &[Vec3]| p.windows(2).map(|w| w[0].distance(w[1])).sum::<f32>();
+        let (mut compared, mut floors) = (0, 0);
+        for k in 0..200 {
+            let (a, b) = ((k * 7919) % n, (k * 104_729 + n / 2) % n);
+            let (pa, pb) = (alt.nodes[a], alt.nodes[b]);
+            let (ra, rb) = (alt.node_pieces[a][0], alt.node_pieces[b][0]);
+            let with = alt.corridor(ra, pa, rb, pb);
+            let without = bare.corridor(ra, pa, rb, pb);
+            assert_eq!(with.is_some(), without.is_some(), "{pa} -> {pb}");
+            let (Some((_, hw)), Some((_, ho))) = (with, without) else {
+                continue;
+            };
+            let (lw, lo) = (len(&hw), len(&ho));
+            assert!(
+                (lw - lo).abs() <= 1e-4 * lo.max(1.0),
+                "{pa} -> {pb}: {lw} against {lo}"
+            );
+            compared += 1;
+            floors += ((pa.y - pb.y).abs() > 2.0) as usize;
+        }
+        assert!(
+            compared > 150 && floors > 50,
+            "{compared} pairs, {floors} across floors"
+        );
+    }
+}
