@@ -223,7 +223,8 @@ impl NavGraph {
         };
         // Costs are lengths, slowed in speed-limited lanes: never more than time x speed.
         let limit = (max_time * surf.class.speed as f64) as f32;
-        let Some((pieces, hops)) = self.corridor_skipping(rs, ps, rg, pg, closed, limit) else {
+        let Some((pieces, hops)) = self.corridor_skipping(rs, ps, rg, pg, Some(&closed), limit)
+        else {
             return PathResult::not_found(PathError::Unreachable {
                 class: surf.class.name.clone(),
             });
@@ -265,20 +266,21 @@ impl NavGraph {
         rg: u32,
         pg: Vec3,
     ) -> Option<(Vec<u32>, Vec<Vec3>)> {
-        self.corridor_skipping(rs, ps, rg, pg, |_| false, f32::INFINITY)
+        self.corridor_skipping(rs, ps, rg, pg, None, f32::INFINITY)
     }
 
     /// The corridor through pieces other than those `skip` names (the start's and the
     /// goal's pieces are always open), of cost below `limit`. Skipping pieces only lengthens
-    /// paths, so the landmark bounds stay admissible; the limit bounds the wave when the
-    /// way is shut.
+    /// paths, so the landmark bounds stay admissible (their upper bound round a landmark
+    /// does not: it is used only when nothing is skipped); the limit bounds the wave when
+    /// the way is shut.
     pub(super) fn corridor_skipping(
         &self,
         rs: u32,
         ps: Vec3,
         rg: u32,
         pg: Vec3,
-        skip: impl Fn(u32) -> bool,
+        skip: Option<&dyn Fn(u32) -> bool>,
         limit: f32,
     ) -> Option<(Vec<u32>, Vec<Vec3>)> {
         if rs == rg && self.hop(rs, ps, pg).is_finite() {
@@ -311,7 +313,16 @@ impl NavGraph {
                 let lb = &self.landmarks.back;
                 let mut goal_d = [f32::INFINITY; LANDMARKS];
                 let mut goal_b = [f32::INFINITY; LANDMARKS];
+                let mut start_d = [f32::INFINITY; LANDMARKS];
                 if !ld.is_empty() {
+                    if !self.directed && skip.is_none() {
+                        for &(m, pm) in self.piece_nodes.of(rs) {
+                            let e = self.hop(rs, ps, pm);
+                            for (sd, d) in start_d.iter_mut().zip(&ld[m as usize]) {
+                                *sd = sd.min(d + e);
+                            }
+                        }
+                    }
                     for &(m, pm) in self.piece_nodes.of(rg) {
                         let e = self.hop(rg, pm, pg);
                         for (gd, d) in goal_d.iter_mut().zip(&ld[m as usize]) {
@@ -336,6 +347,16 @@ impl NavGraph {
                     })
                 };
                 let (gd, gb) = (quads(&goal_d), quads(&goal_b));
+                // No path is longer than the way round any landmark (undirected graphs, no
+                // piece skipped): a node whose estimate is past that is never expanded before
+                // the goal, so it need not enter the open list. With slack for the rounding
+                // of the sums.
+                let upper = start_d
+                    .iter()
+                    .zip(&goal_d)
+                    .map(|(a, b)| a + b)
+                    .fold(f32::INFINITY, f32::min);
+                let upper = upper * (1.0 + 1e-4) + 1e-3;
                 let directed = self.directed;
                 let h = |m: usize, pm: Vec3| {
                     let best = pm.distance(pg);
@@ -395,7 +416,7 @@ impl NavGraph {
                             // Going on inside the piece we came through is never shorter.
                             continue;
                         }
-                        if piece != rg && piece != rs && skip(piece) {
+                        if piece != rg && piece != rs && skip.is_some_and(|f| f(piece)) {
                             continue;
                         }
                         if piece == rg {
@@ -410,7 +431,7 @@ impl NavGraph {
                         }
                         // A node whose estimate is past the best path to the goal found so
                         // far cannot improve it (the heuristic is consistent).
-                        let bound = state[n].g.min(limit);
+                        let bound = state[n].g.min(limit).min(upper);
                         for &(m, pm) in self.piece_nodes.of(piece) {
                             let st = &mut state[m as usize];
                             if st.stamp != now {
