@@ -379,14 +379,7 @@ fn a_drag_is_updated_locally_from_its_first_move() {
     assert_eq!(planning.result.as_ref().unwrap().generation, planned);
     assert!(!planning.running());
     assert!(app.world().resource::<Routes>().connections_generation == Some(planned + 1));
-    app.world_mut().write_message(driveway::ecs::DragEnded);
-    app.update();
-    assert!(
-        app.world().resource::<Planning>().running(),
-        "the release replans at once"
-    );
-    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
-    assert!(truck_bed_route(&mut app).found, "docked after the release");
+    release_replans_at_once(&mut app);
 }
 
 #[test]
@@ -409,17 +402,20 @@ fn the_end_of_a_drag_replans_at_once() {
         !app.world().resource::<Planning>().running(),
         "the drag's last move waits for the pointer to rest"
     );
+    release_replans_at_once(&mut app);
+}
+
+/// Letting go of the truck on the dock starts the full replan on the frame the release
+/// arrives, and that plan has the truck bed's route.
+fn release_replans_at_once(app: &mut App) {
     app.world_mut().write_message(driveway::ecs::DragEnded);
     app.update();
     assert!(
         app.world().resource::<Planning>().running(),
         "the release starts the replan on the frame it arrives"
     );
-    assert!(update_until_planned(&mut app, Duration::from_secs(120)));
-    assert!(
-        truck_bed_route(&mut app).found,
-        "the released layout is planned"
-    );
+    assert!(update_until_planned(app, Duration::from_secs(120)));
+    assert!(truck_bed_route(app).found, "the released layout is planned");
 }
 
 #[test]
