@@ -65,7 +65,7 @@ impl FramedRect {
 
 /// A shared border between two rectangles: cells `lo..hi` along side `side` of `from`
 /// (side = direction index: 0 -x, 1 +z, 2 +x, 3 -z) step into `to`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Portal {
     pub from: u32,
     pub to: u32,

@@ -460,11 +460,14 @@ struct Band {
 impl Band {
     /// Rows z0..z1 of an nx-wide grid, empty.
     fn new(z0: u32, z1: u32, nx: u32, cell: f32, cell_height: f32) -> Band {
+        let columns = (nx * (z1 - z0)) as usize;
         Band {
             cell,
             cell_height,
-            heads: vec![NIL; (nx * (z1 - z0)) as usize],
-            pool: Vec::new(),
+            heads: vec![NIL; columns],
+            // About a node a column: what the pool grows to on most floors, without the
+            // doublings' copies.
+            pool: Vec::with_capacity(columns),
             free: NIL,
         }
     }

@@ -26,7 +26,8 @@ impl NavGraph {
         };
         let pieces = merge::pieces(rects, &rule);
         let nr = pieces.rects.len();
-        let mut strips = Vec::new();
+        // Each portal appears from both sides; one strip per pair.
+        let mut strips = Vec::with_capacity(pieces.portals.len() / 2 + 1);
         for p in &pieces.portals {
             if p.from > p.to {
                 continue;
@@ -67,9 +68,10 @@ impl NavGraph {
         // One node row per portal, on the edge the two rectangles share: the wave runs over
         // rectangles only (a step across a portal is free), the funnel then threads the
         // exact gates of each strip.
-        let mut nodes = Vec::new();
-        let mut node_pieces = Vec::new();
-        let mut node_strip = Vec::new();
+        let guess = strips.len() * 2;
+        let mut nodes = Vec::with_capacity(guess);
+        let mut node_pieces = Vec::with_capacity(guess);
+        let mut node_strip = Vec::with_capacity(guess);
         let mut piece_nodes = vec![Vec::new(); nr];
         let height = |r: u32, p: Vec2| pieces.rects[r as usize].height_at(p.x / cell, p.y / cell);
         for (i, st) in strips.iter().enumerate() {

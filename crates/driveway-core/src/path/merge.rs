@@ -32,16 +32,37 @@ fn coplanar(a: &FramedRect, b: &FramedRect) -> bool {
 /// Portals between the groups `map` gives, both directions, sorted, with stretches along
 /// one side to one neighbour joined.
 fn group_portals(portals: &[Portal], map: &[u32]) -> Vec<Portal> {
-    let mut out: Vec<Portal> = portals
-        .iter()
-        .filter(|p| map[p.from as usize] != map[p.to as usize])
-        .map(|p| Portal {
-            from: map[p.from as usize],
-            to: map[p.to as usize],
-            ..*p
-        })
-        .collect();
-    out.sort_unstable_by_key(|p| (p.from, p.to, p.side, p.lo));
+    // Ordered by (from, to, side, lo): counted into one run per `from` piece (a few
+    // portals each), then each run sorted, where one sort of the whole list cost more
+    // than the grouping.
+    let pieces = map.iter().map(|&m| m as usize + 1).max().unwrap_or(0);
+    let mut start = vec![0u32; pieces + 1];
+    let moved = |p: &Portal| Portal {
+        from: map[p.from as usize],
+        to: map[p.to as usize],
+        ..*p
+    };
+    let kept = || {
+        portals
+            .iter()
+            .filter(|p| map[p.from as usize] != map[p.to as usize])
+            .map(moved)
+    };
+    for p in kept() {
+        start[p.from as usize + 1] += 1;
+    }
+    for i in 0..pieces {
+        start[i + 1] += start[i];
+    }
+    let mut out: Vec<Portal> = vec![Portal::default(); start[pieces] as usize];
+    let mut at = start.clone();
+    for p in kept() {
+        out[at[p.from as usize] as usize] = p;
+        at[p.from as usize] += 1;
+    }
+    for w in start.windows(2) {
+        out[w[0] as usize..w[1] as usize].sort_unstable_by_key(|p| (p.to, p.side, p.lo, p.hi));
+    }
     let mut joined: Vec<Portal> = Vec::with_capacity(out.len());
     for p in out {
         match joined.last_mut() {

@@ -596,8 +596,8 @@ impl Tiling {
                     for &(s, _, _) in &f.spans {
                         add_level(&mut levels, vox, s as usize, vox.span_cell(s as usize));
                     }
-                    let mut clear = Vec::new();
-                    let mut was = Vec::new();
+                    let mut clear = Vec::with_capacity(f.spans.len());
+                    let mut was = Vec::with_capacity(f.spans.len());
                     for c in columns_in(vox, block_box(vox, at)) {
                         for s in vox.column_spans(c) {
                             let u = usable.get(s);
@@ -1130,7 +1130,7 @@ fn block_field(
     debug_assert_eq!(me.parts, blocks[global(bx, bz)].parts);
     let centre = index(bx, bz);
     let mut out = BlockField {
-        spans: Vec::new(),
+        spans: Vec::with_capacity(win.len),
         edges: Vec::new(),
         edge_y: Vec::new(),
         near: Vec::new(),
