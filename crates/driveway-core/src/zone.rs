@@ -59,6 +59,21 @@ impl Zone {
         inside
     }
 
+    /// Its extent over the ground, (min x, min z) to (max x, max z); `None` when it has no
+    /// shape.
+    pub fn ground_box(&self) -> Option<(DVec2, DVec2)> {
+        if let (Some(lo), Some(hi)) = (self.min, self.max) {
+            return Some((DVec2::new(lo[0], lo[2]), DVec2::new(hi[0], hi[2])));
+        }
+        let poly = self.polygon.as_ref().filter(|p| !p.is_empty())?;
+        let (lo, hi) = poly
+            .iter()
+            .fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(lo, hi), &c| {
+                (lo.min(DVec2::from(c)), hi.max(DVec2::from(c)))
+            });
+        Some((lo, hi))
+    }
+
     /// The same zone moved by (dx, dz) over the floor: box corners or polygon corners alike.
     pub fn shifted(&self, dx: f64, dz: f64) -> Zone {
         let mut z = self.clone();

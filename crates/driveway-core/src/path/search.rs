@@ -237,10 +237,37 @@ impl NavGraph {
     /// cells it crosses (sampled a quarter cell apart, ends excluded: they lie on borders).
     pub fn obeys_one_way(&self, vox: &Voxels, surf: &DrivingSurface, path: &[Vec3]) -> bool {
         let cell = vox.cell;
+        // The one-way lanes: direction and ground box (local metres, a cell wider, since a
+        // cell's rule is that of its centre). A move that enters no lane it runs against
+        // needs no samples.
+        let lanes: Vec<(Vec2, Vec2, Vec2)> = surf
+            .class
+            .lanes
+            .iter()
+            .filter_map(|z| {
+                let [x, y] = z.direction?;
+                let (lo, hi) = z.ground_box()?;
+                let at = |p: glam::DVec2| {
+                    let l = vox.to_local(glam::DVec3::new(p.x, 0.0, p.y));
+                    Vec2::new(l.x, l.z)
+                };
+                let w = Vec2::new(x as f32, y as f32).normalize();
+                Some((w, at(lo) - Vec2::splat(cell), at(hi) + Vec2::splat(cell)))
+            })
+            .collect();
         path.windows(2).all(|w| {
             let d = Vec2::new(w[1].x - w[0].x, w[1].z - w[0].z);
             let len = d.length();
             if len < 1e-6 {
+                return true;
+            }
+            // As `LaneRule::allows` tests each of a rule's directions.
+            let tol = 1e-4 * len;
+            let (a, b) = (Vec2::new(w[0].x, w[0].z), Vec2::new(w[1].x, w[1].z));
+            let (lo, hi) = (a.min(b), a.max(b));
+            if !lanes.iter().any(|&(dir, zlo, zhi)| {
+                dir.dot(d) < -tol && lo.cmple(zhi).all() && hi.cmpge(zlo).all()
+            }) {
                 return true;
             }
             let steps = (len / (cell * 0.25)).ceil() as usize;

@@ -1151,6 +1151,18 @@ fn block_field(
         })
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    // Per part of the tile, the edges of its joined part in that order: a span searches
+    // only those.
+    let roots: Vec<u32> = (0..me.parts)
+        .map(|p| root(&mut up, off[centre] + p))
+        .collect();
+    let mut mine: Vec<Vec<(f32, u32)>> = vec![Vec::new(); roots.len()];
+    for &(bound, k) in &order {
+        let r = edge_root[k as usize];
+        for (p, _) in roots.iter().enumerate().filter(|&(_, &q)| q == r) {
+            mine[p].push((bound, k));
+        }
+    }
     let mut keep = vec![NONE; edges.len()];
     for c in columns_in(vox, bb) {
         let (x, z) = (c as u32 % vox.nx, c as u32 / vox.nx);
@@ -1160,17 +1172,14 @@ fn block_field(
             if p == NONE {
                 continue;
             }
-            let r = root(&mut up, off[centre] + p);
             let mut best = (f32::INFINITY, NONE);
-            for &(bound, k) in &order {
+            for &(bound, k) in &mine[p as usize] {
                 if bound > best.0 {
                     break;
                 }
-                if edge_root[k as usize] == r {
-                    let d2 = edges[k as usize].dist2(px, pz);
-                    if d2 < best.0 || (d2 == best.0 && k < best.1) {
-                        best = (d2, k);
-                    }
+                let d2 = edges[k as usize].dist2(px, pz);
+                if d2 < best.0 || (d2 == best.0 && k < best.1) {
+                    best = (d2, k);
                 }
             }
             if best.1 != NONE {
