@@ -127,6 +127,14 @@ impl Walk {
         self.0[s] = Self::encode(vox, s, links);
     }
 
+    /// Span `s`'s link in direction `d` alone (a span number, or `NONE`).
+    fn set_towards(&mut self, vox: &Voxels, s: usize, d: usize, link: u32) {
+        self.0[s][d] = match link {
+            NONE => NO_LINK,
+            j => (j - vox.columns[Self::next_columns(vox, s)[d]]) as u16,
+        };
+    }
+
     /// Span `s`'s links kept where the partner links back.
     fn mutual(&self, vox: &Voxels, s: usize) -> [u16; 4] {
         let k = self.0[s];
@@ -242,6 +250,15 @@ fn tile_box(vox: &Voxels, tiles_x: u32, t: usize, grow: u32) -> [u32; 4] {
         (tz * SURFACE_TILE).saturating_sub(grow),
         ((tz + 1) * SURFACE_TILE + grow).min(vox.nz),
     ]
+}
+
+/// [`mutual_links`] in direction `d` alone.
+fn mutual_link(vox: &Voxels, stand: &[bool], r: &Rules, i: usize, d: usize) -> u32 {
+    match raw_link(vox, stand, r, i, d) {
+        NONE => NONE,
+        j if raw_link(vox, stand, r, j as usize, (d + 2) % 4) == i as u32 => j,
+        _ => NONE,
+    }
 }
 
 fn mutual_links(vox: &Voxels, stand: &[bool], r: &Rules, i: usize) -> [u32; 4] {
@@ -1325,16 +1342,25 @@ impl DrivingSurface {
         // Links change in the changed columns and the ones next to them. Without a radius,
         // a tile is dirty when its window comes within two columns of a changed one.
         let (nx, nz) = (vox.nx as i64, vox.nz as i64);
-        let mut ring: Vec<u32> = Vec::with_capacity(change.columns.len() * 5);
+        // With the directions whose links may differ: all four in a changed column, the
+        // one towards it in a column next to it (a link reads its two columns alone).
+        let mut towards: Vec<(u32, u8)> = Vec::with_capacity(change.columns.len() * 5);
         let mut dirty: Vec<usize> = Vec::new();
         let reach = (t.halo + 2) as i64;
         let ts = SURFACE_TILE as i64;
         for &c in &change.columns {
             let (x, z) = ((c % vox.nx) as i64, (c / vox.nx) as i64);
-            for (dx, dz) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)] {
+            // (dx, dz) of the column, and the bit of the direction from it back to c.
+            for (dx, dz, bits) in [
+                (0, 0, 0b1111),
+                (-1, 0, 1 << 2),
+                (1, 0, 1),
+                (0, -1, 1 << 1),
+                (0, 1, 1 << 3),
+            ] {
                 let (px, pz) = (x + dx, z + dz);
                 if px >= 0 && pz >= 0 && px < nx && pz < nz {
-                    ring.push((pz * nx + px) as u32);
+                    towards.push(((pz * nx + px) as u32, bits));
                 }
             }
             let span = |v: i64, n: i64| ((v - reach).max(0) / ts, ((v + reach).min(n - 1)) / ts);
@@ -1345,12 +1371,28 @@ impl DrivingSurface {
                 }
             }
         }
-        ring.sort_unstable();
-        ring.dedup();
-        for &c in &ring {
+        towards.sort_unstable();
+        let mut ring: Vec<u32> = Vec::with_capacity(towards.len());
+        let mut bits: Vec<u8> = Vec::with_capacity(towards.len());
+        for &(c, b) in &towards {
+            if ring.last() == Some(&c) {
+                *bits.last_mut().unwrap() |= b;
+            } else {
+                ring.push(c);
+                bits.push(b);
+            }
+        }
+        for (&c, &b) in ring.iter().zip(&bits) {
             for s in vox.column_spans(c as usize) {
-                let l = mutual_links(vox, &t.stand, &rules, s);
-                t.walk.set(vox, s, l);
+                if b == 0b1111 {
+                    let l = mutual_links(vox, &t.stand, &rules, s);
+                    t.walk.set(vox, s, l);
+                    continue;
+                }
+                for d in (0..4).filter(|d| b & (1 << d) != 0) {
+                    let j = mutual_link(vox, &t.stand, &rules, s, d);
+                    t.walk.set_towards(vox, s, d, j);
+                }
             }
         }
         if rules.radius_cells > 0.0 && !t.block_done.is_empty() {
