@@ -116,11 +116,17 @@ impl Walk {
     /// Span `s`'s links (span numbers) as places in the neighbouring columns.
     fn encode(vox: &Voxels, s: usize, links: [u32; 4]) -> [u16; 4] {
         let c = Self::next_columns(vox, s);
-        let at = |d: usize| match links[d] {
-            NONE => NO_LINK,
-            j => (j - vox.columns[c[d]]) as u16,
-        };
+        let at = |d: usize| Self::place_in(vox, c[d], links[d]);
         [at(0), at(1), at(2), at(3)]
+    }
+
+    /// Span `link` (or `NONE`) as its place in column `c`.
+    #[inline]
+    fn place_in(vox: &Voxels, c: usize, link: u32) -> u16 {
+        match link {
+            NONE => NO_LINK,
+            j => (j - vox.columns[c]) as u16,
+        }
     }
 
     fn set(&mut self, vox: &Voxels, s: usize, links: [u32; 4]) {
@@ -129,10 +135,7 @@ impl Walk {
 
     /// Span `s`'s link in direction `d` alone (a span number, or `NONE`).
     fn set_towards(&mut self, vox: &Voxels, s: usize, d: usize, link: u32) {
-        self.0[s][d] = match link {
-            NONE => NO_LINK,
-            j => (j - vox.columns[Self::next_columns(vox, s)[d]]) as u16,
-        };
+        self.0[s][d] = Self::place_in(vox, Self::next_columns(vox, s)[d], link);
     }
 
     /// Span `s`'s links kept where the partner links back.
@@ -252,21 +255,24 @@ fn tile_box(vox: &Voxels, tiles_x: u32, t: usize, grow: u32) -> [u32; 4] {
     ]
 }
 
+/// Span `i`'s raw link `j` in direction `d`, kept where `j` links back.
+fn if_mutual(vox: &Voxels, stand: &[bool], r: &Rules, i: usize, d: usize, j: u32) -> u32 {
+    if j != NONE && raw_link(vox, stand, r, j as usize, (d + 2) % 4) == i as u32 {
+        j
+    } else {
+        NONE
+    }
+}
+
 /// [`mutual_links`] in direction `d` alone.
 fn mutual_link(vox: &Voxels, stand: &[bool], r: &Rules, i: usize, d: usize) -> u32 {
-    match raw_link(vox, stand, r, i, d) {
-        NONE => NONE,
-        j if raw_link(vox, stand, r, j as usize, (d + 2) % 4) == i as u32 => j,
-        _ => NONE,
-    }
+    if_mutual(vox, stand, r, i, d, raw_link(vox, stand, r, i, d))
 }
 
 fn mutual_links(vox: &Voxels, stand: &[bool], r: &Rules, i: usize) -> [u32; 4] {
     let mut l = raw_links(vox, stand, r, i, [0, 1, 2, 3]);
     for (d, j) in l.iter_mut().enumerate() {
-        if *j != NONE && raw_link(vox, stand, r, *j as usize, (d + 2) % 4) != i as u32 {
-            *j = NONE;
-        }
+        *j = if_mutual(vox, stand, r, i, d, *j);
     }
     l
 }
