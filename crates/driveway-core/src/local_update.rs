@@ -23,7 +23,9 @@ use crate::rects::{FramedRects, framed_rects};
 use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface, snap_point};
 use crate::vehicle::Up;
-use crate::voxel::{TriangleGrid, Views, VoxelParams, Voxels, ground_bounds, voxelize_views};
+use crate::voxel::{
+    TriangleGrid, Views, VoxelParams, Voxels, face_map, ground_bounds, voxelize_views,
+};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -320,7 +322,7 @@ impl LocalPlan {
             Some(region) => {
                 self.layout = Some(layout.clone());
                 Ok(match region {
-                    Some(r) => self.update_region(r, t0),
+                    Some(r) => self.update_region(r, None, t0),
                     None => UpdateTimes {
                         local: true,
                         ..UpdateTimes::default()
@@ -467,9 +469,10 @@ impl LocalPlan {
                 return self.start_over(t0);
             }
         };
+        let renumber = face_map(&self.scene, &scene);
         self.scene = scene;
         self.index = None;
-        self.update_region(region, t0)
+        self.update_region(region, renumber.as_deref(), t0)
     }
 
     /// Fresh plan of the current scene, for a change no local update covers.
@@ -491,12 +494,21 @@ impl LocalPlan {
     }
 
     /// The local update once `self.scene` is the new scene and `region` where it changed.
-    fn update_region(&mut self, region: (glam::Vec2, glam::Vec2), t0: Instant) -> UpdateTimes {
+    /// (`renumber`: the old triangles' numbers in the new scene, when objects were added or
+    /// removed; see [`face_map`].)
+    fn update_region(
+        &mut self,
+        region: (glam::Vec2, glam::Vec2),
+        renumber: Option<&[u32]>,
+        t0: Instant,
+    ) -> UpdateTimes {
         let params = self.params;
         let scene = &self.scene;
         let index = self.index.as_ref();
         let (up, down) = (self.up.as_mut(), self.down.as_mut());
-        let Some((cu, cd)) = Voxels::update_views(up, down, scene, &params, region, index) else {
+        let Some((cu, cd)) =
+            Voxels::update_views(up, down, scene, &params, region, index, renumber)
+        else {
             // The grid itself changed (the scene grew): from scratch.
             return self.start_over(t0);
         };

@@ -7,8 +7,8 @@ use crate::scene::{Layout, MeshCache, Scene};
 use crate::surface::{DrivingSurface, SeedError, driving_surface, nearest_drivable};
 use crate::vehicle::{Up, VehicleClass};
 use crate::voxel::{
-    DEFAULT_MAX_SPANS, Resolution, Views, VoxelParams, Voxels, check_budget, revoxelize, voxelize,
-    voxelize_views,
+    DEFAULT_MAX_SPANS, Resolution, Views, VoxelParams, Voxels, check_budget, face_map, revoxelize,
+    voxelize, voxelize_views,
 };
 use glam::{DVec3, Vec2};
 use std::collections::VecDeque;
@@ -185,8 +185,11 @@ pub fn plan_reusing(
             return old.clone();
         }
         match (old_voxels(mirror), region) {
-            (Some(old), Some(Some(r))) => revoxelize(old, scene, params, mirror, r)
-                .unwrap_or_else(|| voxelize(scene, params, mirror)),
+            (Some(old), Some(Some(r))) => {
+                let renumber = previous.and_then(|(was, _)| face_map(was, scene));
+                revoxelize(old, scene, params, mirror, r, renumber.as_deref())
+                    .unwrap_or_else(|| voxelize(scene, params, mirror))
+            }
             _ => voxelize(scene, params, mirror),
         }
     };

@@ -318,7 +318,8 @@ fn cut_tile(vox: &Voxels, surf: &DrivingSurface, t: usize, span_local: &mut [u32
                     continue;
                 }
                 let sp = vox.spans[s];
-                let (gx, gz) = gradient(sp.normal, vox.cell);
+                let normal = vox.normal(s);
+                let (gx, gz) = gradient(normal, vox.cell);
                 let rule = surf.lanes.rule(s);
                 let fits = |t: u32, i: u32, k: u32, span_local: &[u32]| -> bool {
                     if t == NONE
@@ -332,7 +333,7 @@ fn cut_tile(vox: &Voxels, surf: &DrivingSurface, t: usize, span_local: &mut [u32
                     let ts = &vox.spans[t as usize];
                     let expect = sp.height + gx * i as f32 + gz * k as f32;
                     (ts.height - expect).abs() <= PLANE_TOL
-                        && ts.normal.dot(sp.normal) >= NORMAL_DOT
+                        && vox.normal(t as usize).dot(normal) >= NORMAL_DOT
                 };
                 let id = out.rects.len() as u32;
                 // Row along +x.

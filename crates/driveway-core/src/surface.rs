@@ -118,7 +118,7 @@ fn add_level(levels: &mut [Level; LEVELS], vox: &Voxels, s: usize, (x, z): (u32,
         l.hi = l.hi.max(h);
         l.planar &= (l.height_at(x, z) - h).abs() <= 1e-3;
     } else if let Some(l) = levels.iter_mut().find(|l| **l == NO_LEVEL) {
-        let n = span.normal;
+        let n = vox.normal(s);
         let slope = |c: f32| if n.y > 1e-3 { -c / n.y * vox.cell } else { 0.0 };
         *l = Level {
             lo: h,
@@ -455,7 +455,7 @@ fn foothold(vox: &Voxels, r: &Rules, class: &VehicleClass, i: usize) -> bool {
             class.no_go.iter().any(|z| z.contains(p))
         }
     };
-    s.normal.y >= r.min_normal_y && vox.ceiling(i) - s.height >= r.height && !no_go()
+    vox.normal(i).y >= r.min_normal_y && vox.ceiling(i) - s.height >= r.height && !no_go()
 }
 
 fn footholds(vox: &Voxels, r: &Rules, class: &VehicleClass) -> Vec<bool> {
@@ -577,7 +577,7 @@ pub fn snap_point(vox: &Voxels, p: Vec3, accept: impl Fn(usize) -> bool) -> Resu
                     if h < p.y - 1.0 || h > p.y + 0.5 {
                         continue;
                     }
-                    if vox.spans[s].normal.y > 0.0 {
+                    if vox.normal(s).y > 0.0 {
                         any_floor = true;
                     }
                     if !accept(s) {
@@ -658,7 +658,7 @@ pub fn nearest_drivable(vox: &Voxels, class: &VehicleClass, seed: DVec3) -> Opti
 /// holds at least 2 m² or 1% of the surface, clustered within 0.5 m.
 pub fn levels(vox: &Voxels, surf: &DrivingSurface) -> Vec<f64> {
     let mut flat: Vec<f32> = (0..vox.spans.len())
-        .filter(|&i| surf.reached[i] && vox.spans[i].normal.y > 0.9998)
+        .filter(|&i| surf.reached[i] && vox.normal(i).y > 0.9998)
         .map(|i| vox.spans[i].height)
         .collect();
     flat.sort_by(f32::total_cmp);

@@ -211,10 +211,12 @@ pub struct Span {
     pub top: u16,
     /// Exact height of the top surface at the cell centre (local metres).
     pub height: f32,
-    /// Normal of the triangle forming the top surface. Kept exact: x and z packed to 16 bits
-    /// moved the rectangles' gradients by 1e-4 and the paths' bends with them. (The free
-    /// space above is [`Voxels::ceiling`], read from the next span: 24 bytes a span.)
-    pub normal: Vec3,
+    /// The scene triangle forming the top surface: its normal is [`Voxels::normal`], kept
+    /// once a triangle rather than once a span (a floor triangle tops thousands of spans),
+    /// and exact (x and z packed to 16 bits moved the rectangles' gradients by 1e-4 and the
+    /// paths' bends with them). The free space above is [`Voxels::ceiling`], read from the
+    /// next span: 16 bytes a span.
+    pub face: u32,
     /// Where in the cell the solid stands above its lowest level (x0, x1, z0, z1 in 1/255 of
     /// a cell), when a floor covers the whole cell below it: a box whose side cuts through
     /// the cell blocks only its part. The whole cell otherwise.
@@ -281,7 +283,9 @@ pub struct Voxels {
     pub spans: Vec<Span>,
     /// Column of each span.
     pub span_column: Vec<u32>,
-    pub triangles: usize,
+    /// Per scene triangle, its unit normal as this grid sees it (y flipped in the mirrored
+    /// one): what a span's `face` names.
+    pub normals: Vec<Vec3>,
 }
 
 impl Voxels {
@@ -360,6 +364,19 @@ impl Voxels {
             + self.spans.len() * std::mem::size_of::<Span>()
             + self.span_column.len() * 4
             + self.ends.len() * 4
+            + self.normals.len() * std::mem::size_of::<Vec3>()
+    }
+
+    /// Normal of span `s`'s top surface (facing down for a slot freed by an update).
+    #[inline]
+    pub fn normal(&self, s: usize) -> Vec3 {
+        self.face_normal(self.spans[s].face)
+    }
+
+    /// Normal of triangle `f` in this grid (facing down for none).
+    #[inline]
+    pub fn face_normal(&self, f: u32) -> Vec3 {
+        self.normals.get(f as usize).copied().unwrap_or(Vec3::NEG_Y)
     }
 }
 
@@ -370,9 +387,13 @@ const NIL: u32 = u32::MAX;
 struct Top {
     level: u16,
     height: f32,
-    normal: Vec3,
+    /// [`facing`] of the triangle's normal in this grid (the normal itself is the grid's,
+    /// by `face`): a node stays small.
+    facing: i8,
     /// Object the triangle belongs to: a different object's bottom resting on a floor covers it.
     object: u32,
+    /// The triangle itself (its place in the scene).
+    face: u32,
     /// The piece covers the cell centre, so `height` is the surface there, not an extrapolation.
     centred: bool,
 }
@@ -394,7 +415,7 @@ impl Top {
     /// Whether `self` rather than `other` forms the top of their merged span.
     fn wins_over(&self, other: &Top, cell: f32, cell_height: f32) -> bool {
         let dh = self.height - other.height;
-        let (fa, fb) = (facing(self.normal), facing(other.normal));
+        let (fa, fb) = (self.facing, other.facing);
         // Two upward pieces of one continuous surface (a kink inside the cell): the one over
         // the centre gives the true height there.
         if fa == 1 && fb == 1 && dh.abs() <= cell && self.centred != other.centred {
@@ -458,9 +479,8 @@ struct Band {
 }
 
 impl Band {
-    /// Rows z0..z1 of an nx-wide grid, empty.
-    fn new(z0: u32, z1: u32, nx: u32, cell: f32, cell_height: f32) -> Band {
-        let columns = (nx * (z1 - z0)) as usize;
+    /// `columns` empty columns.
+    fn new(columns: usize, cell: f32, cell_height: f32) -> Band {
         Band {
             cell,
             cell_height,
@@ -493,7 +513,7 @@ impl Band {
                 bottom: n.bottom,
                 top: n.top.level,
                 height: n.top.height,
-                normal: n.top.normal,
+                face: n.top.face,
                 extent: n.extent(),
             });
             cur = n.next;
@@ -858,10 +878,14 @@ fn prepared(scene: &Scene) -> (Vec<Triangle>, Vec<u32>, Vec3) {
     (tris, objects, hi)
 }
 
+/// What [`window_parts`] gives.
+type WindowParts = (Vec<Bands>, [u32; 4], Vec<(u32, Vec3)>);
+
 /// The columns of the grids under the local box `lo..hi` (one cell wider all round),
 /// rasterized again from `scene` for each grid given (`[up, down]`): the parts of rows
-/// (several when `split`, rasterized in parallel) and the window `[x0, x1, z0, z1]`.
-/// `None` when a grid itself changed.
+/// (several when `split`, rasterized in parallel), the window `[x0, x1, z0, z1]`, and the
+/// triangles rasterized with their normals (seen from above; the only triangles a fresh
+/// span names, and the only ones that may have moved). `None` when a grid itself changed.
 fn window_parts(
     grids: [Option<&Voxels>; 2],
     scene: &Scene,
@@ -869,7 +893,7 @@ fn window_parts(
     (lo, hi): (glam::Vec2, glam::Vec2),
     index: Option<&TriangleGrid>,
     split: bool,
-) -> Option<(Vec<Bands>, [u32; 4])> {
+) -> Option<WindowParts> {
     let extent = match index {
         Some(g) => g.extent,
         None => scene.local_bounds().1.max(Vec3::ZERO),
@@ -918,7 +942,8 @@ fn window_parts(
     // Every triangle reaching into the window, in scene order (tie rules see the same
     // sequence as a full run); columns outside the window are not used.
     let inv = 1.0 / cs;
-    let near: Vec<(Triangle, u32, (u32, u32))> = ids
+    type Near = (Triangle, Option<Vec3>, (u32, u32), (u32, u32));
+    let near: Vec<Near> = ids
         .into_par_iter()
         .filter_map(|i| {
             let t = behind_its_face(scene.triangles[i as usize]);
@@ -927,19 +952,28 @@ fn window_parts(
                 return None;
             }
             let (r0, r1) = tri_rows(&t, inv, nz);
-            (r1 >= b[2] && r0 < b[3]).then(|| (t, object_of(i as usize), (r0, r1)))
+            (r1 >= b[2] && r0 < b[3])
+                .then(|| (t, unit_normal(&t), (object_of(i as usize), i), (r0, r1)))
         })
         .collect();
+    let faces: Vec<(u32, Vec3)> = near
+        .iter()
+        .map(|(_, n, (_, i), _)| (*i, n.unwrap_or(Vec3::NEG_Y)))
+        .collect();
     let rows = |z0: u32, z1: u32| {
-        let mut bands = Bands::new(z0, z1, nx, cs, ch, views, extent.y);
-        for (t, object, (r0, r1)) in &near {
+        let mut bands = Bands::new((z0, z1), (b[0], b[1]), nx, cs, ch, views, extent.y);
+        for (t, n, ids, (r0, r1)) in &near {
+            let Some(n) = *n else {
+                continue;
+            };
             if *r1 < z0 || *r0 >= z1 {
                 continue;
             }
             rasterize_tri(
                 &mut bands,
                 t,
-                *object,
+                n,
+                *ids,
                 ((*r0).max(z0), (*r1).min(z1 - 1)),
                 (b[0], b[1] - 1),
                 cs,
@@ -951,7 +985,7 @@ fn window_parts(
     // Parts of rows with about as many triangles each, rasterized in parallel.
     let cuts = if split {
         let mut per_row = vec![0usize; (b[3] - b[2]) as usize];
-        for (_, _, (r0, r1)) in &near {
+        for (_, _, _, (r0, r1)) in &near {
             per_row[(((r0 + r1) / 2).clamp(b[2], b[3] - 1) - b[2]) as usize] += 1;
         }
         let parts = (rayon::current_num_threads() * 2).min(per_row.len()).max(1);
@@ -975,7 +1009,7 @@ fn window_parts(
         .into_par_iter()
         .map(|w| rows(w[0], w[1]))
         .collect();
-    Some((parts, b))
+    Some((parts, b, faces))
 }
 
 /// Which triangles lie over each square of the ground (local x, z), and the scene's extent:
@@ -1124,17 +1158,73 @@ impl TriangleGrid {
     }
 }
 
+/// How the triangles of `old` are numbered in `new` when objects were added or removed (or
+/// changed their triangle count): per old triangle its number in `new`, `u32::MAX` for one
+/// gone; objects matched by name. `None` when every object kept its numbers. What the spans
+/// outside a re-rasterized window need, since they name their triangles by number.
+pub fn face_map(old: &Scene, new: &Scene) -> Option<Vec<u32>> {
+    let same = old.triangles.len() == new.triangles.len()
+        && old.objects.len() == new.objects.len()
+        && old
+            .objects
+            .iter()
+            .zip(&new.objects)
+            .all(|(a, b)| a.name == b.name && a.triangles == b.triangles);
+    if same {
+        return None;
+    }
+    let starts: std::collections::HashMap<&str, Range<usize>> = new
+        .objects
+        .iter()
+        .map(|o| (o.name.as_str(), o.triangles.clone()))
+        .collect();
+    let mut map = vec![u32::MAX; old.triangles.len()];
+    for o in &old.objects {
+        if let Some(r) = starts.get(o.name.as_str())
+            && r.len() == o.triangles.len()
+        {
+            for (k, i) in o.triangles.clone().enumerate() {
+                map[i] = (r.start + k) as u32;
+            }
+        }
+    }
+    Some(map)
+}
+
+/// `face` of a span copied from a grid whose triangles `map` renumbers.
+#[inline]
+fn renumbered(face: u32, map: Option<&[u32]>) -> u32 {
+    match map {
+        Some(m) => m.get(face as usize).copied().unwrap_or(u32::MAX),
+        None => face,
+    }
+}
+
+/// The normals of a grid's triangles renumbered by `map`, for `n` triangles.
+fn renumbered_normals(old: &[Vec3], map: Option<&[u32]>, n: usize) -> Vec<Vec3> {
+    let mut out = vec![Vec3::NEG_Y; n];
+    for (i, &v) in old.iter().enumerate() {
+        let j = renumbered(i as u32, map) as usize;
+        if j < n {
+            out[j] = v;
+        }
+    }
+    out
+}
+
 /// `voxelize` for a scene that differs from the one `old` was made of only inside the local
 /// box `lo..hi` (x, z; the old and new places of moved objects): re-rasterizes the columns
-/// of that box and copies the others. The result equals a full `voxelize`. `None` when the
-/// grid itself changed (other bounds or origin) or `old` is not compact: voxelize in full
-/// then.
+/// of that box and copies the others (their triangles renumbered by `renumber`, from
+/// [`face_map`], when objects were added or removed). The result equals a full `voxelize`.
+/// `None` when the grid itself changed (other bounds or origin) or `old` is not compact:
+/// voxelize in full then.
 pub fn revoxelize(
     old: &Voxels,
     scene: &Scene,
     params: &VoxelParams,
     mirror: bool,
     region: (glam::Vec2, glam::Vec2),
+    renumber: Option<&[u32]>,
 ) -> Option<Voxels> {
     if !old.is_compact() {
         return None;
@@ -1145,7 +1235,11 @@ pub fn revoxelize(
     } else {
         [Some(old), None]
     };
-    let (parts, [x0, x1, z0, z1]) = window_parts(grids, scene, params, region, None, false)?;
+    let (parts, [x0, x1, z0, z1], faces) = window_parts(grids, scene, params, region, None, false)?;
+    let mut normals = renumbered_normals(&old.normals, renumber, scene.triangles.len());
+    for (i, n) in faces {
+        normals[i as usize] = mirrored(n, mirror);
+    }
     let band = parts[0].view(mirror);
     let (nx, nz, cs, ch) = (old.nx, old.nz, old.cell, old.cell_height);
     let mut columns = Vec::with_capacity(old.columns.len());
@@ -1160,7 +1254,13 @@ pub fn revoxelize(
                 span_column: &mut Vec<u32>| {
         let (s0, s1) = (old.columns[c0] as usize, old.columns[c1] as usize);
         let shift = spans.len() as i64 - s0 as i64;
+        let at = spans.len();
         spans.extend_from_slice(&old.spans[s0..s1]);
+        if renumber.is_some() {
+            for sp in &mut spans[at..] {
+                sp.face = renumbered(sp.face, renumber);
+            }
+        }
         span_column.extend_from_slice(&old.span_column[s0..s1]);
         columns.extend(
             old.columns[c0 + 1..=c1]
@@ -1180,7 +1280,7 @@ pub fn revoxelize(
         );
         for x in x0..x1 {
             let c = row(z) + x as usize;
-            let n = band.column_spans(((z - z0) * nx + x) as usize, &mut spans);
+            let n = band.column_spans(parts[0].column(x, z), &mut spans);
             span_column.extend(std::iter::repeat_n(c as u32, n));
             columns.push(spans.len() as u32);
         }
@@ -1204,7 +1304,7 @@ pub fn revoxelize(
         columns,
         spans,
         span_column,
-        triangles: scene.triangles.len(),
+        normals,
     })
 }
 
@@ -1227,7 +1327,7 @@ const DEAD_SPAN: Span = Span {
     bottom: 0,
     top: 0,
     height: 0.0,
-    normal: Vec3::NEG_Y,
+    face: u32::MAX,
     extent: FULL_EXTENT,
 };
 
@@ -1275,8 +1375,9 @@ impl Voxels {
         params: &VoxelParams,
         region: (glam::Vec2, glam::Vec2),
         index: Option<&TriangleGrid>,
+        renumber: Option<&[u32]>,
     ) -> Option<(Option<ColumnChange>, Option<ColumnChange>)> {
-        let (parts, b) = window_parts(
+        let (parts, b, faces) = window_parts(
             [up.as_deref(), down.as_deref()],
             scene,
             params,
@@ -1285,21 +1386,41 @@ impl Voxels {
             true,
         )?;
         let n = scene.triangles.len();
+        let rewrite = |v: &mut Voxels, mirror: bool| {
+            if renumber.is_some() {
+                v.normals = renumbered_normals(&v.normals, renumber, n);
+                v.spans
+                    .par_iter_mut()
+                    .for_each(|sp| sp.face = renumbered(sp.face, renumber));
+            }
+            v.rewrite_window(&parts, mirror, b, n, &faces)
+        };
         Some(rayon::join(
-            || up.map(|v| v.rewrite_window(&parts, false, b, n)),
-            || down.map(|v| v.rewrite_window(&parts, true, b, n)),
+            || up.map(|v| rewrite(v, false)),
+            || down.map(|v| rewrite(v, true)),
         ))
     }
 
-    /// Writes the window's columns from the rasterized parts of its rows.
+    /// Writes the window's columns from the rasterized parts of its rows, and the normals
+    /// of the triangles rasterized (`faces`, in scene order).
     fn rewrite_window(
         &mut self,
         parts: &[Bands],
         mirror: bool,
         [x0, x1, z0, _]: [u32; 4],
         triangles: usize,
+        faces: &[(u32, Vec3)],
     ) -> ColumnChange {
         let nx = self.nx;
+        self.normals.resize(triangles, Vec3::NEG_Y);
+        // Triangles whose normal moved (turned, or moved off the grid it was cut on): a
+        // column whose spans name one has changed even where its spans read the same.
+        let bits = |n: Vec3| n.to_array().map(f32::to_bits);
+        let turned: Vec<u32> = faces
+            .iter()
+            .filter(|&&(i, n)| bits(mirrored(n, mirror)) != bits(self.normals[i as usize]))
+            .map(|&(i, _)| i)
+            .collect();
         let mut dead = Vec::new();
         let mut fresh = Vec::new();
         let mut changed = Vec::new();
@@ -1311,10 +1432,35 @@ impl Voxels {
             let c = (z * nx + x) as usize;
             fresh.clear();
             part.view(mirror)
-                .column_spans(((z - part.z0) * nx + x) as usize, &mut fresh);
+                .column_spans(part.column(x, z), &mut fresh);
             let (s0, s1) = (self.columns[c] as usize, self.ends[c] as usize);
             // A column the object neither left nor entered keeps its spans as they are.
-            if fresh[..] == self.spans[s0..s1] {
+            if fresh[..] == self.spans[s0..s1]
+                && !fresh
+                    .iter()
+                    .any(|sp| turned.binary_search(&sp.face).is_ok())
+            {
+                continue;
+            }
+            // Spans that read the same but name other triangles of the same normal (another
+            // piece of a tessellated face moved over the cell) take the new names in their
+            // slots, and the column counts as unchanged: what is built on it reads values.
+            let old_normal = |f: u32| bits(self.face_normal(f));
+            // Only a turned triangle reads another normal now (none, on most steps).
+            let new_normal = |f: u32| {
+                if turned.binary_search(&f).is_err() {
+                    return old_normal(f);
+                }
+                let k = faces.partition_point(|&(i, _)| i < f);
+                bits(mirrored(faces[k].1, mirror))
+            };
+            let same = fresh.len() == s1 - s0
+                && fresh.iter().zip(&self.spans[s0..s1]).all(|(a, b)| {
+                    (a.bottom, a.top, a.height, a.extent) == (b.bottom, b.top, b.height, b.extent)
+                        && new_normal(a.face) == old_normal(b.face)
+                });
+            if same {
+                self.spans[s0..s1].copy_from_slice(&fresh);
                 continue;
             }
             changed.push(c as u32);
@@ -1342,7 +1488,9 @@ impl Voxels {
         if let Some(last) = self.columns.last_mut() {
             *last = self.spans.len() as u32;
         }
-        self.triangles = triangles;
+        for &(i, n) in faces {
+            self.normals[i as usize] = mirrored(n, mirror);
+        }
         if changed.is_empty() {
             b = [x0, x0, z0, z0];
         }
@@ -1380,7 +1528,11 @@ fn rasterize(
     let nz = ((extent.z / cs).ceil() as u32).max(1);
     let inv = 1.0 / cs;
     // Row range per triangle, computed once for band selection.
-    let rows: Vec<(u32, u32)> = tris.par_iter().map(|t| tri_rows(t, inv, nz)).collect();
+    // Row range and normal per triangle, computed once (bands and grids read them).
+    let (rows, units): (Vec<(u32, u32)>, Vec<Option<Vec3>>) = tris
+        .par_iter()
+        .map(|t| (tri_rows(t, inv, nz), unit_normal(t)))
+        .unzip();
     let nbands = nbands.min(nz).max(1);
     let per = nz.div_ceil(nbands);
     // Each band flattened as soon as it is rasterized, its pools dropped: per view, its
@@ -1404,13 +1556,17 @@ fn rasterize(
             if z0 >= z1 {
                 return None;
             }
-            let mut bands = Bands::new(z0, z1, nx, cs, ch, views, extent.y);
+            let mut bands = Bands::new((z0, z1), (0, nx), nx, cs, ch, views, extent.y);
             for (i, (t, &(r0, r1))) in tris.iter().zip(&rows).enumerate() {
                 if r1 < z0 || r0 >= z1 {
                     continue;
                 }
                 let rows = (r0.max(z0), r1.min(z1 - 1));
-                rasterize_tri(&mut bands, t, objects[i], rows, (0, nx - 1), cs, ch);
+                let Some(n) = units[i] else {
+                    continue;
+                };
+                let ids = (objects[i], i as u32);
+                rasterize_tri(&mut bands, t, n, ids, rows, (0, nx - 1), cs, ch);
             }
             let up = flat(bands.up);
             let down = flat(bands.down);
@@ -1452,7 +1608,10 @@ fn rasterize(
             columns,
             spans,
             span_column,
-            triangles: tris.len(),
+            normals: units
+                .par_iter()
+                .map(|n| mirrored(n.unwrap_or(Vec3::NEG_Y), mirror_height.is_some()))
+                .collect(),
         })
     };
     let up = views.up.then(|| grid(ups, None)).flatten();
@@ -1460,10 +1619,15 @@ fn rasterize(
     (up, down)
 }
 
-/// A band of rows being rasterized, for each view asked for.
+/// A band of rows being rasterized, for each view asked for: its columns x0..x0 + w of
+/// rows z0..z1 (a window's, not the grid's whole rows: a drag step allocates only what it
+/// rasterizes).
 struct Bands {
     z0: u32,
     z1: u32,
+    x0: u32,
+    w: u32,
+    /// The grid's width.
     nx: u32,
     /// The mirrored view's y is this less the scene's.
     mirror_height: f32,
@@ -1472,16 +1636,36 @@ struct Bands {
 }
 
 impl Bands {
-    fn new(z0: u32, z1: u32, nx: u32, cs: f32, ch: f32, views: Views, mirror_height: f32) -> Bands {
-        let band = |on: bool| on.then(|| Band::new(z0, z1, nx, cs, ch));
+    /// Rows `z0..z1`, columns `x0..x1` of an `nx`-wide grid.
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        (z0, z1): (u32, u32),
+        (x0, x1): (u32, u32),
+        nx: u32,
+        cs: f32,
+        ch: f32,
+        views: Views,
+        mirror_height: f32,
+    ) -> Bands {
+        let w = x1 - x0;
+        let columns = (w * (z1 - z0)) as usize;
+        let band = |on: bool| on.then(|| Band::new(columns, cs, ch));
         Bands {
             z0,
             z1,
+            x0,
+            w,
             nx,
             mirror_height,
             up: band(views.up),
             down: band(views.down),
         }
+    }
+
+    /// The band's index of the grid's column (x, z).
+    #[inline]
+    fn column(&self, x: u32, z: u32) -> usize {
+        ((z - self.z0) * self.w + (x - self.x0)) as usize
     }
 
     fn view(&self, mirror: bool) -> &Band {
@@ -1491,22 +1675,35 @@ impl Bands {
     }
 }
 
+/// The unit normal the rasterizer gives triangle `t` (as it sees it, after
+/// [`behind_its_face`]); `None` for a degenerate one, which it skips.
+fn unit_normal(t: &Triangle) -> Option<Vec3> {
+    let n = (t[1] - t[0]).cross(t[2] - t[0]);
+    let len = n.length();
+    (len > 0.0 && len.is_finite()).then(|| n / len)
+}
+
+/// `n` as the mirrored grid sees it, when `mirror`.
+#[inline]
+fn mirrored(n: Vec3, mirror: bool) -> Vec3 {
+    if mirror { Vec3::new(n.x, -n.y, n.z) } else { n }
+}
+
+/// Rasterizes triangle `t` of unit normal `n` ([`unit_normal`]; degenerate ones are skipped
+/// before).
+#[allow(clippy::too_many_arguments)]
 fn rasterize_tri(
     bands: &mut Bands,
     t: &Triangle,
-    object: u32,
+    n: Vec3,
+    (object, face): (u32, u32),
     (r0, r1): (u32, u32),
     (xa, xb): (u32, u32),
     cs: f32,
     ch: f32,
 ) {
-    let n = (t[1] - t[0]).cross(t[2] - t[0]);
-    let len = n.length();
-    if len <= 0.0 || !len.is_finite() {
-        return;
-    }
-    let n = n / len;
     let vertical = n.y.abs() < 1e-3;
+    let up_facing = facing(n);
     let inv = 1.0 / cs;
     let nx = bands.nx;
     let max_level = MAX_LEVELS as f32;
@@ -1525,13 +1722,14 @@ fn rasterize_tri(
         let cx = (x as f32 + 0.5) * cs;
         let cz = (z as f32 + 0.5) * cs;
         let height = plane_h(cx, cz, ylo, yhi);
-        let col = ((z - bands.z0) * nx + x) as usize;
+        let col = bands.column(x, z);
         if let Some(band) = bands.up.as_mut() {
             let top = Top {
                 level: level_ceil(yhi / ch, max_level),
                 height,
-                normal: n,
+                facing: up_facing,
                 object,
+                face,
                 centred,
             };
             band.add(col, level_floor(ylo / ch, max_level), top, ext);
@@ -1542,8 +1740,10 @@ fn rasterize_tri(
             let top = Top {
                 level: level_ceil((m - ylo) / ch, max_level),
                 height: if vertical { m - ylo } else { m - height },
-                normal: Vec3::new(n.x, -n.y, n.z),
+                // Mirrored, a face turns the other way (the thresholds are symmetric).
+                facing: -up_facing,
                 object,
+                face,
                 centred,
             };
             band.add(col, level_floor((m - yhi) / ch, max_level), top, ext);
@@ -1699,8 +1899,8 @@ mod tests {
                 prop_assert_eq!(&one.columns, &many.columns);
                 for (a, b) in one.spans.iter().zip(&many.spans) {
                     prop_assert_eq!(
-                        (a.bottom, a.top, a.height.to_bits(), a.normal, a.extent),
-                        (b.bottom, b.top, b.height.to_bits(), b.normal, b.extent)
+                        (a.bottom, a.top, a.height.to_bits(), a.face, a.extent),
+                        (b.bottom, b.top, b.height.to_bits(), b.face, b.extent)
                     );
                 }
             }

@@ -167,6 +167,53 @@ fn truck_moved_away_leaves_the_load_bed_unreachable() {
     assert!(!r.found, "nothing to drive on where the bed was");
 }
 
+/// Spans name their top triangle by its number in the scene: removing an object renumbers
+/// every later object's triangles, so the columns copied from the old grid must be
+/// renumbered too, or they would name other triangles than a full run's.
+#[test]
+fn removing_a_machine_re_rasterizes_its_columns_and_renumbers_the_rest_as_a_full_run() {
+    let with = factory(&FactoryParams {
+        detail: 1,
+        truck_docked: true,
+    })
+    .build();
+    // An object in the middle of the list, inside the site (the bounds stay).
+    let k = with
+        .objects
+        .iter()
+        .position(|o| o.name == "packer_g1")
+        .expect("a packer in the demo");
+    assert!(k + 1 < with.objects.len());
+    let gone = with.objects[k].triangles.clone();
+    let mut without = with.clone();
+    without.triangles.drain(gone.clone());
+    without.objects.remove(k);
+    for o in &mut without.objects[k..] {
+        o.triangles = o.triangles.start - gone.len()..o.triangles.end - gone.len();
+    }
+    assert_eq!(without.local_bounds(), with.local_bounds());
+    let region = driveway_core::pipeline::changed_region(&with, &without)
+        .expect("same grid")
+        .expect("the packer went");
+    let map = driveway_core::voxel::face_map(&with, &without).expect("renumbered");
+    let (_, hi) = with.local_bounds();
+    let params = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+    for mirror in [false, true] {
+        let old = voxelize(&with, &params, mirror);
+        let full = voxelize(&without, &params, mirror);
+        let part =
+            driveway_core::voxel::revoxelize(&old, &without, &params, mirror, region, Some(&map))
+                .expect("same grid");
+        assert_eq!(part.columns, full.columns, "mirror {mirror}");
+        assert!(part.spans == full.spans, "mirror {mirror}");
+        assert!(part.normals == full.normals, "mirror {mirror}");
+        // Without the renumbering the copied columns name the wrong triangles.
+        let stale = driveway_core::voxel::revoxelize(&old, &without, &params, mirror, region, None)
+            .expect("same grid");
+        assert!(stale.spans != full.spans, "mirror {mirror}");
+    }
+}
+
 #[test]
 fn moving_the_truck_re_rasterizes_only_its_columns_with_the_same_voxels_as_a_full_run() {
     let scene = |docked| {
@@ -189,11 +236,13 @@ fn moving_the_truck_re_rasterizes_only_its_columns_with_the_same_voxels_as_a_ful
         for mirror in [false, true] {
             let old = voxelize(&away, &params, mirror);
             let full = voxelize(&docked, &params, mirror);
-            let part = driveway_core::voxel::revoxelize(&old, &docked, &params, mirror, region)
-                .expect("same grid");
+            let part =
+                driveway_core::voxel::revoxelize(&old, &docked, &params, mirror, region, None)
+                    .expect("same grid");
             assert_eq!(part.columns, full.columns, "cell {cell}, mirror {mirror}");
             assert_eq!(part.span_column, full.span_column);
             assert!(part.spans == full.spans, "cell {cell}, mirror {mirror}");
+            assert!(part.normals == full.normals, "cell {cell}, mirror {mirror}");
             assert_ne!(old.spans, full.spans, "the move changed something");
         }
     }
