@@ -248,10 +248,11 @@ impl NavGraph {
         if path.len() <= 2 {
             return None;
         }
-        let mut out = Vec::with_capacity(path.len());
+        // Sized for the points a few shortcuts add: a query grew these a dozen times.
+        let mut out = Vec::with_capacity(path.len() * 2);
         out.push(path[0]);
         // The sight line being tried, and the farthest clear one so far.
-        let (mut tried, mut seen) = (Vec::new(), Vec::new());
+        let (mut tried, mut seen) = (Vec::with_capacity(64), Vec::with_capacity(64));
         let mut i = 0;
         while i + 1 < path.len() {
             if i + 2 < path.len() && self.tight_corner(vox, surf, path[i], path[i + 1], path[i + 2])

@@ -8,7 +8,7 @@ impl NavGraph {
     pub(super) fn straighten(&self, pieces: &[u32], ps: Vec3, pg: Vec3) -> Vec<Vec3> {
         let nr = self.rects.len() as u32;
         // Gates with (left, right) as seen along the direction of travel.
-        let mut gates: Vec<(Vec2, Vec2, Gate)> = Vec::new();
+        let mut gates: Vec<(Vec2, Vec2, Gate)> = Vec::with_capacity(pieces.len());
         for w in pieces.windows(2) {
             let (from, to) = (w[0], w[1]);
             let (strip, forward, entering) = if to >= nr {
@@ -30,7 +30,8 @@ impl NavGraph {
         let g2 = Vec2::new(pg.x, pg.z);
         let bends = funnel(s2, g2, &gates);
         // Heights: every gate crossing, in order, on its rectangle's plane.
-        let mut out = vec![ps];
+        let mut out = Vec::with_capacity(gates.len() + 2);
+        out.push(ps);
         let mut seg = 0usize;
         for (_, _, gate) in &gates {
             // Find the crossing of the bend polyline with this gate, moving forward only.

@@ -486,8 +486,18 @@ impl NavGraph {
                 if !g[n].g.is_finite() {
                     return None;
                 }
-                let mut seq = vec![rg];
-                let mut hops = vec![pg];
+                // The chain's length first: two pieces and a hop a node, pushed without
+                // the doublings' copies.
+                let mut len = 0;
+                let mut cur = g[n].parent;
+                while cur != NONE {
+                    len += 1;
+                    cur = g[cur as usize].parent;
+                }
+                let mut seq = Vec::with_capacity(2 * len + 1);
+                seq.push(rg);
+                let mut hops = Vec::with_capacity(len + 2);
+                hops.push(pg);
                 let mut cur = g[n].parent;
                 while cur != NONE {
                     seq.push(self.node_strip[cur as usize]);
