@@ -96,17 +96,25 @@ fn local_moves(
         }
         let mesh = now.mesh_of(b, meshes)?;
         let mut new: Vec<[DVec3; 3]> = b.place(mesh);
+        // The mesh's runs of coplanar triangles, less those the new place breaks (as
+        // `Scene::from_world_objects` keeps them).
+        let mut runs = None;
         if !new
             .par_iter()
             .with_min_len(4096)
             .all(crate::scene::usable_triangle)
         {
+            let keep: Vec<bool> = new.iter().map(crate::scene::usable_triangle).collect();
+            if mesh.facets().len() == keep.len() {
+                runs = Some(mesh.facets().kept(|k| keep[k]));
+            }
             new.retain(crate::scene::usable_triangle);
         }
         let range = scene.objects[k].triangles.clone();
         if new.len() != range.len() {
             return None;
         }
+
         // The origin is the bounds' minimum: it stays only if the object never reached it
         // (its local coordinates, where it stands now, never reach zero) and does not go
         // below it.
@@ -119,7 +127,7 @@ fn local_moves(
         if old_min.cmple(glam::Vec3::ZERO).any() || min.cmplt(o).any() {
             return None;
         }
-        placed.push((range, new));
+        placed.push((range, new, runs));
     }
     let mut region: Option<(glam::Vec2, glam::Vec2)> = None;
     let mut cover = |(a, b): (glam::Vec2, glam::Vec2)| {
@@ -137,7 +145,12 @@ fn local_moves(
             .flatten()
             .fold(glam::Vec3::NEG_INFINITY, |m, p| m.max(*p))
     };
-    for (range, new) in placed {
+    for (range, new, runs) in placed {
+        if let Some(runs) = runs
+            && scene.facets.len() == scene.triangles.len()
+        {
+            scene.facets.replace(range.start, &runs);
+        }
         let old = &scene.triangles[range.clone()];
         cover(ground_bounds(old));
         // An object that held the scene's far corner may have taken it along.

@@ -6,6 +6,7 @@
 //! those, never on voxel levels (a 6° ramp rises 1 cm per 0.1 m cell).
 
 use crate::error::{InputError, Result};
+use crate::scene::facets::{FACET_MAX, Facets};
 use crate::scene::{Scene, Triangle};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -603,30 +604,44 @@ impl Band {
     }
 }
 
-/// Up to 8 vertices: a triangle clipped by two slabs (four half-planes) has at most 7. Kept
-/// small because the rasterizer copies one per clip.
+/// Up to N vertices: a triangle clipped by two slabs (four half-planes) has at most 7, a
+/// facet of [`FACET_MAX`] corners at most 12. Kept small because the rasterizer copies one
+/// per clip (a triangle's is the smaller kind).
 #[derive(Clone, Copy)]
-struct Poly {
+struct Poly<const N: usize> {
     n: usize,
-    v: [Vec3; POLY_MAX],
+    v: [Vec3; N],
 }
 
-const POLY_MAX: usize = 8;
+/// Room for a clipped triangle.
+const TRI_POLY: usize = 8;
+/// Room for a clipped facet.
+const FACET_POLY: usize = FACET_MAX + 4;
 
-impl Poly {
-    fn from_tri(t: &Triangle) -> Poly {
-        let mut v = [Vec3::ZERO; POLY_MAX];
+impl Poly<TRI_POLY> {
+    fn from_tri(t: &Triangle) -> Self {
+        let mut v = [Vec3::ZERO; TRI_POLY];
         v[..3].copy_from_slice(t);
         Poly { n: 3, v }
     }
+}
 
+impl Poly<FACET_POLY> {
+    fn from_corners(c: &[Vec3]) -> Self {
+        let mut v = [Vec3::ZERO; FACET_POLY];
+        v[..c.len()].copy_from_slice(c);
+        Poly { n: c.len(), v }
+    }
+}
+
+impl<const N: usize> Poly<N> {
     /// Keeps the part with `p[axis] >= lo` (sign 1) or `p[axis] <= lo` (sign -1): one plane
     /// at a time, what [`Poly::slab`] is checked against.
     #[cfg(test)]
-    fn clip(&self, axis: usize, lo: f32, sign: f32) -> Poly {
+    fn clip(&self, axis: usize, lo: f32, sign: f32) -> Self {
         let mut out = Poly {
             n: 0,
-            v: [Vec3::ZERO; POLY_MAX],
+            v: [Vec3::ZERO; N],
         };
         if self.n == 0 {
             return out;
@@ -653,7 +668,7 @@ impl Poly {
     }
 
     fn push(&mut self, p: Vec3) {
-        if self.n < POLY_MAX {
+        if self.n < N {
             self.v[self.n] = p;
             self.n += 1;
         }
@@ -662,10 +677,10 @@ impl Poly {
     /// The part with `lo <= p[axis] <= hi`, in one pass over the edges: what clipping at `lo`
     /// and then at `hi` gives (up to rounding: an edge crossing both planes is cut at each
     /// from its own ends), for half the work. The rasterizer's pieces are these.
-    fn slab(&self, axis: usize, lo: f32, hi: f32) -> Poly {
+    fn slab(&self, axis: usize, lo: f32, hi: f32) -> Self {
         let mut out = Poly {
             n: 0,
-            v: [Vec3::ZERO; POLY_MAX],
+            v: [Vec3::ZERO; N],
         };
         if self.n == 0 {
             return out;
@@ -717,6 +732,18 @@ impl Poly {
             neg |= c < -1e-7;
         }
         !(pos && neg)
+    }
+
+    /// Its box seen from above: (min x, min z), (max x, max z), as [`ground_box`] gives a
+    /// triangle's.
+    fn ground_box(&self) -> (glam::Vec2, glam::Vec2) {
+        let (mut lo, mut hi) = (glam::Vec2::INFINITY, glam::Vec2::NEG_INFINITY);
+        for p in &self.v[..self.n] {
+            let q = glam::Vec2::new(p.x, p.z);
+            lo = lo.min(q);
+            hi = hi.max(q);
+        }
+        (lo, hi)
     }
 
     fn bounds(&self) -> (Vec3, Vec3) {
@@ -839,6 +866,7 @@ pub fn voxelize_views(
     rasterize(
         &tris,
         &objects,
+        facets_of(scene),
         extent,
         params,
         scene.origin,
@@ -876,6 +904,32 @@ fn prepared(scene: &Scene) -> (Vec<Triangle>, Vec<u32>, Vec3) {
         objects[o.triangles.clone()].fill(i as u32);
     }
     (tris, objects, hi)
+}
+
+/// The scene's runs of coplanar triangles, if it has them for every triangle.
+fn facets_of(scene: &Scene) -> Option<&Facets> {
+    (scene.facets.len() == scene.triangles.len()).then_some(&scene.facets)
+}
+
+/// The units the rasterizer cuts: (first triangle, count, rows), a facet or a triangle each,
+/// from `facets` (none: every triangle alone) and each triangle's rows.
+fn units(facets: Option<&Facets>, rows: &[(u32, u32)]) -> Vec<(u32, u32, (u32, u32))> {
+    let Some(f) = facets.filter(|f| f.len() == rows.len()) else {
+        return (0..rows.len() as u32)
+            .map(|i| (i, 1, rows[i as usize]))
+            .collect();
+    };
+    let mut out = Vec::with_capacity(rows.len());
+    let mut i = 0;
+    while i < rows.len() {
+        let len = f.run(i);
+        let r = rows[i + 1..i + len]
+            .iter()
+            .fold(rows[i], |(a, b), &(c, d)| (a.min(c), b.max(d)));
+        out.push((i as u32, len as u32, r));
+        i += len;
+    }
+    out
 }
 
 /// What [`window_parts`] gives.
@@ -939,42 +993,78 @@ fn window_parts(
             .partition_point(|o| o.triangles.end <= i)
             .min(scene.objects.len().saturating_sub(1)) as u32
     };
-    // Every triangle reaching into the window, in scene order (tie rules see the same
-    // sequence as a full run); columns outside the window are not used.
+    // Every triangle reaching into the window, in scene order; columns outside the window
+    // are not used.
     let inv = 1.0 / cs;
-    type Near = (Triangle, Option<Vec3>, (u32, u32), (u32, u32));
-    let near: Vec<Near> = ids
+    let hit: Vec<u32> = ids
         .into_par_iter()
-        .filter_map(|i| {
+        .filter(|&i| {
             let t = behind_its_face(scene.triangles[i as usize]);
             let (lo, hi) = ground_box(&t);
             if hi.cmplt(reach_lo).any() || lo.cmpgt(reach_hi).any() {
-                return None;
+                return false;
             }
             let (r0, r1) = tri_rows(&t, inv, nz);
-            (r1 >= b[2] && r0 < b[3])
-                .then(|| (t, unit_normal(&t), (object_of(i as usize), i), (r0, r1)))
+            r1 >= b[2] && r0 < b[3]
         })
         .collect();
-    let faces: Vec<(u32, Vec3)> = near
+    // Their units, each facet whole (its outline needs all its triangles), in scene order
+    // (tie rules see the same sequence as a full run).
+    let facets = facets_of(scene);
+    let mut starts: Vec<(u32, u32)> = Vec::new();
+    for &i in &hit {
+        let unit = match facets {
+            None => (i, 1),
+            Some(f) => {
+                let s = f.start(i as usize);
+                (s as u32, f.run(s) as u32)
+            }
+        };
+        if starts.last() != Some(&unit) {
+            starts.push(unit);
+        }
+    }
+    let members: Vec<u32> = starts.iter().flat_map(|&(s, n)| s..s + n).collect();
+    let (tris, normals): (Vec<Triangle>, Vec<Option<Vec3>>) = members
+        .par_iter()
+        .map(|&i| {
+            let t = behind_its_face(scene.triangles[i as usize]);
+            (t, unit_normal(&t))
+        })
+        .unzip();
+    // (offset in `tris`, count, (object, first triangle), rows, outline)
+    type Outline = Option<([Vec3; FACET_MAX], usize)>;
+    type Unit = (usize, usize, (u32, u32), (u32, u32), Outline);
+    let mut near: Vec<Unit> = Vec::with_capacity(starts.len());
+    let mut at = 0;
+    for &(first, n) in &starts {
+        let n = n as usize;
+        let rows = tris[at..at + n]
+            .iter()
+            .map(|t| tri_rows(t, inv, nz))
+            .fold((u32::MAX, 0), |(a, b), (c, d)| (a.min(c), b.max(d)));
+        let outline = facets.and_then(|f| f.outline(first as usize, &tris[at..at + n]));
+        near.push((at, n, (object_of(first as usize), first), rows, outline));
+        at += n;
+    }
+    let faces: Vec<(u32, Vec3)> = members
         .iter()
-        .map(|(_, n, (_, i), _)| (*i, n.unwrap_or(Vec3::NEG_Y)))
+        .zip(&normals)
+        .map(|(&i, n)| (i, n.unwrap_or(Vec3::NEG_Y)))
         .collect();
     let rows = |z0: u32, z1: u32| {
         let mut bands = Bands::new((z0, z1), (b[0], b[1]), nx, cs, ch, views, extent.y);
-        for (t, n, ids, (r0, r1)) in &near {
-            let Some(n) = *n else {
-                continue;
-            };
-            if *r1 < z0 || *r0 >= z1 {
+        for &(at, n, ids, (r0, r1), outline) in &near {
+            if r1 < z0 || r0 >= z1 {
                 continue;
             }
-            rasterize_tri(
+            rasterize_unit(
                 &mut bands,
-                t,
-                n,
-                *ids,
-                ((*r0).max(z0), (*r1).min(z1 - 1)),
+                &tris[at..at + n],
+                &normals[at..at + n],
+                outline,
+                ids,
+                (r0.max(z0), r1.min(z1 - 1)),
                 (b[0], b[1] - 1),
                 cs,
                 ch,
@@ -985,7 +1075,7 @@ fn window_parts(
     // Parts of rows with about as many triangles each, rasterized in parallel.
     let cuts = if split {
         let mut per_row = vec![0usize; (b[3] - b[2]) as usize];
-        for (_, _, _, (r0, r1)) in &near {
+        for (_, _, _, (r0, r1), _) in &near {
             per_row[(((r0 + r1) / 2).clamp(b[2], b[3] - 1) - b[2]) as usize] += 1;
         }
         let parts = (rayon::current_num_threads() * 2).min(per_row.len()).max(1);
@@ -1513,9 +1603,11 @@ fn bands() -> u32 {
 }
 
 /// Rasterizes in `nbands` bands of rows; the spans do not depend on `nbands`.
+#[allow(clippy::too_many_arguments)]
 fn rasterize(
     tris: &[Triangle],
     objects: &[u32],
+    facets: Option<&Facets>,
     extent: Vec3,
     params: &VoxelParams,
     origin: DVec3,
@@ -1529,10 +1621,11 @@ fn rasterize(
     let inv = 1.0 / cs;
     // Row range per triangle, computed once for band selection.
     // Row range and normal per triangle, computed once (bands and grids read them).
-    let (rows, units): (Vec<(u32, u32)>, Vec<Option<Vec3>>) = tris
+    let (rows, normals): (Vec<(u32, u32)>, Vec<Option<Vec3>>) = tris
         .par_iter()
         .map(|t| (tri_rows(t, inv, nz), unit_normal(t)))
         .unzip();
+    let units = units(facets, &rows);
     let nbands = nbands.min(nz).max(1);
     let per = nz.div_ceil(nbands);
     // Each band flattened as soon as it is rasterized, its pools dropped: per view, its
@@ -1557,16 +1650,16 @@ fn rasterize(
                 return None;
             }
             let mut bands = Bands::new((z0, z1), (0, nx), nx, cs, ch, views, extent.y);
-            for (i, (t, &(r0, r1))) in tris.iter().zip(&rows).enumerate() {
+            for &(i, len, (r0, r1)) in &units {
                 if r1 < z0 || r0 >= z1 {
                     continue;
                 }
                 let rows = (r0.max(z0), r1.min(z1 - 1));
-                let Some(n) = units[i] else {
-                    continue;
-                };
+                let (i, len) = (i as usize, len as usize);
                 let ids = (objects[i], i as u32);
-                rasterize_tri(&mut bands, t, n, ids, rows, (0, nx - 1), cs, ch);
+                let (t, n) = (&tris[i..i + len], &normals[i..i + len]);
+                let outline = facets.and_then(|f| f.outline(i, t));
+                rasterize_unit(&mut bands, t, n, outline, ids, rows, (0, nx - 1), cs, ch);
             }
             let up = flat(bands.up);
             let down = flat(bands.down);
@@ -1608,7 +1701,7 @@ fn rasterize(
             columns,
             spans,
             span_column,
-            normals: units
+            normals: normals
                 .par_iter()
                 .map(|n| mirrored(n.unwrap_or(Vec3::NEG_Y), mirror_height.is_some()))
                 .collect(),
@@ -1689,12 +1782,67 @@ fn mirrored(n: Vec3, mirror: bool) -> Vec3 {
     if mirror { Vec3::new(n.x, -n.y, n.z) } else { n }
 }
 
-/// Rasterizes triangle `t` of unit normal `n` ([`unit_normal`]; degenerate ones are skipped
-/// before).
+/// Rasterizes one unit of the scene: a triangle, or a facet (a run of coplanar triangles
+/// whose union is convex, [`crate::scene::facets`]) as one polygon. `tris` are the unit's
+/// triangles (as the rasterizer sees them), `normals` theirs ([`unit_normal`]), `outline`
+/// a facet's, `face` the first triangle's place in the scene: a facet's spans name its first
+/// triangle, whose normal is the facet's. A facet whose first triangle has no normal is
+/// rasterized triangle by triangle.
 #[allow(clippy::too_many_arguments)]
-fn rasterize_tri(
+fn rasterize_unit(
     bands: &mut Bands,
-    t: &Triangle,
+    tris: &[Triangle],
+    normals: &[Option<Vec3>],
+    outline: Option<([Vec3; FACET_MAX], usize)>,
+    (object, face): (u32, u32),
+    (r0, r1): (u32, u32),
+    cols: (u32, u32),
+    cs: f32,
+    ch: f32,
+) {
+    if tris.len() > 1
+        && let Some(n) = normals[0]
+        && let Some((corners, k)) = outline
+    {
+        let poly = Poly::from_corners(&corners[..k]);
+        rasterize_piece(bands, &poly, n, (object, face), (r0, r1), cols, cs, ch);
+        return;
+    }
+    let inv = 1.0 / cs;
+    for (k, (t, n)) in tris.iter().zip(normals).enumerate() {
+        let Some(n) = *n else {
+            continue;
+        };
+        // A facet's rows are its triangles' together: each keeps to its own.
+        let rows = if tris.len() > 1 {
+            let (a, b) = tri_rows(t, inv, u32::MAX);
+            (a.max(r0), b.min(r1))
+        } else {
+            (r0, r1)
+        };
+        if rows.0 > rows.1 {
+            continue;
+        }
+        let poly = Poly::from_tri(t);
+        rasterize_piece(
+            bands,
+            &poly,
+            n,
+            (object, face + k as u32),
+            rows,
+            cols,
+            cs,
+            ch,
+        );
+    }
+}
+
+/// Rasterizes the convex polygon `poly` (a triangle or a facet) of unit normal `n` into
+/// rows `r0..=r1`, columns `xa..=xb`.
+#[allow(clippy::too_many_arguments)]
+fn rasterize_piece<const N: usize>(
+    bands: &mut Bands,
+    poly: &Poly<N>,
     n: Vec3,
     (object, face): (u32, u32),
     (r0, r1): (u32, u32),
@@ -1702,6 +1850,7 @@ fn rasterize_tri(
     cs: f32,
     ch: f32,
 ) {
+    let p0 = poly.v[0];
     let vertical = n.y.abs() < 1e-3;
     let up_facing = facing(n);
     let inv = 1.0 / cs;
@@ -1712,7 +1861,7 @@ fn rasterize_tri(
         if vertical {
             hi
         } else {
-            let h = t[0].y - (n.x * (x - t[0].x) + n.z * (z - t[0].z)) / n.y;
+            let h = p0.y - (n.x * (x - p0.x) + n.z * (z - p0.z)) / n.y;
             h.clamp(lo, hi)
         }
     };
@@ -1749,7 +1898,7 @@ fn rasterize_tri(
             band.add(col, level_floor((m - yhi) / ch, max_level), top, ext);
         }
     };
-    let add = |bands: &mut Bands, x: u32, z: u32, piece: &Poly| {
+    let add = |bands: &mut Bands, x: u32, z: u32, piece: &Poly<N>| {
         let (lo, hi) = piece.bounds();
         let cx = (x as f32 + 0.5) * cs;
         let cz = (z as f32 + 0.5) * cs;
@@ -1762,7 +1911,7 @@ fn rasterize_tri(
         let centred = !vertical && piece.contains_xz(cx, cz);
         put(bands, x, z, (lo.y, hi.y), centred, ext);
     };
-    let (lo, hi) = ground_box(t);
+    let (lo, hi) = poly.ground_box();
     let c0 = cell_floor(lo.x * inv).min(nx - 1);
     let c1 = cell_floor(hi.x * inv).min(nx - 1);
     let (zlo, zhi) = (lo.y, hi.y);
@@ -1771,10 +1920,9 @@ fn rasterize_tri(
     let whole_z0 = cell_floor(zlo * inv);
     let whole_z1 = cell_floor(zhi * inv);
     // Fast path: the whole triangle lies in one cell (typical for detailed machine meshes).
-    let poly = Poly::from_tri(t);
     if c0 == c1 && whole_z0 == whole_z1 && r0 == r1 {
         if (xa..=xb).contains(&c0) {
-            add(bands, c0, r0, &poly);
+            add(bands, c0, r0, poly);
         }
         return;
     }
@@ -1782,12 +1930,17 @@ fn rasterize_tri(
     let thin = cs * 1e-4;
     // Cells wholly inside a large triangle (floors, ramps) skip clipping: their piece is the
     // cell square on the triangle's plane.
-    let edges = [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])];
+    let v = &poly.v[..poly.n];
+    let mut edges = [(Vec3::ZERO, Vec3::ZERO); N];
+    for (k, e) in edges[..v.len()].iter_mut().enumerate() {
+        *e = (v[k], v[(k + 1) % v.len()]);
+    }
+    let edges = &edges[..v.len()];
     let edge =
         |(a, b): (Vec3, Vec3), x: f32, z: f32| (b.x - a.x) * (z - a.z) - (b.z - a.z) * (x - a.x);
-    let winding = edge(edges[0], t[2].x, t[2].z).signum();
+    let winding = edge(edges[0], v[2].x, v[2].z).signum();
     let inside = |x: f32, z: f32| edges.iter().all(|&e| edge(e, x, z) * winding >= 0.0);
-    let plane_y = |x: f32, z: f32| t[0].y - (n.x * (x - t[0].x) + n.z * (z - t[0].z)) / n.y;
+    let plane_y = |x: f32, z: f32| p0.y - (n.x * (x - p0.x) + n.z * (z - p0.z)) / n.y;
     for z in r0..=r1 {
         let zs = z as f32 * cs;
         let row = poly.slab(2, zs, zs + cs);
@@ -1892,8 +2045,8 @@ mod tests {
             let params = VoxelParams { cell: 0.1, cell_height: 0.05 };
             let extent = Vec3::new(3.0, 2.0, 3.0);
             let views = Views::BOTH;
-            let one = rasterize(&tris, &objects, extent, &params, DVec3::ZERO, views, 1);
-            let many = rasterize(&tris, &objects, extent, &params, DVec3::ZERO, views, nbands);
+            let one = rasterize(&tris, &objects, None, extent, &params, DVec3::ZERO, views, 1);
+            let many = rasterize(&tris, &objects, None, extent, &params, DVec3::ZERO, views, nbands);
             for (one, many) in [(one.0, many.0), (one.1, many.1)] {
                 let (one, many) = (one.unwrap(), many.unwrap());
                 prop_assert_eq!(&one.columns, &many.columns);
@@ -1971,7 +2124,7 @@ mod tests {
             let params = VoxelParams { cell: 0.1, cell_height: 0.05 };
             let extent = Vec3::new(3.0, 2.0, 3.0);
             let (up, down) =
-                rasterize(&tris, &objects, extent, &params, DVec3::ZERO, Views::BOTH, 4);
+                rasterize(&tris, &objects, None, extent, &params, DVec3::ZERO, Views::BOTH, 4);
             let (up, down) = (up.unwrap(), down.unwrap());
             prop_assert_eq!(down.mirror_height, Some(2.0));
             // Levels of `from` runs, seen upside down in `to`'s levels.

@@ -315,6 +315,7 @@ pub fn factory(params: &FactoryParams) -> SceneBuilder {
             name: m.name.to_string(),
             role: m.role,
             triangles,
+            facets: Default::default(),
         });
     }
     b

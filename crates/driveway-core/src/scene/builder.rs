@@ -41,6 +41,7 @@ impl SceneBuilder {
                 name: name.to_string(),
                 role,
                 triangles: Vec::new(),
+                facets: Default::default(),
             });
         }
         self.objects.last_mut().unwrap()

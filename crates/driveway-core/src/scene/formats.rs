@@ -149,6 +149,7 @@ pub fn parse_stl(bytes: &[u8], path: &Path) -> Result<ObjMesh> {
     Ok(ObjMesh {
         objects: vec![(name, tris)],
         repeated,
+        facets: Default::default(),
     })
 }
 

@@ -4,6 +4,7 @@
 //! from the world origin keeps full f32 precision in everything downstream.
 
 pub mod builder;
+pub mod facets;
 pub mod formats;
 mod quick_obj;
 pub use formats::{MeshFrame, MeshUnit, MeshUp};
@@ -60,6 +61,9 @@ pub struct Scene {
     /// World position of local (0, 0, 0): the bounds minimum.
     pub origin: DVec3,
     pub triangles: Vec<Triangle>,
+    /// The runs of coplanar triangles ([`facets::Facets`]), which the voxelizer cuts as one
+    /// polygon each. Empty (a scene made by hand): every triangle alone.
+    pub facets: facets::Facets,
     pub objects: Vec<SceneObject>,
     pub vehicles: Vec<LayoutVehicle>,
     /// The layout's traffic zones.
@@ -105,25 +109,32 @@ impl Scene {
         let mut non_finite = 0usize;
         let mut degenerate = 0usize;
         let mut lo = DVec3::splat(f64::INFINITY);
-        let mut kept: Vec<(String, Role, Vec<[DVec3; 3]>)> = Vec::with_capacity(objects.len());
+        type Kept = (String, Role, Vec<[DVec3; 3]>, Option<facets::Facets>);
+        let mut kept: Vec<Kept> = Vec::with_capacity(objects.len());
         for obj in objects {
             let mut tris = Vec::with_capacity(obj.triangles.len());
+            let mut keep = Vec::with_capacity(obj.triangles.len());
+            let given = obj.triangles.len();
             for t in obj.triangles {
-                if !t.iter().all(|p| p.is_finite()) {
+                let usable = if !t.iter().all(|p| p.is_finite()) {
                     non_finite += 1;
-                    continue;
-                }
-                let area2 = (t[1] - t[0]).cross(t[2] - t[0]).length();
-                if area2 <= 1e-10 {
+                    false
+                } else if (t[1] - t[0]).cross(t[2] - t[0]).length() <= 1e-10 {
                     degenerate += 1;
-                    continue;
+                    false
+                } else {
+                    true
+                };
+                keep.push(usable);
+                if usable {
+                    for p in &t {
+                        lo = lo.min(*p);
+                    }
+                    tris.push(t);
                 }
-                for p in &t {
-                    lo = lo.min(*p);
-                }
-                tris.push(t);
             }
-            kept.push((obj.name, obj.role, tris));
+            let runs = (obj.facets.len() == given).then(|| obj.facets.kept(|k| keep[k]));
+            kept.push((obj.name, obj.role, tris, runs));
         }
         let total: usize = kept.iter().map(|k| k.2.len()).sum();
         let mut warnings = Vec::new();
@@ -150,13 +161,18 @@ impl Scene {
         }
         let origin = lo;
         let mut triangles = Vec::with_capacity(total);
+        let mut runs = facets::Facets::default();
         let mut objs = Vec::with_capacity(kept.len());
-        for (name, role, tris) in kept {
+        for (name, role, tris, given) in kept {
             let start = triangles.len();
             triangles.extend(
                 tris.iter()
                     .map(|t| [0, 1, 2].map(|i| (t[i] - origin).as_vec3())),
             );
+            match given {
+                Some(r) => runs.append(&r),
+                None => runs.append(&facets::Facets::find(&triangles[start..])),
+            }
             objs.push(SceneObject {
                 name,
                 role,
@@ -166,6 +182,7 @@ impl Scene {
         Ok(Scene {
             origin,
             triangles,
+            facets: runs,
             objects: objs,
             vehicles,
             zones: Vec::new(),
@@ -182,13 +199,13 @@ impl Scene {
         {
             Some(e) if e == "toml" => Layout::load(path)?.to_scene(),
             Some(_) if mesh_kind(path).is_some() => {
-                let mesh = ObjMesh::load(path)?;
-                let objects = mesh
-                    .objects
+                let mut mesh = ObjMesh::load(path)?;
+                let objects = std::mem::take(&mut mesh.objects)
                     .into_iter()
                     .map(|(name, tris)| WorldObject {
                         name,
                         role: Role::Static,
+                        facets: facets::Facets::find(&tris),
                         triangles: tris.into_iter().map(|t| t.map(|p| p.as_dvec3())).collect(),
                     })
                     .collect();
@@ -211,6 +228,10 @@ pub struct WorldObject {
     pub name: String,
     pub role: Role,
     pub triangles: Vec<[DVec3; 3]>,
+    /// The runs of coplanar triangles in `triangles` ([`facets::Facets`]), found where the
+    /// object's shape is defined (its mesh: moving the object keeps them). Empty: found
+    /// from `triangles` themselves.
+    pub facets: facets::Facets,
 }
 
 /// The named objects (`o`/`g`) of one OBJ file, in the file's own coordinates.
@@ -220,6 +241,9 @@ pub struct ObjMesh {
     /// Faces dropped because their object already had them (CAD exports repeat faces; each
     /// copy would cost a rasterization and nothing else).
     pub repeated: usize,
+    /// The objects' runs of coplanar triangles, one after the other (see
+    /// [`ObjMesh::facets`]), found once a mesh.
+    pub(crate) facets: std::sync::OnceLock<facets::Facets>,
 }
 
 /// Counts the newlines a BufRead has handed out, so a parse error can name its line.
@@ -414,7 +438,11 @@ impl ObjMesh {
                 "no faces found: not a Wavefront OBJ mesh, or it holds no triangles",
             ));
         }
-        Ok(ObjMesh { objects, repeated })
+        Ok(ObjMesh {
+            objects,
+            repeated,
+            facets: Default::default(),
+        })
     }
 
     /// The models as `tobj` reads them (names and triangles in face order), or the error
@@ -491,6 +519,23 @@ impl ObjMesh {
 
     pub fn triangle_count(&self) -> usize {
         self.objects.iter().map(|o| o.1.len()).sum()
+    }
+
+    /// The runs of coplanar triangles of its objects, in the order [`LayoutObject::place`]
+    /// gives the triangles ([`facets::Facets`], in the mesh's own coordinates).
+    pub fn facets(&self) -> &facets::Facets {
+        self.facets.get_or_init(|| {
+            let per: Vec<facets::Facets> = self
+                .objects
+                .par_iter()
+                .map(|(_, t)| facets::Facets::find(t))
+                .collect();
+            let mut all = facets::Facets::default();
+            for f in &per {
+                all.append(f);
+            }
+            all
+        })
     }
 }
 
@@ -833,6 +878,7 @@ impl Layout {
                 name: o.name.clone(),
                 role: o.role,
                 triangles: tris,
+                facets: mesh.facets().clone(),
             });
         }
         let mut scene = Scene::from_world_objects(objects, self.vehicles.clone(), &self.path)?;

@@ -167,6 +167,97 @@ fn truck_moved_away_leaves_the_load_bed_unreachable() {
     assert!(!r.found, "nothing to drive on where the bed was");
 }
 
+/// A facet (a run of coplanar triangles, cut as one polygon) gives the voxels its triangles
+/// give one by one, up to where pieces of one curved surface meet in a cell: on the detail-3
+/// factory, whose machines' faces are grids of triangles and whose pipes and tanks are
+/// tessellated, the same spans but in a handful of columns, the same forklift surface, and
+/// the same routes.
+#[test]
+fn facets_give_the_voxels_and_routes_their_triangles_give() {
+    let with = factory(&FactoryParams {
+        detail: 3,
+        truck_docked: true,
+    })
+    .build();
+    let runs = with.facets.runs.iter().filter(|&&r| r > 0).count();
+    assert!(
+        runs * 4 < with.triangles.len(),
+        "{runs} facets of {} triangles",
+        with.triangles.len()
+    );
+    let mut without = with.clone();
+    without.facets = Default::default();
+    let (_, hi) = with.local_bounds();
+    let grid = VoxelParams::resolve(Resolution::Cell(0.1), None, hi).unwrap();
+    let (a, b) = (
+        voxelize(&with, &grid, false),
+        voxelize(&without, &grid, false),
+    );
+    assert_eq!(a.spans.len(), b.spans.len());
+    // Where pieces of a curved or tessellated face meet in a cell without covering its
+    // centre, a span's height is extrapolated from its piece: from the facet's piece rather
+    // than one triangle's (a long strip of a tank gives one height along it, not one per
+    // triangle's slant). Otherwise levels and heights agree to rounding.
+    let columns = a.columns.len() - 1;
+    let mut differ = 0;
+    let mut floor_dh = 0f32;
+    for c in 0..columns {
+        let (x, y) = (a.column_spans(c), b.column_spans(c));
+        assert_eq!(x.len(), y.len(), "column {c}");
+        let mut same = true;
+        for (i, j) in x.zip(y) {
+            let (p, q) = (a.spans[i], b.spans[j]);
+            assert!(
+                p.bottom.abs_diff(q.bottom) <= 1 && p.top.abs_diff(q.top) <= 1,
+                "span levels at {:?}",
+                a.span_cell(i)
+            );
+            if b.normal(j).y > 0.7 {
+                floor_dh = floor_dh.max((p.height - q.height).abs());
+            }
+            same &= (p.bottom, p.top, p.extent) == (q.bottom, q.top, q.extent)
+                && (p.height - q.height).abs() <= 1e-4;
+        }
+        differ += usize::from(!same);
+    }
+    assert!(
+        differ * 100 < columns,
+        "{differ} of {columns} columns differ"
+    );
+    assert!(
+        floor_dh < grid.cell_height,
+        "floor heights {floor_dh} apart"
+    );
+    let lm = lm();
+    let c = Preset::Forklift.class();
+    let (fa, fb) = (
+        Factory {
+            scene: with,
+            vox: a,
+        },
+        Factory {
+            scene: without,
+            vox: b,
+        },
+    );
+    let plan = |f: &Factory| plan_class(&f.vox, &c, lm.floor3_forklift_start).unwrap();
+    let (pa, pb) = (plan(&fa), plan(&fb));
+    assert!(pa.surface.reached == pb.surface.reached, "the same surface");
+    for to in [lm.truck_bed, lm.dock_top] {
+        let (ra, rb) = (
+            path(&fa, &c, lm.floor3_forklift_start, to),
+            path(&fb, &c, lm.floor3_forklift_start, to),
+        );
+        assert!(ra.found && rb.found);
+        assert!(
+            (ra.length_m - rb.length_m).abs() <= 1e-6 * rb.length_m,
+            "{} vs {}",
+            ra.length_m,
+            rb.length_m
+        );
+    }
+}
+
 /// Spans name their top triangle by its number in the scene: removing an object renumbers
 /// every later object's triangles, so the columns copied from the old grid must be
 /// renumbered too, or they would name other triangles than a full run's.
@@ -187,6 +278,7 @@ fn removing_a_machine_re_rasterizes_its_columns_and_renumbers_the_rest_as_a_full
     let gone = with.objects[k].triangles.clone();
     let mut without = with.clone();
     without.triangles.drain(gone.clone());
+    without.facets.remove(gone.clone());
     without.objects.remove(k);
     for o in &mut without.objects[k..] {
         o.triangles = o.triangles.start - gone.len()..o.triangles.end - gone.len();
