@@ -1928,18 +1928,31 @@ fn rasterize_piece<const N: usize>(
     }
     // A piece thinner than this is only a touching edge of a non-vertical triangle.
     let thin = cs * 1e-4;
-    // Cells wholly inside a large triangle (floors, ramps) skip clipping: their piece is the
-    // cell square on the triangle's plane.
+    // Cells wholly inside a large triangle or facet (floors, ramps) skip clipping: their
+    // piece is the cell square on the plane. The polygon is convex: a grid line z = const meets it in one stretch of x, found once
+    // a line, and a corner is inside when it lies on its line's stretch.
     let v = &poly.v[..poly.n];
-    let mut edges = [(Vec3::ZERO, Vec3::ZERO); N];
-    for (k, e) in edges[..v.len()].iter_mut().enumerate() {
-        *e = (v[k], v[(k + 1) % v.len()]);
-    }
-    let edges = &edges[..v.len()];
-    let edge =
-        |(a, b): (Vec3, Vec3), x: f32, z: f32| (b.x - a.x) * (z - a.z) - (b.z - a.z) * (x - a.x);
-    let winding = edge(edges[0], v[2].x, v[2].z).signum();
-    let inside = |x: f32, z: f32| edges.iter().all(|&e| edge(e, x, z) * winding >= 0.0);
+    let stretch = |z: f32| -> (f64, f64) {
+        let z = z as f64;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for k in 0..v.len() {
+            let (a, b) = (v[k], v[(k + 1) % v.len()]);
+            let (az, bz) = (a.z as f64, b.z as f64);
+            if z < az.min(bz) || z > az.max(bz) {
+                continue;
+            }
+            let (ax, bx) = (a.x as f64, b.x as f64);
+            let (x0, x1) = if az == bz {
+                (ax.min(bx), ax.max(bx))
+            } else {
+                let x = ax + (bx - ax) * ((z - az) / (bz - az));
+                (x, x)
+            };
+            lo = lo.min(x0);
+            hi = hi.max(x1);
+        }
+        (lo, hi)
+    };
     let plane_y = |x: f32, z: f32| p0.y - (n.x * (x - p0.x) + n.z * (z - p0.z)) / n.y;
     for z in r0..=r1 {
         let zs = z as f32 * cs;
@@ -1958,9 +1971,14 @@ fn rasterize_piece<const N: usize>(
         let (first, last) = (a.max(xa), b.min(xb));
         // Whether the corners on the row's two lines are inside, each once for the two cells
         // that share it (left to right: the right corners of one cell are the next one's left).
+        let lines = if vertical {
+            [(f64::INFINITY, f64::NEG_INFINITY); 2]
+        } else {
+            [stretch(zs), stretch(zs + cs)]
+        };
         let corner = |x: u32| {
-            let xs = x as f32 * cs;
-            !vertical && inside(xs, zs) && inside(xs, zs + cs)
+            let xs = (x as f32 * cs) as f64;
+            lines.iter().all(|&(lo, hi)| lo <= xs && xs <= hi)
         };
         let mut left = first <= last && corner(first);
         for x in first..=last {
