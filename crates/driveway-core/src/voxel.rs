@@ -3,7 +3,9 @@
 //! Each column holds a sorted list of solid runs, as Recast's heightfield does, so memory
 //! grows with the surface, not the volume. Every span top keeps the exact surface height at
 //! the cell centre and the normal of the triangle that forms it: connectivity is decided on
-//! those, never on voxel levels (a 6° ramp rises 1 cm per 0.1 m cell).
+//! those, never on voxel levels (a 6° ramp rises 1 cm per 0.1 m cell). A run of coplanar
+//! triangles whose union is convex (a facet, [`crate::scene::facets`]: a tessellated face)
+//! is cut into cells as one polygon rather than triangle by triangle.
 
 use crate::error::{InputError, Result};
 use crate::scene::facets::{FACET_MAX, Facets};
@@ -1929,8 +1931,9 @@ fn rasterize_piece<const N: usize>(
     // A piece thinner than this is only a touching edge of a non-vertical triangle.
     let thin = cs * 1e-4;
     // Cells wholly inside a large triangle or facet (floors, ramps) skip clipping: their
-    // piece is the cell square on the plane. The polygon is convex: a grid line z = const meets it in one stretch of x, found once
-    // a line, and a corner is inside when it lies on its line's stretch.
+    // piece is the cell square on the plane. The polygon is convex, so a grid line z = const
+    // meets it in one stretch of x, found once a line; a corner is inside when it lies on
+    // its line's stretch.
     let v = &poly.v[..poly.n];
     let stretch = |z: f32| -> (f64, f64) {
         let z = z as f64;

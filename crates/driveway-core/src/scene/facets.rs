@@ -19,6 +19,11 @@ pub const FACET_MAX: usize = 8;
 const HULL_MAX: usize = 16;
 /// Relative tolerance of the convexity and area tests (f64 arithmetic on f32 corners).
 const EPS: f64 = 1e-6;
+const EPS2: f64 = EPS * EPS;
+
+/// An edge between two corners (their coordinates' bits, the lower first) and which way
+/// it runs: +1 from the lower, -1 back (summed: how often it is used each way more).
+type Edge = (([u32; 3], [u32; 3]), i32);
 
 /// Marks the end of an outline's corners.
 const NO_CORNER: u16 = u16::MAX;
@@ -47,9 +52,10 @@ impl Facets {
             runs: vec![0u16; tris.len()],
             outlines: Vec::new(),
         };
+        let mut edges = Vec::new();
         let mut i = 0;
         while i < tris.len() {
-            let (len, corners) = run_at(tris, i);
+            let (len, corners) = run_at(tris, i, &mut edges);
             f.runs[i] = len as u16;
             if len > 1 {
                 f.outlines.push((i as u32, corners));
@@ -169,24 +175,23 @@ impl Facets {
     }
 }
 
-/// The length of the facet starting at triangle `i`.
+/// The length of the facet starting at triangle `i`, and its outline's corners.
 ///
-/// A run is a facet when its triangles tile its outline exactly, and that is decided by
-/// their edges, not their areas (areas alone pass an overlap that fills a gap): with all the
-/// triangles wound one way, the edges left once each edge has met its reverse are the
-/// boundary of what they cover, counted as often as it is covered; when those edges all
-/// run along the outline in its own direction and add up to its perimeter, every point
-/// inside is covered exactly once.
-fn run_at(tris: &[Triangle], i: usize) -> (usize, [u16; FACET_MAX]) {
-    let mut corners = [NO_CORNER; FACET_MAX];
+/// A run is a facet when its triangles tile its outline exactly. Their areas adding up to
+/// the outline's is the quick test, made as the run grows; the edges decide (areas alone
+/// pass an overlap that fills a gap), once, for the longest run the areas pass: see
+/// [`tiles`].
+fn run_at(tris: &[Triangle], i: usize, edges: &mut Vec<Edge>) -> (usize, [u16; FACET_MAX]) {
+    let single = (1, [NO_CORNER; FACET_MAX]);
     let Some(mut hull) = Hull::new(&tris[i]) else {
-        return (1, corners);
+        return single;
     };
     let (normal, offset) = (hull.normal, hull.normal.dot(tris[i][0].as_dvec3()));
-    let mut open = Open::default();
-    open.add(&tris[i], hull.flipped);
+    let view = hull.view;
     let mut sum = hull.area();
-    let mut best = 1;
+    // The last few runs the areas pass, longest last: (length, corners).
+    let mut passed = [(0usize, [NO_CORNER; FACET_MAX]); 4];
+    let mut npassed = 0;
     let end = tris.len().min(i + RUN_MAX);
     for j in i + 1..end {
         let t = &tris[j];
@@ -201,70 +206,96 @@ fn run_at(tris: &[Triangle], i: usize) -> (usize, [u16; FACET_MAX]) {
         if !shares || !(0..3).all(|c| hull.insert(t[c], k + c as u16)) {
             break;
         }
-        open.add(t, hull.flipped);
         sum += hull.triangle_area(t);
         let area = hull.area();
         // Triangles overlapping: the union is smaller than the sum for good.
         if sum > area * (1.0 + EPS) {
             break;
         }
-        if area - sum <= EPS * sum && hull.n <= FACET_MAX && open.bound(&hull) {
-            best = j - i + 1;
-            corners = [NO_CORNER; FACET_MAX];
+        if area - sum <= EPS * sum && hull.n <= FACET_MAX {
+            let mut corners = [NO_CORNER; FACET_MAX];
             corners[..hull.n].copy_from_slice(&hull.r[..hull.n]);
+            passed[npassed % 4] = (j - i + 1, corners);
+            npassed += 1;
         } else if area > 4.0 * sum {
             // Far from closing its gaps again: a run of separate faces in one plane.
             break;
         }
     }
-    (best, corners)
+    (0..npassed.min(4))
+        .map(|k| passed[(npassed - 1 - k) % 4])
+        .find(|(len, corners)| tiles(&tris[i..i + len], corners, view, edges))
+        .unwrap_or(single)
 }
 
-/// The directed edges of a run's triangles that have not met their reverse.
-#[derive(Default)]
-struct Open {
-    edges: Vec<(Vec3, Vec3)>,
-}
-
-impl Open {
-    /// Adds `t`'s edges, wound counter-clockwise in the outline's projection (`flipped`:
-    /// the triangles run the other way there).
-    fn add(&mut self, t: &Triangle, flipped: bool) {
-        let t = if flipped { [t[0], t[2], t[1]] } else { *t };
+/// Whether `tris` (wound one way) tile the convex outline `corners` exactly. Each edge that
+/// meets its reverse cancels out; what is left is the boundary of what the triangles
+/// cover, counted as often as it is covered. When every edge left runs along the outline in
+/// its own direction and their lengths add up to its perimeter, every point inside is
+/// covered once: no gap, no overlap. (`view`: the run's projection and winding.)
+fn tiles(tris: &[Triangle], corners: &[u16; FACET_MAX], view: View, edges: &mut Vec<Edge>) -> bool {
+    // Two triangles of one winding on an edge they share lie on its two sides: their union
+    // is the quadrilateral whose area the caller has checked.
+    if let [a, b] = tris {
+        let back = |k: usize| (0..3).any(|m| a[k] == b[(m + 1) % 3] && a[(k + 1) % 3] == b[m]);
+        if (0..3).any(back) {
+            return true;
+        }
+    }
+    let bits = |p: Vec3| p.to_array().map(f32::to_bits);
+    // Each edge once, lower corner first, +1 where it runs that way and -1 where back;
+    // sorted, so that an edge's uses lie together and add up.
+    edges.clear();
+    for t in tris {
+        let t = if view.flipped { [t[0], t[2], t[1]] } else { *t };
         for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            match self.edges.iter().position(|&e| e == (b, a)) {
-                Some(at) => {
-                    self.edges.swap_remove(at);
-                }
-                None => self.edges.push((a, b)),
-            }
+            let (a, b) = (bits(t[k]), bits(t[(k + 1) % 3]));
+            edges.push(if a < b { ((a, b), 1) } else { ((b, a), -1) });
         }
     }
-
-    /// Whether the open edges run along `hull`'s boundary, each in its direction, and
-    /// cover it once (their lengths add up to its perimeter).
-    fn bound(&self, hull: &Hull) -> bool {
-        let mut length = 0.0;
-        for &(a, b) in &self.edges {
-            let (pa, pb) = (hull.project(a), hull.project(b));
-            let d = pb - pa;
-            let on = (0..hull.n).any(|k| {
-                let (h0, h1) = (hull.p[k], hull.p[(k + 1) % hull.n]);
-                let e = h1 - h0;
-                let tol = EPS * e.length_squared();
-                cross(e, pa - h0).abs() <= tol && cross(e, pb - h0).abs() <= tol && d.dot(e) > 0.0
-            });
-            if !on {
-                return false;
-            }
-            length += d.length();
+    edges.sort_unstable_by_key(|e| e.0);
+    // Each edge's uses added up, in place.
+    let mut m = 0;
+    for k in 0..edges.len() {
+        if m > 0 && edges[m - 1].0 == edges[k].0 {
+            edges[m - 1].1 += edges[k].1;
+        } else {
+            edges[m] = edges[k];
+            m += 1;
         }
-        let perimeter: f64 = (0..hull.n)
-            .map(|k| (hull.p[(k + 1) % hull.n] - hull.p[k]).length())
-            .sum();
-        (length - perimeter).abs() <= EPS * perimeter
     }
+    let count = &edges[..m];
+    let mut outline = [DVec2::ZERO; FACET_MAX];
+    let mut n = 0;
+    for &r in corners.iter().take_while(|&&r| r != NO_CORNER) {
+        outline[n] = view.project(tris[r as usize / 3][r as usize % 3]);
+        n += 1;
+    }
+    let point = |b: [u32; 3]| view.project(Vec3::from_array(b.map(f32::from_bits)));
+    let mut length = 0.0;
+    for &((lo, hi), c) in count {
+        let (a, b) = match c {
+            0 => continue,
+            1 => (point(lo), point(hi)),
+            -1 => (point(hi), point(lo)),
+            _ => return false,
+        };
+        let d = b - a;
+        let on = (0..n).any(|k| {
+            let (h0, h1) = (outline[k], outline[(k + 1) % n]);
+            let e = h1 - h0;
+            let tol = EPS * e.length_squared();
+            cross(e, a - h0).abs() <= tol && cross(e, b - h0).abs() <= tol && d.dot(e) > 0.0
+        });
+        if !on {
+            return false;
+        }
+        length += d.length();
+    }
+    let perimeter: f64 = (0..n)
+        .map(|k| (outline[(k + 1) % n] - outline[k]).length())
+        .sum();
+    (length - perimeter).abs() <= EPS * perimeter
 }
 
 /// Whether `t` faces along `normal` and lies in the plane `normal · p = offset`.
@@ -292,16 +323,28 @@ fn unit_normal(t: &Triangle) -> Option<DVec3> {
 /// dominant axis, counter-clockwise there; collinear corners dropped.
 struct Hull {
     normal: DVec3,
-    /// The first triangle runs clockwise in the projection (the outline is kept the other
-    /// way round).
-    flipped: bool,
-    /// The two coordinates kept in the projection.
-    axes: [usize; 2],
+    view: View,
     n: usize,
     p: [DVec2; HULL_MAX],
     v: [Vec3; HULL_MAX],
     /// Which corner of which triangle of the run each is (see [`Facets::outlines`]).
     r: [u16; HULL_MAX],
+}
+
+/// How a run is seen: along its plane's dominant axis.
+#[derive(Clone, Copy)]
+struct View {
+    /// The two coordinates kept.
+    axes: [usize; 2],
+    /// The run's first triangle runs clockwise so (its outline is kept the other way round).
+    flipped: bool,
+}
+
+impl View {
+    fn project(&self, q: Vec3) -> DVec2 {
+        let q = q.as_dvec3();
+        DVec2::new(q[self.axes[0]], q[self.axes[1]])
+    }
 }
 
 fn cross(a: DVec2, b: DVec2) -> f64 {
@@ -321,8 +364,10 @@ impl Hull {
         };
         let mut h = Hull {
             normal,
-            flipped: false,
-            axes,
+            view: View {
+                axes,
+                flipped: false,
+            },
             n: 3,
             p: [DVec2::ZERO; HULL_MAX],
             v: [Vec3::ZERO; HULL_MAX],
@@ -340,14 +385,13 @@ impl Hull {
             h.p.swap(1, 2);
             h.v.swap(1, 2);
             h.r.swap(1, 2);
-            h.flipped = true;
+            h.view.flipped = true;
         }
         Some(h)
     }
 
     fn project(&self, q: Vec3) -> DVec2 {
-        let q = q.as_dvec3();
-        DVec2::new(q[self.axes[0]], q[self.axes[1]])
+        self.view.project(q)
     }
 
     /// Area of the outline (in the projection).
@@ -375,7 +419,8 @@ impl Hull {
         for (i, sees) in seen[..n].iter_mut().enumerate() {
             let (a, b) = (self.p[i], self.p[(i + 1) % n]);
             let c = cross(b - a, q - a);
-            *sees = c < -EPS * (b - a).length() * (q - a).length();
+            // c < -EPS |b - a| |q - a|, without the roots.
+            *sees = c < 0.0 && c * c > EPS2 * (b - a).length_squared() * (q - a).length_squared();
             any |= *sees;
         }
         if !any {
@@ -413,7 +458,8 @@ impl Hull {
         for i in 0..m {
             let (prev, next) = (p[(i + m - 1) % m], p[(i + 1) % m]);
             let (d0, d1) = (p[i] - prev, next - p[i]);
-            if cross(d0, d1) > EPS * d0.length() * d1.length() {
+            let c = cross(d0, d1);
+            if c > 0.0 && c * c > EPS2 * d0.length_squared() * d1.length_squared() {
                 if out >= HULL_MAX {
                     return false;
                 }

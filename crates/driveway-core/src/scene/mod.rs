@@ -201,7 +201,7 @@ impl Scene {
             Some(_) if mesh_kind(path).is_some() => {
                 let mut mesh = ObjMesh::load(path)?;
                 let objects = std::mem::take(&mut mesh.objects)
-                    .into_iter()
+                    .into_par_iter()
                     .map(|(name, tris)| WorldObject {
                         name,
                         role: Role::Static,
