@@ -175,7 +175,12 @@ int main(int argc, char** argv) {
         }
         us.push_back(std::chrono::duration<double, std::micro>(c1 - c0).count());
         lens.push_back(len);
-        if (qf) fprintf(qf, "%.4f,%.4f,%.4f %.4f,%.4f,%.4f %.4f\n", sp[0], sp[1], sp[2], ep[0], ep[1], ep[2], len);
+        if (qf) {
+            // The pair, Detour's length, then its straight path's corners.
+            fprintf(qf, "%.4f,%.4f,%.4f %.4f,%.4f,%.4f %.4f", sp[0], sp[1], sp[2], ep[0], ep[1], ep[2], len);
+            for (int i = 0; i < ns; i++) fprintf(qf, " %.4f,%.4f,%.4f", straight[i * 3], straight[i * 3 + 1], straight[i * 3 + 2]);
+            fprintf(qf, "\n");
+        }
     }
     if (qf) fclose(qf);
     std::vector<double> s = us;
