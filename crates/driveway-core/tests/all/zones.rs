@@ -69,7 +69,10 @@ fn floors(name: &str, quads: &[[f64; 4]], home: [f64; 2], zones: &str) -> (Scene
 }
 
 /// Every sample of the path deeper than `margin` inside a one-way zone moves with its
-/// direction (or across it), by the zones' own boxes: not the planner's cells.
+/// direction (or across it), by the zones' own boxes: not the planner's cells. "Across"
+/// within the rule's own tolerance (`LaneRule::allows`: an upstream part of 1e-4 of the
+/// move, a 0.006° turn): a query straight across a lane between two points 2.6e-5 m apart
+/// upstream over 15 m is a move across it.
 fn against_one_way(path: &[DVec3], zones: &[Zone], margin: f64) -> Option<String> {
     for w in path.windows(2) {
         let dxz = glam::DVec2::new(w[1].x - w[0].x, w[1].z - w[0].z);
@@ -84,7 +87,7 @@ fn against_one_way(path: &[DVec3], zones: &[Zone], margin: f64) -> Option<String
                     && p.x < hi[0] - margin
                     && p.z > lo[2] + margin
                     && p.z < hi[2] - margin;
-                if deep && dxz.dot(glam::DVec2::from(dir)) < -1e-6 * dxz.length() {
+                if deep && dxz.dot(glam::DVec2::from(dir)) < -1e-4 * dxz.length() {
                     return Some(format!("{} -> {} against '{}' at {p}", w[0], w[1], z.name));
                 }
             }
