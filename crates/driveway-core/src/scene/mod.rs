@@ -200,12 +200,20 @@ impl Scene {
             Some(e) if e == "toml" => Layout::load(path)?.to_scene(),
             Some(_) if mesh_kind(path).is_some() => {
                 let mut mesh = ObjMesh::load(path)?;
+                // The facets in parallel; the objects then one by one, each mesh copy let
+                // go as its world copy is made (all at once cost the tanks hall 6-8 MB).
+                let found: Vec<facets::Facets> = mesh
+                    .objects
+                    .par_iter()
+                    .map(|(_, t)| facets::Facets::find(t))
+                    .collect();
                 let objects = std::mem::take(&mut mesh.objects)
-                    .into_par_iter()
-                    .map(|(name, tris)| WorldObject {
+                    .into_iter()
+                    .zip(found)
+                    .map(|((name, tris), facets)| WorldObject {
                         name,
                         role: Role::Static,
-                        facets: facets::Facets::find(&tris),
+                        facets,
                         triangles: tris.into_iter().map(|t| t.map(|p| p.as_dvec3())).collect(),
                     })
                     .collect();
