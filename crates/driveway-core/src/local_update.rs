@@ -114,6 +114,14 @@ fn local_moves(
         if new.len() != range.len() {
             return None;
         }
+        // Every triangle usable again where one was not before: the mesh's runs whole.
+        if runs.is_none()
+            && mesh.facets().len() == range.len()
+            && scene.facets.len() == scene.triangles.len()
+            && scene.facets.runs[range.clone()] != mesh.facets().runs[..]
+        {
+            runs = Some(mesh.facets().clone());
+        }
 
         // The origin is the bounds' minimum: it stays only if the object never reached it
         // (its local coordinates, where it stands now, never reach zero) and does not go
