@@ -2,6 +2,7 @@
 //! demo factory at its benchmark size. Run: `cargo bench --bench pipeline`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use driveway_core::factory::corpus::recast_agent;
 use driveway_core::factory::{
     BENCHMARK_DETAIL, FactoryParams, factory, named_points, write_assets,
 };
@@ -21,15 +22,6 @@ use glam::DVec3;
 use std::hint::black_box;
 use std::path::Path;
 use std::time::Duration;
-
-fn recast_agent() -> VehicleClass {
-    let mut c = Preset::Worker.class();
-    c.height = 2.0;
-    c.width = 1.2;
-    c.max_step = 0.9;
-    c.max_slope_deg = 45.0;
-    c
-}
 
 fn bench_scene(c: &mut Criterion, name: &str, scene: &Scene, class: &VehicleClass, seed: DVec3) {
     let (_, hi) = scene.local_bounds();

@@ -6,10 +6,10 @@
 //!
 //!     cargo run --release -p driveway-core --example queries -- SCENE.obj PAIRS REPEATS
 
+use driveway_core::factory::corpus::recast_agent;
 use driveway_core::path::NavGraph;
 use driveway_core::pipeline::plan_class;
 use driveway_core::scene::Scene;
-use driveway_core::vehicle::Preset;
 use driveway_core::voxel::{Resolution, VoxelParams, voxelize};
 use glam::DVec3;
 use std::time::Instant;
@@ -50,13 +50,7 @@ fn main() -> Result<(), String> {
     let grid =
         VoxelParams::resolve(Resolution::Cell(0.1), Some(0.1), hi).map_err(|e| e.to_string())?;
     let vox = voxelize(&scene, &grid, false);
-    let mut class = Preset::Worker.class();
-    (
-        class.height,
-        class.width,
-        class.max_step,
-        class.max_slope_deg,
-    ) = (2.0, 1.2, 0.9, 45.0);
+    let class = recast_agent();
     let plan = plan_class(&vox, &class, first).map_err(|e| format!("the first start: {e}"))?;
     let t = Instant::now();
     let graph = NavGraph::build(&vox, &plan.rects);

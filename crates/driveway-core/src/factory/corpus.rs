@@ -60,6 +60,18 @@ impl Style {
     }
 }
 
+/// The agent of Recast's demo and of the side-by-side runs (`../shared/peers`,
+/// `tools/recast-peer`): 2.0 m high, 0.6 m radius, 0.9 m climb, 45°.
+pub fn recast_agent() -> crate::vehicle::VehicleClass {
+    let mut c = crate::vehicle::Preset::Worker.class();
+    c.name = "recast_agent".into();
+    c.height = 2.0;
+    c.width = 1.2;
+    c.max_step = 0.9;
+    c.max_slope_deg = 45.0;
+    c
+}
+
 /// A ground-floor point near the hall's west wall, in an aisle.
 pub const GROUND_POINT: DVec3 = DVec3::new(3.0, 0.0, 42.0);
 /// A mezzanine point near the east wall.

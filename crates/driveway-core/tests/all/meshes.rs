@@ -4,20 +4,12 @@ use crate::common::*;
 use driveway_core::pipeline::{ClassPlan, plan_class};
 use driveway_core::scene::Scene;
 use driveway_core::surface::levels;
-use driveway_core::vehicle::{Preset, VehicleClass};
+use driveway_core::vehicle::Preset;
 use driveway_core::voxel::Voxels;
 use glam::DVec3;
 
-/// Recast's settings of ../shared/peers: height 2.0, radius 0.6, climb 0.9, slope 45°.
-fn recast_agent() -> VehicleClass {
-    let mut c = Preset::Worker.class();
-    c.name = "recast_agent".into();
-    c.height = 2.0;
-    c.width = 1.2;
-    c.max_step = 0.9;
-    c.max_slope_deg = 45.0;
-    c
-}
+// Recast's settings of ../shared/peers: height 2.0, radius 0.6, climb 0.9, slope 45°.
+use driveway_core::factory::corpus::recast_agent;
 
 fn load(name: &str, cell: f32) -> Option<(Scene, Voxels)> {
     let path = shared_mesh(name)?;
