@@ -77,25 +77,7 @@ pub struct GridArgs {
     pub max_spans: u64,
 }
 
-/// Parses `X,Y,Z` into a finite point.
-pub fn parse_point(s: &str) -> std::result::Result<DVec3, String> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
-        return Err(format!(
-            "expected three comma-separated numbers X,Y,Z, got '{s}'"
-        ));
-    }
-    let mut v = [0.0f64; 3];
-    for (i, p) in parts.iter().enumerate() {
-        v[i] = p
-            .parse::<f64>()
-            .map_err(|_| format!("'{p}' in '{s}' is not a number"))?;
-        if !v[i].is_finite() {
-            return Err(format!("'{p}' in '{s}' is not a finite number"));
-        }
-    }
-    Ok(DVec3::from(v))
-}
+pub use driveway_core::scene::parse_point;
 
 impl GridArgs {
     pub fn resolution(&self) -> Resolution {

@@ -9,17 +9,13 @@
 use driveway_core::factory::corpus::recast_agent;
 use driveway_core::path::NavGraph;
 use driveway_core::pipeline::plan_class;
-use driveway_core::scene::Scene;
+use driveway_core::scene::{Scene, parse_point};
 use driveway_core::voxel::{Resolution, VoxelParams, voxelize};
 use glam::DVec3;
 use std::time::Instant;
 
 fn point(s: &str) -> Option<DVec3> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.parse().ok())
-        .collect::<Option<_>>()?;
-    (v.len() == 3).then(|| DVec3::new(v[0], v[1], v[2]))
+    parse_point(s).ok()
 }
 
 fn main() -> Result<(), String> {

@@ -1015,6 +1015,11 @@ fn window_parts(
     let facets = facets_of(scene);
     let mut starts: Vec<(u32, u32)> = Vec::new();
     for &i in &hit {
+        // Inside the facet just listed (`hit` is in scene order): no walk back to its start,
+        // which cost a dragged machine's 13,608 triangles a few hundred steps each.
+        if starts.last().is_some_and(|&(s, n)| i < s + n) {
+            continue;
+        }
         let unit = match facets {
             None => (i, 1),
             Some(f) => {

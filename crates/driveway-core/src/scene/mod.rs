@@ -602,6 +602,26 @@ impl LayoutObject {
     }
 }
 
+/// Parses `X,Y,Z` into a finite point.
+pub fn parse_point(s: &str) -> std::result::Result<DVec3, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!(
+            "expected three comma-separated numbers X,Y,Z, got '{s}'"
+        ));
+    }
+    let mut v = [0.0f64; 3];
+    for (i, p) in parts.iter().enumerate() {
+        v[i] = p
+            .parse::<f64>()
+            .map_err(|_| format!("'{p}' in '{s}' is not a number"))?;
+        if !v[i].is_finite() {
+            return Err(format!("'{p}' in '{s}' is not a finite number"));
+        }
+    }
+    Ok(DVec3::from(v))
+}
+
 /// Whether `from_world_objects` keeps a triangle: finite, not degenerate.
 pub fn usable_triangle(t: &[DVec3; 3]) -> bool {
     t.iter().all(|p| p.is_finite()) && (t[1] - t[0]).cross(t[2] - t[0]).length() > 1e-10
