@@ -327,6 +327,7 @@ impl Tiling {
                 .map(|b| {
                     std::mem::size_of::<Block>()
                         + b.links.len() * 8
+                        + b.labels.len() * 4
                         + b.edges.len() * std::mem::size_of::<(Edge, [f32; 2], u32)>()
                 })
                 .sum::<usize>()
@@ -614,7 +615,7 @@ impl Tiling {
                 .par_iter()
                 .map(|&k| {
                     let at = (k as u32 % bw, k as u32 / bw);
-                    let f = block_field(vox, r, stand, walk, all, at, reach);
+                    let f = block_field(vox, r, stand, all, at, reach);
                     let mut levels = [NO_LEVEL; LEVELS];
                     for &(s, _, _) in &f.spans {
                         add_level(&mut levels, vox, s as usize, vox.span_cell(s as usize));
@@ -823,9 +824,13 @@ struct BlockField {
 /// parts linked inside it, the links leaving it, and the sides of its spans without a link,
 /// merged along linked runs inside it. Depends only on its columns' spans and links and on
 /// the voxels of the columns next to them.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default)]
 pub(crate) struct Block {
     parts: u32,
+    /// The part of each of its walkable spans in raster order, kept only for a tile of
+    /// several parts (in one part every walkable span is part 0): its field reads them
+    /// instead of flooding the tile again.
+    labels: Vec<u32>,
     /// Links leaving the tile across each side (-x, +z, +x, -z), side after side (`ends`):
     /// (span linked to, the span's part), sorted by the span linked to across +x and +z, by
     /// the span itself across -x and -z, so the two tiles' lists of one side pair off in
@@ -841,6 +846,17 @@ pub(crate) struct Block {
 }
 
 impl Block {
+    /// Whether the two give every field the same share: all but the labels, which number
+    /// the spans of this tile alone.
+    fn same_share(&self, o: &Block) -> bool {
+        self.parts == o.parts
+            && self.links == o.links
+            && self.ends == o.ends
+            && self.crossed == o.crossed
+            && self.edges == o.edges
+            && self.bounds == o.bounds
+    }
+
     fn side(&self, d: usize) -> &[(u32, u32)] {
         let start = if d == 0 { 0 } else { self.ends[d - 1] };
         &self.links[start as usize..self.ends[d] as usize]
@@ -868,8 +884,11 @@ fn block_box(vox: &Voxels, (bx, bz): (u32, u32)) -> [u32; 4] {
 
 /// Border tile `at`'s [`Block`].
 fn block(vox: &Voxels, rules: &Rules, stand: &[bool], walk: &Walk, at: (u32, u32)) -> Block {
-    let (mut blk, win, part) = block_parts(vox, stand, walk, at, true);
+    let (mut blk, win, part) = block_parts(vox, stand, walk, at);
     faces(vox, rules, walk, &win, &part, &mut blk);
+    if blk.parts > 1 {
+        blk.labels = part.iter().copied().filter(|&p| p != NONE).collect();
+    }
     blk.bounds = blk.edges.iter().fold(
         (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
         |(lo, hi), (e, _, _)| {
@@ -880,7 +899,7 @@ fn block(vox: &Voxels, rules: &Rules, stand: &[bool], walk: &Walk, at: (u32, u32
     blk
 }
 
-/// Border tile `at`'s parts and (with `links`) the links leaving it, with the part of each
+/// Border tile `at`'s parts and the links leaving it, with the part of each
 /// of its spans (by local number in the returned window; `NONE` for spans the class cannot
 /// stand on).
 fn block_parts(
@@ -888,7 +907,6 @@ fn block_parts(
     stand: &[bool],
     walk: &Walk,
     at: (u32, u32),
-    links: bool,
 ) -> (Block, Window, Vec<u32>) {
     let win = Window::new(vox, block_box(vox, at));
     let mut blk = Block::default();
@@ -915,10 +933,8 @@ fn block_parts(
                     let (tx, tz) = (x as i64 + DX[d] as i64, z as i64 + DZ[d] as i64);
                     let j = vox.columns[vox.column_index(tx as u32, tz as u32)] + p;
                     if !win.holds(tx, tz) {
-                        if links {
-                            let key = if d == 1 || d == 2 { j } else { i };
-                            sides[d].push((key, id));
-                        }
+                        let key = if d == 1 || d == 2 { j } else { i };
+                        sides[d].push((key, id));
                         continue;
                     }
                     let kj = win.local(vox, j as usize, tx as u32, tz as u32);
@@ -990,6 +1006,76 @@ fn faces(vox: &Voxels, rules: &Rules, walk: &Walk, win: &Window, part: &[u32], b
     }
 }
 
+/// Whether the box from corner `a` to corner `c` meets the box `lo`..`hi` (edges included).
+fn meets((a, c): (Vec2, Vec2), lo: Vec2, hi: Vec2) -> bool {
+    a.min(c).cmple(hi).all() && a.max(c).cmpge(lo).all()
+}
+
+/// The box (cells) border tile `at`'s field reads sides in: the tile grown by the radius
+/// and two cells.
+fn field_reach(vox: &Voxels, rules: &Rules, at: (u32, u32)) -> (Vec2, Vec2) {
+    let bb = block_box(vox, at);
+    let reach = rules.radius_cells.max(0.0) + 2.0;
+    (
+        Vec2::new(bb[0] as f32, bb[2] as f32) - Vec2::splat(reach),
+        Vec2::new(bb[1] as f32, bb[3] as f32) + Vec2::splat(reach),
+    )
+}
+
+/// Calls `join(p, q)` for each part `p` of `here` linked across its side `d` to part `q`
+/// of `other`, the tile on that side. Links are mutual: the spans linked to across a side
+/// are the other tile's spans linking back, so the two lists hold the same keys in the
+/// same order.
+fn pair_parts(here: &Block, other: &Block, d: usize, mut join: impl FnMut(u32, u32)) {
+    if here.crossed & (1 << d) == 0 {
+        return;
+    }
+    match (here.parts > 1, other.parts > 1) {
+        (false, false) => join(0, 0),
+        (false, true) => other
+            .side((d + 2) % 4)
+            .iter()
+            .for_each(|&(_, q)| join(0, q)),
+        (true, false) => here.side(d).iter().for_each(|&(_, p)| join(p, 0)),
+        (true, true) => {
+            let there = other.side((d + 2) % 4);
+            let mut k = 0;
+            for &(key, p) in here.side(d) {
+                while k < there.len() && there[k].0 < key {
+                    k += 1;
+                }
+                if k < there.len() && there[k].0 == key {
+                    join(p, there[k].1);
+                }
+            }
+        }
+    }
+}
+
+/// The parts border tile `k` joins with its four neighbours' as (side, its part, the
+/// neighbour's part), sorted, each once, with the tiles' shares read through `share`:
+/// with the tiles' part counts, all a field's union of parts reads of the tile.
+fn joins<'a>(
+    k: usize,
+    (bw, bh): (u32, u32),
+    share: impl Fn(usize) -> &'a Block,
+) -> Vec<(u8, u32, u32)> {
+    let (x, z) = ((k as u32 % bw) as i64, (k as u32 / bw) as i64);
+    let here = share(k);
+    let mut out = Vec::new();
+    for d in 0..4 {
+        let (nx, nz) = (x + DX[d] as i64, z + DZ[d] as i64);
+        if nx < 0 || nz < 0 || nx >= bw as i64 || nz >= bh as i64 {
+            continue;
+        }
+        let other = share((nz * bw as i64 + nx) as usize);
+        pair_parts(here, other, d, |p, q| out.push((d as u8, p, q)));
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
 /// The border field of border tile `at` from the [`Block`]s within `nb` tiles of it alone,
 /// so it is the same whichever surface tile asks and wherever the grid is cut: their parts
 /// joined by links inside that window, their sides, and per walkable span of the tile the
@@ -999,7 +1085,6 @@ fn block_field(
     vox: &Voxels,
     rules: &Rules,
     stand: &[bool],
-    walk: &Walk,
     blocks: &[Block],
     (bx, bz): (u32, u32),
     nb: u32,
@@ -1012,14 +1097,7 @@ fn block_field(
     let global = |x: u32, z: u32| (z * bw + x) as usize;
     // The sides near the tile: none on open floor, where every span keeps the clearance.
     let bb = block_box(vox, (bx, bz));
-    let reach = rules.radius_cells.max(0.0) + 2.0;
-    let (lo, hi) = (
-        Vec2::new(bb[0] as f32, bb[2] as f32) - Vec2::splat(reach),
-        Vec2::new(bb[1] as f32, bb[3] as f32) + Vec2::splat(reach),
-    );
-    let meets = |(a, c): (Vec2, Vec2), lo: Vec2, hi: Vec2| {
-        a.min(c).cmple(hi).all() && a.max(c).cmpge(lo).all()
-    };
+    let (lo, hi) = field_reach(vox, rules, (bx, bz));
     let mut picked: Vec<(usize, usize)> = Vec::new();
     for z in z0..z1 {
         for x in x0..x1 {
@@ -1064,8 +1142,6 @@ fn block_field(
         }
         a
     }
-    // Links are mutual: the spans linked to across a side are the other tile's spans
-    // linking back, so the two lists hold the same keys in the same order.
     for z in z0..z1 {
         for x in x0..x1 {
             let i = index(x, z);
@@ -1075,34 +1151,10 @@ fn block_field(
                     continue;
                 }
                 let j = index(nx, nz);
-                let other = &blocks[global(nx, nz)];
-                if here.crossed & (1 << d) == 0 {
-                    continue;
-                }
-                let mut join = |p: u32, q: u32| {
+                pair_parts(here, &blocks[global(nx, nz)], d, |p, q| {
                     let (a, b) = (root(&mut up, off[i] + p), root(&mut up, off[j] + q));
                     up[a.max(b) as usize] = a.min(b);
-                };
-                match (here.parts > 1, other.parts > 1) {
-                    (false, false) => join(0, 0),
-                    (false, true) => other
-                        .side((d + 2) % 4)
-                        .iter()
-                        .for_each(|&(_, q)| join(0, q)),
-                    (true, false) => here.side(d).iter().for_each(|&(_, p)| join(p, 0)),
-                    (true, true) => {
-                        let there = other.side((d + 2) % 4);
-                        let mut k = 0;
-                        for &(key, p) in here.side(d) {
-                            while k < there.len() && there[k].0 < key {
-                                k += 1;
-                            }
-                            if k < there.len() && there[k].0 == key {
-                                join(p, there[k].1);
-                            }
-                        }
-                    }
-                }
+                });
             }
         }
     }
@@ -1147,13 +1199,11 @@ fn block_field(
         edge_y.push(y);
         edge_root.push(r);
     }
-    // Per walkable span of the tile, the nearest side of its own part (the parts flooded
-    // again: keeping every span's part between edits would cost memory).
-    let (me, win, part) = block_parts(vox, stand, walk, (bx, bz), false);
-    debug_assert_eq!(me.parts, blocks[global(bx, bz)].parts);
+    // Per walkable span of the tile, the nearest side of its own part.
+    let me = &blocks[global(bx, bz)];
     let centre = index(bx, bz);
     let mut out = BlockField {
-        spans: Vec::with_capacity(win.len),
+        spans: Vec::with_capacity(me.labels.len().max(TILE as usize * TILE as usize)),
         edges: Vec::new(),
         edge_y: Vec::new(),
         near: Vec::new(),
@@ -1187,14 +1237,16 @@ fn block_field(
         }
     }
     let mut keep = vec![NONE; edges.len()];
+    let mut walkable = 0;
     for c in columns_in(vox, bb) {
         let (x, z) = (c as u32 % vox.nx, c as u32 / vox.nx);
         let (px, pz) = (x as f32 + 0.5, z as f32 + 0.5);
         for s in vox.column_spans(c) {
-            let p = part[win.local(vox, s, x, z)];
-            if p == NONE {
+            if !stand[s] {
                 continue;
             }
+            let p = me.labels.get(walkable).copied().unwrap_or(0);
+            walkable += 1;
             let mut best = (f32::INFINITY, NONE);
             for &(bound, k) in &mine[p as usize] {
                 if bound > best.0 {
@@ -1423,30 +1475,68 @@ impl DrivingSurface {
                     }
                 }
             }
-            // The stale shares made again now: one that comes out as it was changes no
-            // other tile's field (a field reads the shares near it and its own tile's
-            // spans), so only its own field is made again (its spans may have moved).
+            // The stale shares made again now. A field reads its own tile's spans, the
+            // parts of the shares near it and how they join, and their sides within its
+            // reach: each stale tile's own field is made again (its spans may have moved),
+            // and a field near a share that changed only where the change is one it reads.
             let (stand, walk) = (&t.stand, &t.walk);
             let made: Vec<Block> = stale
                 .par_iter()
                 .map(|&k| block(vox, &rules, stand, walk, (k as u32 % bw, k as u32 / bw)))
                 .collect();
             let mut redo: Vec<usize> = Vec::new();
+            let mut was: Vec<(usize, Block)> = Vec::new();
             for (&k, b) in stale.iter().zip(made) {
                 t.block_done[k] = true;
-                if t.blocks[k] == b {
-                    if t.field_done[k] {
-                        t.field_done[k] = false;
-                        redo.push(k);
-                    }
-                    continue;
+                let old = std::mem::replace(&mut t.blocks[k], b);
+                if t.field_done[k] {
+                    t.field_done[k] = false;
+                    redo.push(k);
                 }
-                t.blocks[k] = b;
-                for f in border_tiles_near(k, reach, (bw, bh)) {
-                    if t.field_done[f] {
-                        t.field_done[f] = false;
-                        redo.push(f);
-                    }
+                if !old.same_share(&t.blocks[k]) {
+                    was.push((k, old));
+                }
+            }
+            was.sort_unstable_by_key(|w| w.0);
+            let blocks = &t.blocks;
+            let old_share = |j: usize| match was.binary_search_by_key(&j, |w| w.0) {
+                Ok(i) => &was[i].1,
+                Err(_) => &blocks[j],
+            };
+            // Per changed share: whether its parts and their joins are as they were.
+            let joined_alike: Vec<bool> = was
+                .iter()
+                .map(|(k, old)| {
+                    old.parts == blocks[*k].parts
+                        && joins(*k, (bw, bh), old_share) == joins(*k, (bw, bh), |j| &blocks[j])
+                })
+                .collect();
+            let mut near: Vec<usize> = was
+                .iter()
+                .flat_map(|w| border_tiles_near(w.0, reach, (bw, bh)))
+                .filter(|&f| t.field_done[f])
+                .collect();
+            near.sort_unstable();
+            near.dedup();
+            for f in near {
+                let (fx, fz) = (f as u32 % bw, f as u32 / bw);
+                let (lo, hi) = field_reach(vox, &rules, (fx, fz));
+                let sides = |b: &Block| {
+                    b.edges
+                        .iter()
+                        .filter(move |(e, _, _)| meets(e.ends(), lo, hi))
+                        .copied()
+                        .collect::<Vec<_>>()
+                };
+                let reads_a_change = was.iter().zip(&joined_alike).any(|((k, old), &alike)| {
+                    let (kx, kz) = (*k as u32 % bw, *k as u32 / bw);
+                    kx.abs_diff(fx) <= reach
+                        && kz.abs_diff(fz) <= reach
+                        && (!alike || sides(old) != sides(&blocks[*k]))
+                });
+                if reads_a_change {
+                    t.field_done[f] = false;
+                    redo.push(f);
                 }
             }
             // Fields of tiles not computed wait for them.
