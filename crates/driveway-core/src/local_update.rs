@@ -681,14 +681,10 @@ impl LocalPlan {
                             a.surface.cells, b.surface.cells
                         ));
                     }
-                    // With the nearest border side a reached span keeps (the clearance
-                    // field; a span off the surface may keep one from an earlier edit).
+                    // With the nearest border side each span keeps (the clearance field).
                     let column = |v: &Voxels, s: &DrivingSurface, c: usize| {
                         v.column_spans(c)
-                            .map(|k| {
-                                let r = s.reached[k];
-                                (v.spans[k], r, s.border.edge(k).filter(|_| r).copied())
-                            })
+                            .map(|k| (v.spans[k], s.reached[k], s.border.edge(k).copied()))
                             .collect::<Vec<_>>()
                     };
                     if let Some(c) = (0..va.columns.len() - 1)

@@ -1606,7 +1606,8 @@ impl DrivingSurface {
             cell(local.z - reach, vox.nz),
             cell(local.z + reach, vox.nz) + 1,
         ];
-        let mut first = self.tiling.tiles_meeting(sb, 0);
+        let seed_tiles = self.tiling.tiles_meeting(sb, 0);
+        let mut first = seed_tiles.clone();
         first.extend_from_slice(dirty);
         self.ensure_tiles(vox, rules, &first);
         let tiles_x = self.tiling.tiles_x;
@@ -1711,8 +1712,88 @@ impl DrivingSurface {
         for &t in &list {
             self.refresh_tile(vox, t);
         }
+        // Planning from scratch computes the seed's tiles and those a reached component
+        // links into; a tile an earlier edit computed that is neither (the surface has left
+        // it) is dropped, so that its spans keep no border sides a path check could read.
+        // Only a tile whose reach changed, or one next to it, can have become neither.
+        let (tx, tz) = (self.tiling.tiles_x as usize, self.tiling.tiles_z as usize);
+        let next_to = |t: usize| {
+            let (x, z) = (t % tx, t / tx);
+            [
+                (x > 0).then(|| t - 1),
+                (x + 1 < tx).then(|| t + 1),
+                (z > 0).then(|| t - tx),
+                (z + 1 < tz).then(|| t + tx),
+            ]
+        };
+        let mut near: Vec<usize> = list
+            .iter()
+            .flat_map(|&t| std::iter::once(t).chain(next_to(t).into_iter().flatten()))
+            .filter(|&u| self.tiling.tiles[u].computed && !seed_tiles.contains(&u))
+            .collect();
+        near.sort_unstable();
+        near.dedup();
+        let tiling = &self.tiling;
+        // Whether a reached component of tile `t` links into tile `u` (`t` itself: any).
+        let reaches = |t: usize, u: usize| {
+            let tile = &tiling.tiles[t];
+            tiling.comp_reached[t]
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| **r)
+                .any(|(c, _)| {
+                    t == u
+                        || tile.out[tile.out_start[c] as usize..tile.out_start[c + 1] as usize]
+                            .iter()
+                            .any(|&(_, v, _)| v as usize == u)
+                })
+        };
+        let left: Vec<usize> = near
+            .into_iter()
+            .filter(|&u| !reaches(u, u) && !next_to(u).into_iter().flatten().any(|t| reaches(t, u)))
+            .collect();
+        for t in left {
+            self.drop_tile(vox, t);
+        }
         self.cells = self.tiling.tiles.iter().map(|t| t.reached as usize).sum();
         Ok(())
+    }
+
+    /// Tile `t` as if never computed: its spans in no component and with no border side,
+    /// its border tiles' fields gone (its blocks stay: they are kept up to date anyway).
+    fn drop_tile(&mut self, vox: &Voxels, t: usize) {
+        let core = tile_box(vox, self.tiling.tiles_x, t, 0);
+        let tiling = &mut self.tiling;
+        for c in tiling.columns_of(vox, core) {
+            for s in vox.column_spans(c) {
+                tiling.comp[s] = NO_COMP;
+                if !tiling.usable.0.is_empty() {
+                    tiling.usable.set(s, false);
+                }
+                if let Some(cell) = self.border.cells.get_mut(s) {
+                    *cell = BorderCell(NO_EDGE);
+                }
+            }
+        }
+        if !tiling.field_done.is_empty() {
+            let bw = vox.nx.div_ceil(TILE);
+            for z in core[2] / TILE..core[3].div_ceil(TILE) {
+                for x in core[0] / TILE..core[1].div_ceil(TILE) {
+                    let k = (z * bw + x) as usize;
+                    tiling.field_done[k] = false;
+                    self.border.tile_edges[k] = Vec::new();
+                    self.border.tile_levels[k] = [NO_LEVEL; LEVELS];
+                }
+            }
+        }
+        tiling.comp_reached[t] = Vec::new();
+        tiling.comp_links[t] = None;
+        // A new version: the rectangles cut it again, as a tile with none.
+        tiling.next_version += 1;
+        tiling.tiles[t] = TileState {
+            version: tiling.next_version,
+            ..TileState::default()
+        };
     }
 
     /// Reached flags and border bits of tile `t`'s spans from its components.
