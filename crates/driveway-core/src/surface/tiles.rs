@@ -1773,6 +1773,9 @@ impl DrivingSurface {
                 if let Some(cell) = self.border.cells.get_mut(s) {
                     *cell = BorderCell(NO_EDGE);
                 }
+                if let Some(l) = self.lanes.rule_of.get_mut(s) {
+                    *l = 0;
+                }
             }
         }
         if !tiling.field_done.is_empty() {
