@@ -8,10 +8,10 @@
 //! `VOX_ONLY=1` voxelizes only (callgrind: `REPS=3` less `REPS=1`, over two, is one
 //! voxelization's instructions); `FIND=1` times finding each object's facets instead.
 
-use driveway_core::factory::corpus::{GROUND_POINT, Style, corpus, recast_agent};
+use driveway_core::factory::corpus::{GROUND_POINT, Style, corpus, recast_agent, recast_grid};
 use driveway_core::pipeline::plan_class;
 use driveway_core::scene::facets::Facets;
-use driveway_core::voxel::{Resolution, VoxelParams, voxelize};
+use driveway_core::voxel::voxelize;
 use std::time::Instant;
 
 fn main() -> Result<(), String> {
@@ -58,9 +58,7 @@ fn main() -> Result<(), String> {
             );
             continue;
         }
-        let (_, hi) = scene.local_bounds();
-        let grid = VoxelParams::resolve(Resolution::Cell(0.1), Some(0.1), hi)
-            .map_err(|e| e.to_string())?;
+        let grid = recast_grid(&scene).map_err(|e| e.to_string())?;
         let (mut vox_ms, mut total_ms) = (Vec::new(), Vec::new());
         for _ in 0..reps {
             let t = Instant::now();

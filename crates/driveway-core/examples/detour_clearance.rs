@@ -9,10 +9,10 @@
 //!
 //!     cargo run --release -p driveway-core --example detour_clearance -- SCENE.obj QUERIES
 
-use driveway_core::factory::corpus::recast_agent;
+use driveway_core::factory::corpus::{recast_agent, recast_grid};
 use driveway_core::pipeline::plan_class;
 use driveway_core::scene::{Scene, parse_point};
-use driveway_core::voxel::{Resolution, VoxelParams, voxelize};
+use driveway_core::voxel::voxelize;
 use glam::{DVec3, Vec3};
 
 fn point(s: &str) -> Option<DVec3> {
@@ -41,9 +41,7 @@ fn main() -> Result<(), String> {
         })
         .collect::<Result<_, _>>()?;
     let scene = Scene::load(std::path::Path::new(scene)).map_err(|e| e.to_string())?;
-    let (_, hi) = scene.local_bounds();
-    let grid =
-        VoxelParams::resolve(Resolution::Cell(0.1), Some(0.1), hi).map_err(|e| e.to_string())?;
+    let grid = recast_grid(&scene).map_err(|e| e.to_string())?;
     let vox = voxelize(&scene, &grid, false);
     let class = recast_agent();
     let plan =

@@ -6,11 +6,11 @@
 //!
 //!     cargo run --release -p driveway-core --example queries -- SCENE.obj PAIRS REPEATS
 
-use driveway_core::factory::corpus::recast_agent;
+use driveway_core::factory::corpus::{recast_agent, recast_grid};
 use driveway_core::path::NavGraph;
 use driveway_core::pipeline::plan_class;
 use driveway_core::scene::{Scene, parse_point};
-use driveway_core::voxel::{Resolution, VoxelParams, voxelize};
+use driveway_core::voxel::voxelize;
 use glam::DVec3;
 use std::time::Instant;
 
@@ -42,9 +42,7 @@ fn main() -> Result<(), String> {
         .collect::<Result<_, _>>()?;
     let first = pairs.first().ok_or("no pairs")?.0;
     let scene = Scene::load(std::path::Path::new(scene)).map_err(|e| e.to_string())?;
-    let (_, hi) = scene.local_bounds();
-    let grid =
-        VoxelParams::resolve(Resolution::Cell(0.1), Some(0.1), hi).map_err(|e| e.to_string())?;
+    let grid = recast_grid(&scene).map_err(|e| e.to_string())?;
     let vox = voxelize(&scene, &grid, false);
     let class = recast_agent();
     let plan = plan_class(&vox, &class, first).map_err(|e| format!("the first start: {e}"))?;

@@ -72,6 +72,12 @@ pub fn recast_agent() -> crate::vehicle::VehicleClass {
     c
 }
 
+/// The cells of the side-by-side runs, Recast's: 0.1 m wide, 0.1 m high, over `scene`.
+pub fn recast_grid(scene: &crate::scene::Scene) -> crate::error::Result<crate::voxel::VoxelParams> {
+    use crate::voxel::{Resolution, VoxelParams};
+    VoxelParams::resolve(Resolution::Cell(0.1), Some(0.1), scene.local_bounds().1)
+}
+
 /// A ground-floor point near the hall's west wall, in an aisle.
 pub const GROUND_POINT: DVec3 = DVec3::new(3.0, 0.0, 42.0);
 /// A mezzanine point near the east wall.

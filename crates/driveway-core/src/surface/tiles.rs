@@ -314,6 +314,20 @@ impl Tiling {
         }
     }
 
+    /// The surface tiles next to tile `t` (-x, +x, -z, +z), those in the grid.
+    fn next_to(&self, t: usize) -> impl Iterator<Item = usize> + use<> {
+        let (w, h) = (self.tiles_x as usize, self.tiles_z as usize);
+        let (x, z) = (t % w, t / w);
+        [
+            (x > 0).then(|| t - 1),
+            (x + 1 < w).then(|| t + 1),
+            (z > 0).then(|| t - w),
+            (z + 1 < h).then(|| t + w),
+        ]
+        .into_iter()
+        .flatten()
+    }
+
     /// Bytes of the per-span tables and tiles kept for updates.
     pub fn memory_bytes(&self) -> usize {
         self.stand.len()
@@ -521,18 +535,9 @@ impl Tiling {
         self.next_version += 1;
         self.comp_reached[t] = vec![false; res.comps as usize];
         // Its links and its neighbours' name its components by their old numbers.
-        let (tx, tz) = (t as u32 % self.tiles_x, t as u32 / self.tiles_x);
-        let w = self.tiles_x as usize;
         self.comp_links[t] = None;
-        for (on, u) in [
-            (tx > 0, t.wrapping_sub(1)),
-            (tx + 1 < self.tiles_x, t + 1),
-            (tz > 0, t.wrapping_sub(w)),
-            (tz + 1 < self.tiles_z, t + w),
-        ] {
-            if on {
-                self.comp_links[u] = None;
-            }
+        for u in self.next_to(t) {
+            self.comp_links[u] = None;
         }
         let mut out = res.out;
         out.sort_unstable();
@@ -1521,18 +1526,18 @@ impl DrivingSurface {
             for f in near {
                 let (fx, fz) = (f as u32 % bw, f as u32 / bw);
                 let (lo, hi) = field_reach(vox, &rules, (fx, fz));
-                let sides = |b: &Block| {
-                    b.edges
+                let sides_alike = |a: &Block, b: &Block| {
+                    let within = |x: &&(Edge, [f32; 2], u32)| meets(x.0.ends(), lo, hi);
+                    a.edges
                         .iter()
-                        .filter(move |(e, _, _)| meets(e.ends(), lo, hi))
-                        .copied()
-                        .collect::<Vec<_>>()
+                        .filter(within)
+                        .eq(b.edges.iter().filter(within))
                 };
                 let reads_a_change = was.iter().zip(&joined_alike).any(|((k, old), &alike)| {
                     let (kx, kz) = (*k as u32 % bw, *k as u32 / bw);
                     kx.abs_diff(fx) <= reach
                         && kz.abs_diff(fz) <= reach
-                        && (!alike || sides(old) != sides(&blocks[*k]))
+                        && !(alike && sides_alike(old, &blocks[*k]))
                 });
                 if reads_a_change {
                     t.field_done[f] = false;
@@ -1716,41 +1721,30 @@ impl DrivingSurface {
         // links into; a tile an earlier edit computed that is neither (the surface has left
         // it) is dropped, so that its spans keep no border sides a path check could read.
         // Only a tile whose reach changed, or one next to it, can have become neither.
-        let (tx, tz) = (self.tiling.tiles_x as usize, self.tiling.tiles_z as usize);
-        let next_to = |t: usize| {
-            let (x, z) = (t % tx, t / tx);
-            [
-                (x > 0).then(|| t - 1),
-                (x + 1 < tx).then(|| t + 1),
-                (z > 0).then(|| t - tx),
-                (z + 1 < tz).then(|| t + tx),
-            ]
-        };
+        let tiling = &self.tiling;
         let mut near: Vec<usize> = list
             .iter()
-            .flat_map(|&t| std::iter::once(t).chain(next_to(t).into_iter().flatten()))
-            .filter(|&u| self.tiling.tiles[u].computed && !seed_tiles.contains(&u))
+            .flat_map(|&t| std::iter::once(t).chain(tiling.next_to(t)))
+            .filter(|&u| tiling.tiles[u].computed && !seed_tiles.contains(&u))
             .collect();
         near.sort_unstable();
         near.dedup();
-        let tiling = &self.tiling;
-        // Whether a reached component of tile `t` links into tile `u` (`t` itself: any).
-        let reaches = |t: usize, u: usize| {
+        let reached = |t: usize| tiling.comp_reached[t].iter().any(|&r| r);
+        // Whether a reached component of tile `t` links into tile `u`.
+        let links_into = |t: usize, u: usize| {
             let tile = &tiling.tiles[t];
             tiling.comp_reached[t]
                 .iter()
                 .enumerate()
                 .filter(|(_, r)| **r)
-                .any(|(c, _)| {
-                    t == u
-                        || tile.out[tile.out_start[c] as usize..tile.out_start[c + 1] as usize]
-                            .iter()
-                            .any(|&(_, v, _)| v as usize == u)
+                .flat_map(|(c, _)| {
+                    &tile.out[tile.out_start[c] as usize..tile.out_start[c + 1] as usize]
                 })
+                .any(|&(_, v, _)| v as usize == u)
         };
         let left: Vec<usize> = near
             .into_iter()
-            .filter(|&u| !reaches(u, u) && !next_to(u).into_iter().flatten().any(|t| reaches(t, u)))
+            .filter(|&u| !reached(u) && !tiling.next_to(u).any(|t| links_into(t, u)))
             .collect();
         for t in left {
             self.drop_tile(vox, t);
